@@ -17,16 +17,31 @@ from .basis import QuadratureGrid, make_basis
 from .params import Field, Material, Numerics, Pattern, Pipe, material
 
 PANEL_ORDER = 16
+# grids up to this size are one Gauss-Legendre panel (spectral in s, and for the analytic
+# integrands of the kernel more accurate per point than composite panels)
+SINGLE_PANEL_MAX = 64
+# up to this many grid points the kernel integrates with one dense (Q, Q) product
+FULL_CUMULATIVE_MAX = 128
 
 
 def default_quadrature(modes: int) -> int:
-    """Grid points along s for N modes: whole 16-point Gauss panels, at least 4N + 16 points.
+    """Grid points along s for N modes: 3N + 12 (to a multiple of 4) on one panel, or, above
+    SINGLE_PANEL_MAX, whole 16-point panels with at least 4N + 16 points.
 
-    The trial functions oscillate like sin(l_N s), l_N ~ (N - 1/2) pi; at this density the
-    cumulative integrals of the kernel reach round-off for post-flutter shapes up to 120 deg
-    of tip rotation (tests/test_galerkin.py shows the error against refinement).
+    The cantilever functions oscillate like sin(l_N s), l_N ~ (N - 1/2) pi; at this density
+    M(p) and f(p) reach round-off (1e-13 relative) for post-flutter shapes up to 120 deg of
+    tip rotation, for both bases and N <= 16 (tests/test_dynamics.py checks it against a grid
+    8 times finer; scripts/quadrature_accuracy.py prints the table).
     """
+    single = 4 * -(-(3 * modes + 12) // 4)
+    if single <= SINGLE_PANEL_MAX:
+        return single
     return PANEL_ORDER * -(-(4 * modes + 16) // PANEL_ORDER)
+
+
+def panel_order(points: int) -> int:
+    """Gauss points per panel for a grid of `points` nodes."""
+    return points if points <= SINGLE_PANEL_MAX else PANEL_ORDER
 
 
 @dataclass(frozen=True)
@@ -58,7 +73,7 @@ class PipeModel:
         self.pipe, self.field, self.pattern, self.numerics = pipe, field, pattern, numerics
         self.basis = make_basis(numerics.basis, numerics.modes, numerics.roots)
         q = numerics.quadrature or default_quadrature(numerics.modes)
-        self.grid = QuadratureGrid.make(q, min(q, PANEL_ORDER))
+        self.grid = QuadratureGrid.make(q, panel_order(q))
         self.values = self.basis(self.grid.s)
         self.tip = self.basis(np.array([1.0]))
         self.mat: Material = material(pipe, pattern, self.grid.s)
@@ -101,11 +116,13 @@ class PipeModel:
 
         wref = _panel_rule(g.order)[1]
         scal = np.array([U * U, 2.0 * U * np.sqrt(self.pipe.beta)])
+        full = g.size <= FULL_CUMULATIVE_MAX
         return (
             np.ascontiguousarray(v.phi),
             g.w.copy(),
             g.w * m.mu,
             np.ascontiguousarray(v.phi * g.w),
+            self._cumulative_matrix_T if full else np.zeros((0, 0)),
             np.ascontiguousarray(g.cumulative.T),
             np.ascontiguousarray(wref),
             0.5 * np.diff(g.edges),
@@ -115,9 +132,19 @@ class PipeModel:
             np.ascontiguousarray(lin.K),
             np.ascontiguousarray(lin.D),
             scal,
-            np.zeros((2 * n + 10, max(g.size, 16))),
+            np.zeros((8, max(g.size, g.order))),
+            np.zeros((2 * n + 2, g.size)),
+            np.zeros((2 * n + 2, g.size)),
+            np.zeros((2 * n + 4, g.size)),
+            np.zeros((2 * n + 2, 2 * n + 4)),
             np.zeros((n, n + 3)),
         )
+
+    @cached_property
+    def _cumulative_matrix_T(self) -> np.ndarray:
+        """(Q, Q) matrix T with (F T)[:, k] = int_0^{s_k} F: the grid's cumulative integration
+        as one matrix product (the kernel's choice for grids up to FULL_CUMULATIVE_MAX)."""
+        return np.ascontiguousarray(self.grid.cumulative_integral(np.eye(self.grid.size)))
 
     def theta(self, p) -> np.ndarray:
         """theta(s_k) on the grid for coefficients p (..., N)."""

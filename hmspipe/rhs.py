@@ -2,9 +2,10 @@
 
     M(p) p'' + q(p, p') + g(p, p') + D p' + K p + f(p) = 0
 
-is evaluated in O(Q N^2) per call: every nested integral of Eq. (17) is a cumulative integral
-on the quadrature grid (C_j, S_j, a, b of MODEL.md), computed panel by panel with the spectral
-integration matrix of basis.QuadratureGrid. The force density of f is folded into two
+is evaluated in O(Q N^2) per call (O(Q^2 N) for the dense cumulative product of small grids):
+every nested integral of Eq. (17) is a cumulative integral on the quadrature grid (C_j, S_j,
+a, b of MODEL.md) with the spectral integration matrix of basis.QuadratureGrid, and all the
+projections come out of one matrix product. The force density of f is folded into two
 precomputed coefficient arrays, so gravity, the field and its inclination cost nothing beyond
 one multiply-add per node; uniform magnetization or P = 0 add no work at all.
 
@@ -23,12 +24,13 @@ from numba import njit
 # processes: a sweep would not be reproducible across workers).
 FASTMATH = {"nnan", "ninf", "nsz", "arcp", "contract", "afn"}
 
-# indices into the args tuple built by galerkin.PipeModel.rhs_args (kept in one place)
+# the args tuple built by galerkin.PipeModel.rhs_args (kept in one place)
 _FIELDS = (
     "phi",  # (N, Q) trial functions at the nodes
     "w",  # (Q,) quadrature weights
     "wmu",  # (Q,) weights * mu
     "phiw",  # (N, Q) phi * weights
+    "LT",  # (Q, Q) transposed cumulative matrix of the grid, or (0, 0) to go panel by panel
     "LcT",  # (m, m) transposed reference cumulative matrix of one panel
     "wref",  # (m,) reference Gauss weights
     "half_h",  # (npanel,) half panel lengths
@@ -38,7 +40,11 @@ _FIELDS = (
     "K",  # (N, N) stiffness int J phi_i' phi_j'
     "D",  # (N, N) damping alpha int phi_i' phi_j'
     "scal",  # (2,) U^2, 2 U sqrt(beta)
-    "work",  # (2N + 10, Q) scratch: C, S, theta, theta_t, cos, sin, a, b, tmp, tmp2, acc x 2
+    "work",  # (8, Q) scratch: theta, theta_t, cos, sin, force density, Coriolis weight, acc x 2
+    "F",  # (2N + 2, Q) scratch: integrands phi_j cos, phi_j sin, theta_t^2 cos, theta_t^2 sin
+    "I",  # (2N + 2, Q) scratch: their cumulative integrals C_j, S_j, a, b
+    "R",  # (2N + 4, Q) scratch: weighted right factors of the projections
+    "G",  # (2N + 2, 2N + 4) scratch: I R^T
     "wmat",  # (N, N + 3) scratch: M and vectors
 )
 
@@ -104,13 +110,12 @@ def _sincos(v):
         cp = _C[k] + r2 * cp
     cs = 1.0 + r2 * cp
     quadrant = int(q) & 3
-    if quadrant == 0:
-        return sn, cs
-    if quadrant == 1:
-        return cs, -sn
-    if quadrant == 2:
-        return -sn, -cs
-    return -cs, sn
+    swap = quadrant & 1
+    sgn_s = 1.0 - 2.0 * ((quadrant >> 1) & 1)
+    sgn_c = 1.0 - 2.0 * (((quadrant + 1) >> 1) & 1)
+    if swap:
+        return sgn_s * cs, sgn_c * sn
+    return sgn_s * sn, sgn_c * cs
 
 
 @njit(cache=True)
@@ -144,22 +149,24 @@ def _cholesky_solve(M, r, n):
 
 @njit(cache=True, fastmath=FASTMATH)
 def pipe_rhs(t, y, args, dy):
-    """dy = d/dtau [p, p'] of Eq. (21) (MODEL.md form); returns False if M(p) is not SPD."""
-    phi, w, wmu, phiw, LcT, wref, half_h, A, B, phi_tip, K, D, scal, work, wmat = args
+    """dy = d/dtau [p, p'] of Eq. (21) (MODEL.md form); returns False if M(p) is not SPD.
+
+    Two small matrix products do the O(Q N^2) work in BLAS: the cumulative integrals
+    I = F L^T of the 2N + 2 integrands, and every projection at once, G = I R^T, from which
+    M_ij = G[i, j] + G[N+i, N+j], q_i = G[N+i, 2N] - G[i, 2N+1], g_i = G[i, 2N+2] + G[N+i, 2N+3].
+    Both have fixed shapes per model, so their summation order (and result) is reproducible.
+    """
+    phi, w, wmu, phiw, LT, LcT, wref, half_h, A, B, phi_tip, K, D, scal, work, F, I, R, G, wmat = (
+        args
+    )
     n, q = phi.shape
     U2, cor = scal[0], scal[1]
-    C = work[0:n]
-    S = work[n : 2 * n]
-    th = work[2 * n]
-    tht = work[2 * n + 1]
-    co = work[2 * n + 2]
-    si = work[2 * n + 3]
-    aa = work[2 * n + 4]
-    bb = work[2 * n + 5]
-    tmp = work[2 * n + 6]
-    tmp2 = work[2 * n + 7]
-    acc = work[2 * n + 8]
-    acc2 = work[2 * n + 9]
+    th = work[0]
+    tht = work[1]
+    co = work[2]
+    si = work[3]
+    dens = work[4]
+    corw = work[5]
     M = wmat[:, :n]
     r = wmat[:, n]
 
@@ -179,34 +186,44 @@ def pipe_rhs(t, y, args, dy):
         si[k], co[k] = _sincos(th[k])
     for j in range(n):
         for k in range(q):
-            tmp[k] = phi[j, k] * co[k]
-            tmp2[k] = phi[j, k] * si[k]
-        _cumulative2(tmp, tmp2, C[j], S[j], LcT, wref, half_h, acc, acc2)
+            F[j, k] = phi[j, k] * co[k]
+            F[n + j, k] = phi[j, k] * si[k]
     for k in range(q):
         v2 = tht[k] * tht[k]
-        tmp[k] = v2 * co[k]
-        tmp2[k] = v2 * si[k]
-    _cumulative2(tmp, tmp2, aa, bb, LcT, wref, half_h, acc, acc2)
+        F[2 * n, k] = v2 * co[k]
+        F[2 * n + 1, k] = v2 * si[k]
+    if LT.shape[0] == q:
+        np.dot(F, LT, I)
+    else:
+        for j in range(n):
+            _cumulative2(F[j], F[n + j], I[j], I[n + j], LcT, wref, half_h, work[6], work[7])
+        m2 = 2 * n
+        _cumulative2(F[m2], F[m2 + 1], I[m2], I[m2 + 1], LcT, wref, half_h, work[6], work[7])
 
     # force density: gamma T sin + P lam sin(th - angle) + U^2 sin(th1 - th), folded into A, B
     c1 = np.cos(th1)
     s1 = np.sin(th1)
     for k in range(q):
-        tmp[k] = (A[k] - U2 * c1) * si[k] + (B[k] + U2 * s1) * co[k]
-        tmp2[k] = cor * w[k] * tht[k]
+        dens[k] = (A[k] - U2 * c1) * si[k] + (B[k] + U2 * s1) * co[k]
+        corw[k] = cor * w[k] * tht[k]
+    for j in range(2 * n + 2):
+        for k in range(q):
+            R[j, k] = wmu[k] * I[j, k]
+    for k in range(q):
+        R[2 * n + 2, k] = corw[k] * co[k]
+        R[2 * n + 3, k] = corw[k] * si[k]
+    np.dot(I, R.T, G)
 
     for i in range(n):
         for j in range(i + 1):
-            acc = 0.0
-            for k in range(q):
-                acc += wmu[k] * (C[i, k] * C[j, k] + S[i, k] * S[j, k])
-            M[i, j] = acc
-            M[j, i] = acc
-        acc = 0.0
+            v = G[i, j] + G[n + i, n + j]
+            M[i, j] = v
+            M[j, i] = v
+        acc = G[n + i, 2 * n] - G[i, 2 * n + 1] + G[i, 2 * n + 2] + G[n + i, 2 * n + 3]
+        fi = 0.0
         for k in range(q):
-            acc += wmu[k] * (S[i, k] * aa[k] - C[i, k] * bb[k])  # q_i
-            acc += tmp2[k] * (co[k] * C[i, k] + si[k] * S[i, k])  # g_i
-            acc += phiw[i, k] * tmp[k]  # f_i
+            fi += phiw[i, k] * dens[k]
+        acc += fi
         for j in range(n):
             acc += K[i, j] * y[j] + D[i, j] * y[n + j]
         r[i] = -acc

@@ -63,6 +63,28 @@ def test_kernel_matches_the_numpy_forms():
     np.testing.assert_array_equal(dy[:5], pd)
 
 
+def _realigned(a, offset):
+    """A copy of a whose data start `offset` doubles past a 64-byte boundary."""
+    buf = np.empty(a.size + 16)
+    start = (-buf.ctypes.data // 8) % 8 + offset
+    out = buf[start : start + a.size].reshape(a.shape)
+    out[...] = a
+    return out
+
+
+@pytest.mark.parametrize("modes", [3, 4, 7])
+def test_kernel_result_does_not_depend_on_array_alignment(modes):
+    """Bit for bit the same acceleration whatever the alignment of the arrays numpy hands out:
+    what makes a sweep reproducible between processes and executors."""
+    m = PipeModel(Pipe(), Field(P=40.0), Pattern(None), Numerics(modes=modes))
+    args = m.rhs_args(11.0)
+    y = np.concatenate([0.8 * (-0.3) ** np.arange(modes), 3.0 * (-0.3) ** np.arange(modes)])
+    ref = kernels.rhs_value(0.0, y, args)
+    for offset in range(1, 8):
+        moved = tuple(_realigned(a, offset) for a in args)
+        np.testing.assert_array_equal(kernels.rhs_value(0.0, _realigned(y, offset), moved), ref)
+
+
 def test_mass_matrix_is_spd_and_reduces_to_the_linear_one():
     m = PipeModel(Pipe(), Field(), Pattern(2.0), Numerics(modes=6))
     rng = np.random.default_rng(0)
