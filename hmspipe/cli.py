@@ -234,10 +234,10 @@ def stability(
 @click.option("--quadrature", type=int, default=None, help="grid points along s (default from N)")
 @click.option(
     "--integrator",
-    type=click.Choice(["auto", "dopri5", "radau"]),
+    type=click.Choice(["auto", "dopri5", "dop853", "radau"]),
     default="auto",
     show_default=True,
-    help="auto: Dormand-Prince, Radau once stiffness is detected",
+    help="auto: DOP853 (DOPRI5 above rtol 1e-7), Radau once stiffness is detected",
 )
 @click.option(
     "--wall-limit",

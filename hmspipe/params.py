@@ -141,7 +141,7 @@ class Pattern:
 
 BASES = ("cantilever", "legendre")
 ROOTS = ("exact", "paper")
-INTEGRATORS = ("auto", "dopri5", "radau")
+INTEGRATORS = ("auto", "dopri5", "dop853", "radau")
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import kernels
 from .galerkin import PipeModel
-from .integrate import base, dopri5, sections
+from .integrate import base, sections
 from .params import Field, Numerics, Pattern, Pipe
 
 STATUSES = ("stable", "static", "periodic", "not_settled", "failed")
@@ -92,7 +92,7 @@ class SteadyState:
     steps: int = 0
     rejected: int = 0
     evaluations: int = 0
-    integrator: str = "dopri5"
+    integrator: str = ""
     stiff_switch: bool = False
     wall_s: float = 0.0
     state: np.ndarray | None = field(default=None, repr=False)
@@ -374,14 +374,17 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
     y_sec = np.zeros(2 * n)
     h_max = 0.5
     use_radau = numerics.integrator == "radau"
+    explicit = explicit_method(numerics)
     status = sections.RUNNING
     nev = 0
     t = 0.0
     if not use_radau:
-        ws, rc, ctrl = dopri5.workspace(2 * n)
-        rs = dopri5.driver_state()
+        method, _, run = kernels.EXPLICIT[explicit]
+        ws, rc, ctrl = method.workspace(2 * n)
+        rs = method.driver_state()
+        res.integrator = explicit
         while status == sections.RUNNING:
-            status = kernels.run_sections(
+            status = run(
                 args,
                 y,
                 ws,
@@ -404,15 +407,15 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
             )
             if status == sections.RUNNING and time.perf_counter() > deadline:
                 status = base.TIME_LIMIT
-            if status == base.STIFF and numerics.integrator == "dopri5":
-                ctrl[dopri5.S_STIFF] = 0.0
-                ctrl[dopri5.S_IASTI] = 0.0
+            if status == base.STIFF and numerics.integrator != "auto":
+                ctrl[method.S_STIFF] = 0.0
+                ctrl[method.S_IASTI] = 0.0
                 status = sections.RUNNING
-        res.steps = int(rs[dopri5.R_STEPS])
-        res.rejected = int(ctrl[dopri5.S_NREJ])
-        res.evaluations = int(ctrl[dopri5.S_NEVAL])
-        t = rs[dopri5.R_T]
-        nev = int(rs[dopri5.R_NEV])
+        res.steps = int(rs[method.R_STEPS])
+        res.rejected = int(ctrl[method.S_NREJ])
+        res.evaluations = int(ctrl[method.S_NEVAL])
+        t = rs[method.R_T]
+        nev = int(rs[method.R_NEV])
         if status == base.STIFF:
             use_radau = True
             res.stiff_switch = True
@@ -421,7 +424,7 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         from .integrate import radau
 
         problem = radau.KernelProblem(kernels.rhs_value, kernels.rhs_jacobian, args)
-        res.integrator = "dopri5+radau" if res.stiff_switch else "radau"
+        res.integrator = f"{explicit}+radau" if res.stiff_switch else "radau"
         status, t, y, nev, ye, steps = radau.run_sections(
             problem,
             t,
@@ -544,10 +547,18 @@ def _sample(problem, args, y0, times, numerics):
         return radau.sample(problem, y0, times, numerics.rtol, numerics.atol)
     Y = np.zeros((times.size, y0.size))
     stats = np.zeros(5)
-    st = kernels.solve(
-        args, times[0], y0, times, numerics.rtol, numerics.atol, 0.5, 10**7, Y, stats
-    )
+    solve = kernels.EXPLICIT[explicit_method(numerics)][1]
+    st = solve(args, times[0], y0, times, numerics.rtol, numerics.atol, 0.5, 10**7, Y, stats)
     return Y if st == base.OK else None
+
+
+def explicit_method(numerics: Numerics) -> str:
+    """The explicit Runge-Kutta method of a run: the one named, or for 'auto' (and 'radau',
+    for its sampling) DOP853 at tolerances of 1e-7 and below, where its 8th order takes about
+    half the evaluations of DOPRI5, and DOPRI5 above (Hairer, Norsett, Wanner I, Sec. II.10)."""
+    if numerics.integrator in ("dopri5", "dop853"):
+        return numerics.integrator
+    return "dop853" if numerics.rtol <= 1e-7 else "dopri5"
 
 
 def summary_fields() -> tuple[str, ...]:

@@ -5,7 +5,8 @@
 Measures, in one run, on one core (OMP/OpenBLAS threads pinned to 1):
   (a) the right-hand side at N = 4: inside numba (as the integrator calls it) and from Python;
   (b) one post-flutter steady state (beta 0.142, gamma 18.9, alpha 0.0018, U = 12, P = 0,
-      N = 4, rtol 1e-8), after compilation, best and median of --repeat runs;
+      N = 4, rtol 1e-8), after compilation, best and median of --repeat runs, with the default
+      integrator (auto: DOP853 at this tolerance) and with DOPRI5 alone;
   (c) the same steady state by scripts/reference_numpy.py (numpy right-hand side,
       scipy.integrate.solve_ivp RK45, same tolerance, same settling rule), and the relative
       differences of the figures.
@@ -25,6 +26,7 @@ import argparse  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -78,12 +80,16 @@ def main() -> None:
     pipe, field, pattern = Pipe(), Field(P=0.0), Pattern(None)
     num = Numerics(modes=4, rtol=1e-8, atol=1e-10)
     simulate(pipe, field, pattern, num, U=12.0)  # compile or load the cache
-    walls, res = [], None
+    simulate(pipe, field, pattern, num5 := replace(num, integrator="dopri5"), U=12.0)
+    walls, walls5, res = [], [], None
     for _ in range(args.repeat):
         t = time.perf_counter()
         res = simulate(pipe, field, pattern, num, U=12.0)
         walls.append(time.perf_counter() - t)
-    ours, ours_median = min(walls), statistics.median(walls)
+        t = time.perf_counter()
+        res5 = simulate(pipe, field, pattern, num5, U=12.0)
+        walls5.append(time.perf_counter() - t)
+    ours, ours_median, ours5 = min(walls), statistics.median(walls), min(walls5)
     refs = [
         reference_steady_state(pipe, field, pattern, 12.0, modes=4, rtol=1e-8, atol=1e-10)
         for _ in range(max(1, args.repeat // 2))
@@ -98,9 +104,11 @@ def main() -> None:
     print(f"| right-hand side N = 4, called from Python | {outside * 1e6:.2f} us | |")
     print(f"| steady state U = 12 (hmspipe, best of {args.repeat}) | {ours:.4f} s | < 2 s |")
     print(f"| steady state U = 12 (hmspipe, median) | {ours_median:.4f} s | |")
+    print(f"| steady state U = 12 (hmspipe, DOPRI5 alone, best) | {ours5:.4f} s | |")
     print(f"| steady state U = 12 (numpy + solve_ivp RK45, best of {len(refs)}) "
           f"| {ref_wall:.3f} s | |")  # fmt: skip
     print(f"| speed-up | {ref_wall / ours:.0f}x | >= 50x |")
+    print(f"| speed-up, DOPRI5 alone | {ref_wall / ours5:.0f}x | |")
     print()
     print("| figure | hmspipe | numpy reference | rel. difference |")
     print("|---|---:|---:|---:|")
@@ -111,7 +119,8 @@ def main() -> None:
         worst = max(worst, d)
         print(f"| {k} | {a:.10g} | {b:.10g} | {d:.1e} |")
     print(f"\nworst relative difference {worst:.1e} (target 1e-4); hmspipe status {res.status}, "
-          f"{res.steps} steps, {res.evaluations} evaluations; "
+          f"{res.integrator}, {res.steps} steps, {res.evaluations} evaluations "
+          f"(DOPRI5 alone: {res5.steps} steps, {res5.evaluations} evaluations); "
           f"reference {ref['nfev']} evaluations")  # fmt: skip
 
 

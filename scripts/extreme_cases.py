@@ -59,7 +59,7 @@ def check(case, res, wall_limit) -> str:
         expect = "stable" if (lin.kind == "stable" or U < lin.U_cr) else "periodic"
         return f"linear U_cr = {lin.U_cr:.4g}: expect {expect}, got {res.status}"
     if how == "paths" and res.status == "periodic":
-        other_int = "radau" if res.integrator == "dopri5" else "dopri5"
+        other_int = "radau" if res.integrator in ("dopri5", "dop853") else "dop853"
         other = simulate(pipe, field, pattern, replace(num, integrator=other_int), U=U,
                          settle=SettleOptions(wall_limit=wall_limit))  # fmt: skip
         if other.status != "periodic":

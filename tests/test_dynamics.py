@@ -208,14 +208,27 @@ def test_field_lengthens_the_uniform_pipe_period_more(paper_cases):
     assert grow_uniform > grow_graded > 0
 
 
-def test_radau_path_agrees_with_dopri5():
+@pytest.mark.parametrize("explicit", ["dopri5", "dop853"])
+def test_radau_path_agrees_with_the_explicit_methods(explicit):
     base = dict(pipe=Pipe(), field=Field(), pattern=Pattern(), U=12.0)
-    a = simulate(numerics=Numerics(modes=4, rtol=1e-9), **base)
+    a = simulate(numerics=Numerics(modes=4, rtol=1e-9, integrator=explicit), **base)
     b = simulate(numerics=Numerics(modes=4, rtol=1e-9, integrator="radau"), **base)
     assert a.status == b.status == "periodic"
-    assert b.integrator == "radau"
+    assert (a.integrator, b.integrator) == (explicit, "radau")
     for k in ("period", "theta_tip_max_deg", "eta_tip_max", "zeta_tip_min", "sigma_max"):
         assert getattr(a, k) == pytest.approx(getattr(b, k), rel=1e-5), k
+
+
+def test_dopri5_and_dop853_agree_to_their_tolerance():
+    """Two explicit methods of different order on the same kernel: the same limit cycle to
+    about the settling rule's floor."""
+    base = dict(pipe=Pipe(), field=Field(P=40.0), pattern=Pattern(5.0), U=12.0)
+    a = simulate(numerics=Numerics(modes=4, rtol=1e-10, integrator="dopri5"), **base)
+    b = simulate(numerics=Numerics(modes=4, rtol=1e-10, integrator="dop853"), **base)
+    assert a.status == b.status == "periodic"
+    assert b.evaluations < a.evaluations
+    for k in ("period", "theta_tip_max_deg", "eta_tip_max", "zeta_tip_min", "sigma_max"):
+        assert getattr(a, k) == pytest.approx(getattr(b, k), rel=1e-7), k
 
 
 def test_a_case_that_cannot_finish_fails_with_a_reason():

@@ -23,7 +23,7 @@ def finite_or_none(res):
 def test_stiff_damping_switches_to_the_implicit_path_and_agrees_with_the_explicit_one():
     pipe = replace(Pipe(), alpha=0.1)
     auto = simulate(pipe, Field(), Pattern(), Numerics(modes=8), U=12.0, settle=LIMIT)
-    assert auto.stiff_switch and auto.integrator == "dopri5+radau"
+    assert auto.stiff_switch and auto.integrator == "dop853+radau"
     explicit = simulate(pipe, Field(), Pattern(), Numerics(modes=8, integrator="dopri5"),
                         U=12.0, settle=LIMIT)  # fmt: skip
     assert not explicit.stiff_switch and explicit.steps > auto.steps
