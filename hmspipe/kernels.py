@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from . import rhs
-from .integrate import base, dop853, dopri5, sections
+from .integrate import base, dop853, dopri5, explicit, sections
 from .rhs import pipe_rhs
 
 
@@ -25,7 +25,7 @@ def _fingerprint() -> int:
     stale kernel after rhs.py or an integrator changed); the entry points close over this
     number, so any change to those sources misses the cache and recompiles."""
     h = hashlib.sha256()
-    for mod in (rhs, base, dopri5, dop853, sections):
+    for mod in (rhs, base, explicit, dopri5, dop853, sections):
         h.update(Path(mod.__file__).read_bytes())
     return int(h.hexdigest()[:15], 16)
 

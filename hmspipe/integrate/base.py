@@ -93,3 +93,30 @@ def fd_jacobian(rhs, t, y, args, f0, J, yp, fp):
         for i in range(n):
             J[i, j] = (fp[i] - f0[i]) / d
         yp[j] = y[j]
+
+
+STIFF_COUNT, NONSTIFF_RESET = 15, 6
+
+
+@njit(cache=True)
+def stiffness_test(h, f_a, f_b, y_a, y_b, ctrl, limit, i_count):
+    """Hairer's stiffness test of an accepted step: h |lambda| ~ h ||f_a - f_b|| / ||y_a - y_b||
+    for two stages at the same time; above `limit` on STIFF_COUNT accepted steps (with fewer
+    than NONSTIFF_RESET non-stiff ones in between) it sets the flag. ctrl[i_count],
+    ctrl[i_count + 1] and ctrl[i_count + 2] are the stiff count, the non-stiff count and the
+    flag."""
+    num = 0.0
+    den = 0.0
+    for i in range(y_a.size):
+        num += (f_a[i] - f_b[i]) ** 2
+        den += (y_a[i] - y_b[i]) ** 2
+    if den > 0.0:
+        if h * np.sqrt(num / den) > limit:
+            ctrl[i_count + 1] = 0.0
+            ctrl[i_count] += 1.0
+            if ctrl[i_count] >= STIFF_COUNT:
+                ctrl[i_count + 2] = 1.0
+        else:
+            ctrl[i_count + 1] += 1.0
+            if ctrl[i_count + 1] >= NONSTIFF_RESET:
+                ctrl[i_count] = 0.0

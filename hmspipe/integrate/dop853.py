@@ -30,15 +30,13 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _co
 
-from . import sections
+from . import explicit
 from .base import (
-    MAX_STEPS,
     NONFINITE,
     OK,
     RHS_FAILED,
     STEP_UNDERFLOW,
-    STIFF,
-    initial_step,
+    stiffness_test,
 )
 
 _USED = set()
@@ -107,7 +105,7 @@ _check_tableau()
 
 SAFE, FAC_MIN, FAC_MAX, BETA = 0.9, 0.333, 6.0, 0.0
 EXPO1 = 1.0 / 8.0 - BETA * 0.2
-STIFF_LIMIT, STIFF_COUNT, NONSTIFF_RESET = 6.1, 15, 6
+STIFF_LIMIT = 6.1  # counts in base.stiffness_test
 
 # rows of the workspace: K1 = f(t, y) of the current state (FSAL); K2..K13 stages of the
 # last step (K13 = f(t_new, y_new)); K14..K16 the extra dense-output stages; K1OLD and YOLD
@@ -263,22 +261,7 @@ def _accept(ws, y, h, ctrl):
     then keep y and k1 of the step for the dense output and advance y, ws[K1] (FSAL)."""
     n = y.size
     k1, k12, k13, ysti, ynew = ws[K1], ws[K12], ws[K13], ws[YSTI], ws[YNEW]
-    stnum = 0.0
-    stden = 0.0
-    for i in range(n):
-        stnum += (k13[i] - k12[i]) ** 2
-        stden += (ynew[i] - ysti[i]) ** 2
-    if stden > 0.0:
-        hlamb = h * np.sqrt(stnum / stden)
-        if hlamb > STIFF_LIMIT:
-            ctrl[S_NONSTI] = 0.0
-            ctrl[S_IASTI] += 1.0
-            if ctrl[S_IASTI] >= STIFF_COUNT:
-                ctrl[S_STIFF] = 1.0
-        else:
-            ctrl[S_NONSTI] += 1.0
-            if ctrl[S_NONSTI] >= NONSTIFF_RESET:
-                ctrl[S_IASTI] = 0.0
+    stiffness_test(h, k13, k12, ynew, ysti, ctrl, STIFF_LIMIT, S_IASTI)
     k1old, yold = ws[K1OLD], ws[YOLD]
     for i in range(n):
         k1old[i] = k1[i]
@@ -516,190 +499,13 @@ def functional_value(coef, theta):
     return coef[0] + s * q1, q1 + s * d1
 
 
-@njit(inline="always")  # takes a kernel argument (see integrate.base)
-def solve(rhs, args, t0, y, t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc, ctrl):
-    """Integrate from (t0, y) and write the state at the increasing times t_eval into Y.
-
-    y is advanced in place; ws, rc, ctrl come from workspace(). The dense output is prepared
-    only for steps that contain a time of t_eval inside. stats receives [accepted steps,
-    rejected steps, evaluations, stiff flag, last t]. Returns a status code of base; Y rows
-    past a failure are left untouched.
-    """
-    if not rhs(t0, y, args, ws[K1]):
-        return RHS_FAILED
-    t = t0
-    t_end = t_eval[-1]
-    j = 0
-    while j < t_eval.size and t_eval[j] <= t0:
-        Y[j, :] = y
-        j += 1
-    h = initial_step(rhs, args, t, y, ws[K1], 8, rtol, atol, h_max, ws[Y1], ws[K2])
-    h_min = 1e-14 * max(1.0, abs(t_end))
-    steps = 0
-    status = OK
-    while j < t_eval.size:
-        if steps >= max_steps:
-            status = MAX_STEPS
-            break
-        h = min(h, t_end - t) if t_end - t > 0 else h
-        status, h_used, h_next = step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl)
-        if status != OK:
-            break
-        t_new = t + h_used
-        while j < t_eval.size and t_eval[j] <= t_new:
-            if t_eval[j] == t_new:
-                Y[j, :] = y
-            else:
-                if not prepare_dense(rhs, args, t, h_used, y, ws, rc, ctrl):
-                    status = RHS_FAILED
-                    break
-                dense(rc, (t_eval[j] - t) / h_used, Y[j])
-            j += 1
-        t = t_new
-        h = h_next
-        steps += 1
-        if status != OK:
-            break
-    stats[0] = steps
-    stats[1] = ctrl[S_NREJ]
-    stats[2] = ctrl[S_NEVAL] + 1.0
-    stats[3] = ctrl[S_STIFF]
-    stats[4] = t
-    return status
-
-
-@njit(cache=True)
-def locate_extremum(coef, lo, hi):
-    """Zero of the slope of c . y(theta) in [lo, hi] (a sign change is assumed), by
-    bisection; returns (theta, value)."""
-    _, s_lo = functional_value(coef, lo)
-    a, b = lo, hi
-    for _ in range(60):
-        mid = 0.5 * (a + b)
-        _, s_mid = functional_value(coef, mid)
-        if (s_mid > 0.0) == (s_lo > 0.0):
-            a = mid
-            s_lo = s_mid
-        else:
-            b = mid
-        if b - a < 1e-15:
-            break
-    th = 0.5 * (a + b)
-    v, _ = functional_value(coef, th)
-    return th, v
-
-
-# slots of the resumable driver state (as in dopri5)
-R_T, R_H, R_NEV, R_RUNMIN, R_DE0, R_STEPS, R_STARTED = range(7)
-
-
-def driver_state() -> np.ndarray:
-    return np.zeros(8)
-
-
-@njit(inline="always")  # takes a kernel argument (see integrate.base)
-def run_sections(
-    rhs,
-    args,
-    y,
-    ws,
-    rc,
-    ctrl,
-    rs,
-    c,
-    ev,
-    t_max,
-    rtol,
-    atol,
-    h_max,
-    chunk,
-    tol,
-    min_cycles,
-    decay_amp,
-    still_tol,
-    y_sec,
-    out,
-    coef,
-):
-    """Integrate, recording the extrema of e = c . y in ev, until the settling rule of
-    sections.check_events is met (PERIODIC, y_sec = state at the last maximum), the motion has
-    died out (DECAYED), t_max is passed, `chunk` steps were taken (RUNNING: call again), or the
-    solver stops (its status). Resumable: everything lives in y, ws, rc, ctrl, rs and ev;
-    coef is scratch (COEF_SIZE,). The dense output (3 more evaluations) is prepared only on
-    the steps where de/dt = c . f changes sign."""
-    n = y.size
-    if rs[R_STARTED] == 0.0:
-        if not rhs(rs[R_T], y, args, ws[K1]):
-            return RHS_FAILED
-        rs[R_H] = initial_step(rhs, args, rs[R_T], y, ws[K1], 8, rtol, atol, h_max, ws[Y1], ws[K2])
-        rs[R_RUNMIN] = np.inf
-        rs[R_STARTED] = 1.0
-        de = 0.0
-        for i in range(n):
-            de += c[i] * ws[K1, i]
-        rs[R_DE0] = de
-    t = rs[R_T]
-    h = rs[R_H]
-    h_min = 1e-13 * max(1.0, t_max)
-    nev = int(rs[R_NEV])
-    for _ in range(chunk):
-        if t >= t_max:
-            rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
-            return sections.TIME_UP
-        h = min(h, t_max - t + 1e-12)
-        st, hu, hn = step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl)
-        if st != OK:
-            rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
-            return st
-        rs[R_STEPS] += 1.0
-        de0 = rs[R_DE0]
-        de1 = 0.0
-        e1 = 0.0
-        vmax = 0.0
-        ymax = 0.0
-        for i in range(n):
-            de1 += c[i] * ws[K1, i]
-            e1 += c[i] * y[i]
-            vmax = max(vmax, abs(ws[K1, i]))
-            ymax = max(ymax, abs(y[i]))
-        crossing = (de0 < 0.0 <= de1) or (de0 > 0.0 >= de1)
-        if crossing and not prepare_dense(rhs, args, t, hu, y, ws, rc, ctrl):
-            # y is already at t + hu: keep the driver state consistent with it
-            rs[R_DE0] = de1
-            rs[R_T], rs[R_H], rs[R_NEV] = t + hu, hn, nev
-            return RHS_FAILED
-        if de0 < 0.0 <= de1:
-            dense_functional(rc, c, coef)
-            th, v = locate_extremum(coef, 0.0, 1.0)
-            rs[R_RUNMIN] = min(rs[R_RUNMIN], v)
-        rs[R_RUNMIN] = min(rs[R_RUNMIN], e1)
-        status = sections.RUNNING
-        if de0 > 0.0 >= de1:
-            dense_functional(rc, c, coef)
-            th, v = locate_extremum(coef, 0.0, 1.0)
-            if nev == ev.shape[0]:  # keep the newer half
-                half = nev // 2
-                ev[: nev - half] = ev[half:nev]
-                nev -= half
-            ev[nev, sections.EV_T] = t + th * hu
-            ev[nev, sections.EV_MAX] = v
-            ev[nev, sections.EV_MIN] = rs[R_RUNMIN]
-            nev += 1
-            rs[R_RUNMIN] = e1
-            status = sections.check_events(ev, nev, tol, min_cycles, decay_amp, out)
-            if status == sections.PERIODIC:
-                dense(rc, th, y_sec)  # rc was prepared for this step above
-                out[4] = t + th * hu
-        rs[R_DE0] = de1
-        t += hu
-        h = hn
-        if status == sections.RUNNING and vmax < still_tol * (1.0 + ymax):
-            status = sections.DECAYED
-        if status != sections.RUNNING:
-            rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
-            return status
-        if ctrl[S_STIFF] > 0.0:
-            rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
-            return STIFF
-    rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
-    return sections.RUNNING
+locate_extremum = explicit.make_locate_extremum(functional_value)
+solve, run_sections = explicit.make_drivers(
+    step, prepare_dense, dense, dense_functional, locate_extremum, 8, (K1, Y1, K2),
+    (S_NEVAL, S_NREJ, S_STIFF),
+)  # fmt: skip
+R_T, R_H, R_NEV, R_RUNMIN, R_DE0, R_STEPS, R_STARTED = (
+    explicit.R_T, explicit.R_H, explicit.R_NEV, explicit.R_RUNMIN, explicit.R_DE0,
+    explicit.R_STEPS, explicit.R_STARTED,
+)  # fmt: skip
+driver_state = explicit.driver_state
