@@ -11,9 +11,11 @@ The figures compared are the maximum tip rotation (deg), the period and the stre
 sigma_max of the settled limit cycle, each as a relative error.
 
 Time integration (fixed N, default quadrature Q, atol = 1e-2 rtol throughout), for rtol =
-1e-3 .. 1e-11 and six integrators on the same numba right-hand side (kernels.rhs_value and,
+1e-3 .. 1e-11 and seven integrators on the same numba right-hand side (kernels.rhs_value and,
 for the implicit methods, kernels.rhs_jacobian):
-  ours dopri5   hmspipe's Dormand-Prince path, stiffness switch off (integrator='dopri5');
+  ours dopri5   hmspipe's Dormand-Prince 5(4) path, stiffness switch off (integrator='dopri5');
+  ours dop853   hmspipe's Dormand-Prince 8(5,3) path, stiffness switch off (integrator='dop853';
+                what 'auto' runs at rtol <= 1e-7 on a non-stiff case);
   ours radau    hmspipe's implicit path (integrator='radau');
   ours auto     (case C only; in A and B it is 'ours dopri5') the default, which hands over
                 to the implicit path when the explicit method detects stiffness;
@@ -96,7 +98,12 @@ HIGH_MODES, HIGH_RTOL = 14, 1e-9  # N >= 14: the implicit path at rtol 1e-9 (see
 DISC_REF = ("legendre", 18)
 DISC_CHECKS = (("legendre", 14), ("cantilever", 14), ("cantilever", 18), ("cantilever", 22))
 T_MAX = 100.0  # the references settle by tau ~ 7; hmspipe's default t_max is 2000
-OURS = {"ours dopri5": "dopri5", "ours radau": "radau", "ours auto": "auto"}
+OURS = {
+    "ours dopri5": "dopri5",
+    "ours dop853": "dop853",
+    "ours radau": "radau",
+    "ours auto": "auto",
+}
 SCIPY = {
     "scipy RK45": "RK45",
     "scipy DOP853": "DOP853",
@@ -104,7 +111,7 @@ SCIPY = {
     "scipy LSODA": "LSODA",
 }
 IMPLICIT = ("Radau", "BDF", "LSODA")
-EXPLICIT = ("ours dopri5", "scipy RK45", "scipy DOP853")
+EXPLICIT = ("ours dopri5", "ours dop853", "scipy RK45", "scipy DOP853")
 
 
 @dataclass(frozen=True)
@@ -138,9 +145,9 @@ CASES = {
 
 
 def integrators_of(case: Case) -> list[str]:
-    names = ["ours dopri5", "ours radau", *SCIPY]
+    names = ["ours dopri5", "ours dop853", "ours radau", *SCIPY]
     if case.stiff:
-        names.insert(2, "ours auto")
+        names.insert(3, "ours auto")
     return names
 
 
@@ -522,6 +529,7 @@ def disc_section(key, rows, refs):
 
 STYLE = {
     "ours dopri5": ("tab:blue", "o", "-"),
+    "ours dop853": ("tab:olive", "P", "-"),
     "ours radau": ("tab:orange", "s", "-"),
     "ours auto": ("tab:cyan", "*", "-"),
     "scipy RK45": ("tab:green", "^", "--"),
@@ -646,6 +654,7 @@ def build_tasks(a):
         "scipy RK45": 2,
         "scipy DOP853": 2,
         "ours dopri5": 1,
+        "ours dop853": 1,
         "ours auto": 2,
     }
     for key in a.cases:
