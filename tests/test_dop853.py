@@ -260,3 +260,37 @@ def test_stiffness_is_detected():
         1e-8,
     )
     assert stats[3] == 0.0
+
+
+@njit
+def decay_defined_for_positive_y(t, y, args, dy):
+    """y' = -50 y, a kernel that cannot be evaluated at y < 0 (as the pipe's fails where its
+    mass matrix is not positive definite): only a too-long trial step gets there."""
+    if y[0] < 0.0:
+        return False
+    dy[0] = -50.0 * y[0]
+    return True
+
+
+@njit
+def one_step853(f, args, y, h, ws, rc, ctrl):
+    f(0.0, y, args, ws[dop853.K1])
+    return dop853.step(f, args, 0.0, y, h, 10.0, 1e-12, 1e-8, 1e-10, ws, rc, ctrl)
+
+
+@njit
+def one_step5(f, args, y, h, ws, rc, ctrl):
+    f(0.0, y, args, ws[dopri5.K1])
+    return dopri5.step(f, args, 0.0, y, h, 10.0, 1e-12, 1e-8, 1e-10, ws, rc, ctrl)
+
+
+@pytest.mark.parametrize(("method", "one_step"), [(dop853, one_step853), (dopri5, one_step5)])
+def test_a_stage_the_kernel_cannot_evaluate_rejects_the_step(method, one_step):
+    """A trial step of 1.0 sends the stages to y < 0: the step is rejected and shortened, not
+    failed, and the step taken is accurate (closed form exp(-50 h))."""
+    y = np.array([1.0])
+    ws, rc, ctrl = method.workspace(1)
+    status, h_used, _ = one_step(decay_defined_for_positive_y, np.zeros(1), y, 1.0, ws, rc, ctrl)
+    assert status == base.OK
+    assert 0.0 < h_used < 0.1 and ctrl[method.S_NREJ] >= 1
+    assert y[0] == pytest.approx(np.exp(-50.0 * h_used), rel=1e-7)

@@ -275,27 +275,37 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
     """Take one accepted step from (t, y) with trial size h (ws[K1] = f(t, y) on entry).
 
     On return y and ws[K1] hold the new state and its derivative (FSAL), ws keeps what
-    prepare_dense needs (rc is not touched), and the result is (status, h_used, h_next).
+    prepare_dense needs (rc is not touched), and the result is (status, h_used, h_next). A
+    stage where the kernel fails (or the error is not finite) rejects the step with h / 10:
+    RHS_FAILED (or NONFINITE) only once h is down to 10 h_min.
     """
     ctrl[S_DENSE] = 0.0
     while True:
         if h < h_min:
             return STEP_UNDERFLOW, h, h
         # stages 2..12 (one call site of the kernel keeps the inlined code small)
+        ok = True
         for s in range(2, 13):
             yin = ws[YSTI] if s == 12 else ws[Y1]
             _stage_input(ws, y, h, s, yin)
             if not rhs(t + NODES[s - 1] * h, yin, args, ws[K1 + s - 1]):
-                return RHS_FAILED, h, h
+                ok = False
+                break
         ctrl[S_NEVAL] += 11.0
-        e = _solution_and_error(ws, y, h, rtol, atol)
+        e = _solution_and_error(ws, y, h, rtol, atol) if ok else np.inf
         if e <= 1.0:
             # f at the new point: FSAL, the stiffness test and the dense output need it
-            if not rhs(t + h, ws[YNEW], args, ws[K13]):
-                return RHS_FAILED, h, h
+            ok = rhs(t + h, ws[YNEW], args, ws[K13])
             ctrl[S_NEVAL] += 1.0
-            if not _all_finite(ws[K13]):
+            if not (ok and _all_finite(ws[K13])):
                 e = np.inf
+        if not ok:  # a trial state where f cannot be evaluated: the step was too long
+            if h <= h_min * 10.0:
+                return RHS_FAILED, h, h
+            h *= 0.1
+            ctrl[S_REJECTED] = 1.0
+            ctrl[S_NREJ] += 1.0
+            continue
         if not np.isfinite(e):
             if h <= h_min * 10.0:
                 return NONFINITE, h, h

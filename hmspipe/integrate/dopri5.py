@@ -59,7 +59,9 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
     """Take one accepted step from (t, y) with trial size h (ws[K1] = f(t, y) on entry).
 
     On return y and ws[K1] hold the new state and its derivative (FSAL), rc the dense-output
-    coefficients of the step, and the result is (status, h_used, h_next).
+    coefficients of the step, and the result is (status, h_used, h_next). A stage where the
+    kernel fails (or the error is not finite) rejects the step with h / 10: RHS_FAILED (or
+    NONFINITE) only once h is down to 10 h_min.
     """
     n = y.size
     k1, k2, k3, k4 = ws[K1], ws[K2], ws[K3], ws[K4]
@@ -69,30 +71,31 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
             return STEP_UNDERFLOW, h, h
         for i in range(n):
             y1[i] = y[i] + h * A21 * k1[i]
-        if not rhs(t + C2 * h, y1, args, k2):
-            return RHS_FAILED, h, h
+        ok = rhs(t + C2 * h, y1, args, k2)
         for i in range(n):
             y1[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i])
-        if not rhs(t + C3 * h, y1, args, k3):
-            return RHS_FAILED, h, h
+        ok = ok and rhs(t + C3 * h, y1, args, k3)
         for i in range(n):
             y1[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i])
-        if not rhs(t + C4 * h, y1, args, k4):
-            return RHS_FAILED, h, h
+        ok = ok and rhs(t + C4 * h, y1, args, k4)
         for i in range(n):
             y1[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
-        if not rhs(t + C5 * h, y1, args, k5):
-            return RHS_FAILED, h, h
+        ok = ok and rhs(t + C5 * h, y1, args, k5)
         for i in range(n):
             ysti[i] = y[i] + h * (
                 A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]
             )
-        if not rhs(t + h, ysti, args, k6):
-            return RHS_FAILED, h, h
+        ok = ok and rhs(t + h, ysti, args, k6)
         for i in range(n):
             y1[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i])
-        if not rhs(t + h, y1, args, k7):
-            return RHS_FAILED, h, h
+        ok = ok and rhs(t + h, y1, args, k7)
+        if not ok:  # a trial state where f cannot be evaluated: the step was too long
+            if h <= h_min * 10.0:
+                return RHS_FAILED, h, h
+            h *= 0.1
+            ctrl[S_REJECTED] = 1.0
+            ctrl[S_NREJ] += 1.0
+            continue
         ctrl[S_NEVAL] += 6.0
         finite = True
         for i in range(n):
