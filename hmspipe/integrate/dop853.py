@@ -299,16 +299,9 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
             ctrl[S_NEVAL] += 1.0
             if not (ok and _all_finite(ws[K13])):
                 e = np.inf
-        if not ok:  # a trial state where f cannot be evaluated: the step was too long
+        if not np.isfinite(e):  # a state where f fails or overflows: the step was too long
             if h <= h_min * 10.0:
-                return RHS_FAILED, h, h
-            h *= 0.1
-            ctrl[S_REJECTED] = 1.0
-            ctrl[S_NREJ] += 1.0
-            continue
-        if not np.isfinite(e):
-            if h <= h_min * 10.0:
-                return NONFINITE, h, h
+                return (NONFINITE if ok else RHS_FAILED), h, h
             h *= 0.1
             ctrl[S_REJECTED] = 1.0
             ctrl[S_NREJ] += 1.0

@@ -89,15 +89,8 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
         for i in range(n):
             y1[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i])
         ok = ok and rhs(t + h, y1, args, k7)
-        if not ok:  # a trial state where f cannot be evaluated: the step was too long
-            if h <= h_min * 10.0:
-                return RHS_FAILED, h, h
-            h *= 0.1
-            ctrl[S_REJECTED] = 1.0
-            ctrl[S_NREJ] += 1.0
-            continue
         ctrl[S_NEVAL] += 6.0
-        finite = True
+        finite = ok
         for i in range(n):
             err[i] = h * (
                 E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]
@@ -105,9 +98,9 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
             if not (np.isfinite(y1[i]) and np.isfinite(k7[i])):
                 finite = False
         e = error_norm(err, y, y1, rtol, atol) if finite else np.inf
-        if not np.isfinite(e):
+        if not np.isfinite(e):  # a state where f fails or overflows: the step was too long
             if h <= h_min * 10.0:
-                return NONFINITE, h, h
+                return (NONFINITE if ok else RHS_FAILED), h, h
             h *= 0.1
             ctrl[S_REJECTED] = 1.0
             ctrl[S_NREJ] += 1.0
