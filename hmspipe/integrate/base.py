@@ -120,3 +120,32 @@ def stiffness_test(h, f_a, f_b, y_a, y_b, ctrl, limit, i_count):
             ctrl[i_count + 1] += 1.0
             if ctrl[i_count + 1] >= NONSTIFF_RESET:
                 ctrl[i_count] = 0.0
+
+
+ACCEPT, RETRY = 100, 101  # outcomes of control() besides a failure status
+
+
+@njit(cache=True)
+def control(e, h, h_min, ok, ctrl, params):
+    """Step-size control of an embedded pair from the scaled error norm e of a trial step h
+    (Hairer, Norsett, Wanner I, Sec. II.4, with the PI term of Gustafsson; params = (safe,
+    fac_min, fac_max, beta, expo1)). Returns (ACCEPT, h, h_new), (RETRY, h_retry, h_retry)
+    after a rejection, or a failure status: a non-finite e (f could not be evaluated, ok =
+    False, or overflowed) cuts h by 10 until h reaches 10 h_min. ctrl slots 0, 1, 3 are the
+    previous error, the just-rejected flag and the rejection count."""
+    safe, fac_min, fac_max, beta, expo1 = params
+    if not np.isfinite(e):
+        if h <= h_min * 10.0:
+            return (NONFINITE if ok else RHS_FAILED), h, h
+        ctrl[1] = 1.0
+        ctrl[3] += 1.0
+        return RETRY, h * 0.1, h * 0.1
+    fac11 = e**expo1
+    fac = fac11 / ctrl[0] ** beta
+    fac = max(1.0 / fac_max, min(1.0 / fac_min, fac / safe))
+    if e <= 1.0:
+        return ACCEPT, h, h / fac
+    ctrl[1] = 1.0
+    ctrl[3] += 1.0
+    h = h / min(1.0 / fac_min, fac11 / safe)
+    return RETRY, h, h

@@ -32,10 +32,11 @@ from scipy.integrate._ivp import dop853_coefficients as _co
 
 from . import explicit
 from .base import (
-    NONFINITE,
+    ACCEPT,
     OK,
-    RHS_FAILED,
+    RETRY,
     STEP_UNDERFLOW,
+    control,
     stiffness_test,
 )
 
@@ -105,6 +106,7 @@ _check_tableau()
 
 SAFE, FAC_MIN, FAC_MAX, BETA = 0.9, 0.333, 6.0, 0.0
 EXPO1 = 1.0 / 8.0 - BETA * 0.2
+CONTROLLER = (SAFE, FAC_MIN, FAC_MAX, BETA, EXPO1)
 STIFF_LIMIT = 6.1  # counts in base.stiffness_test
 
 # rows of the workspace: K1 = f(t, y) of the current state (FSAL); K2..K13 stages of the
@@ -299,22 +301,11 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
             ctrl[S_NEVAL] += 1.0
             if not (ok and _all_finite(ws[K13])):
                 e = np.inf
-        if not np.isfinite(e):  # a state where f fails or overflows: the step was too long
-            if h <= h_min * 10.0:
-                return (NONFINITE if ok else RHS_FAILED), h, h
-            h *= 0.1
-            ctrl[S_REJECTED] = 1.0
-            ctrl[S_NREJ] += 1.0
-            continue
-        fac11 = e**EXPO1
-        fac = fac11 / ctrl[S_FACOLD] ** BETA
-        fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac / SAFE))
-        h_new = h / fac
-        if e <= 1.0:
+        code, h, h_new = control(e, h, h_min, ok, ctrl, CONTROLLER)
+        if code == ACCEPT:
             break
-        h = h / min(1.0 / FAC_MIN, fac11 / SAFE)
-        ctrl[S_REJECTED] = 1.0
-        ctrl[S_NREJ] += 1.0
+        if code != RETRY:
+            return code, h, h
     _accept(ws, y, h, ctrl)
     ctrl[S_FACOLD] = max(e, 1e-4)
     if ctrl[S_REJECTED] > 0.0:

@@ -14,10 +14,11 @@ from numba import njit
 
 from . import explicit
 from .base import (
-    NONFINITE,
+    ACCEPT,
     OK,
-    RHS_FAILED,
+    RETRY,
     STEP_UNDERFLOW,
+    control,
     error_norm,
     stiffness_test,
 )
@@ -39,6 +40,7 @@ D6, D7 = -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0
 
 SAFE, FAC_MIN, FAC_MAX, BETA = 0.9, 0.2, 10.0, 0.04
 EXPO1 = 0.2 - BETA * 0.75
+CONTROLLER = (SAFE, FAC_MIN, FAC_MAX, BETA, EXPO1)
 STIFF_LIMIT = 3.25  # counts in base.stiffness_test
 
 # rows of the workspace
@@ -98,22 +100,11 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
             if not (np.isfinite(y1[i]) and np.isfinite(k7[i])):
                 finite = False
         e = error_norm(err, y, y1, rtol, atol) if finite else np.inf
-        if not np.isfinite(e):  # a state where f fails or overflows: the step was too long
-            if h <= h_min * 10.0:
-                return (NONFINITE if ok else RHS_FAILED), h, h
-            h *= 0.1
-            ctrl[S_REJECTED] = 1.0
-            ctrl[S_NREJ] += 1.0
-            continue
-        fac11 = e**EXPO1
-        fac = fac11 / ctrl[S_FACOLD] ** BETA
-        fac = max(1.0 / FAC_MAX, min(1.0 / FAC_MIN, fac / SAFE))
-        h_new = h / fac
-        if e <= 1.0:
+        code, h, h_new = control(e, h, h_min, ok, ctrl, CONTROLLER)
+        if code == ACCEPT:
             break
-        h = h / min(1.0 / FAC_MIN, fac11 / SAFE)
-        ctrl[S_REJECTED] = 1.0
-        ctrl[S_NREJ] += 1.0
+        if code != RETRY:
+            return code, h, h
 
     # accepted: stiffness test, dense output, advance (FSAL)
     stiffness_test(h, k7, k6, y1, ysti, ctrl, STIFF_LIMIT, S_IASTI)
