@@ -39,6 +39,16 @@ from .base import (
     control,
     stiffness_test,
 )
+from .explicit import (  # noqa: F401  (re-exported: the driver state of run_sections)
+    R_DE0,
+    R_H,
+    R_NEV,
+    R_RUNMIN,
+    R_STARTED,
+    R_STEPS,
+    R_T,
+    driver_state,
+)
 
 _USED = set()
 
@@ -498,8 +508,3 @@ solve, run_sections = explicit.make_drivers(
     step, prepare_dense, dense, dense_functional, locate_extremum, 8, (K1, Y1, K2),
     (S_NEVAL, S_NREJ, S_STIFF),
 )  # fmt: skip
-R_T, R_H, R_NEV, R_RUNMIN, R_DE0, R_STEPS, R_STARTED = (
-    explicit.R_T, explicit.R_H, explicit.R_NEV, explicit.R_RUNMIN, explicit.R_DE0,
-    explicit.R_STEPS, explicit.R_STARTED,
-)  # fmt: skip
-driver_state = explicit.driver_state
