@@ -19,11 +19,10 @@ for the implicit methods, kernels.rhs_jacobian):
   ours radau    hmspipe's implicit path (integrator='radau');
   ours auto     (case C only; in A and B it is 'ours dopri5') the default, which hands over
                 to the implicit path when the explicit method detects stiffness;
-  scipy RK45, DOP853, Radau, LSODA   a driver in this file (scipy_steady_state): scipy's
-                OdeSolver stepped one step at a time with hmspipe's settling rule
-                (sections.check_events on the maxima of the tip rotation, exactly as the
-                implicit path integrate/radau.py does it) and the final period resolved by
-                solve_ivp with the same method and tolerances; the figures are taken by the
+  scipy RK45, DOP853, Radau, LSODA   scipy's OdeSolver stepped one step at a time by the
+                driver of hmspipe's implicit path (integrate/radau.py, with method=...: the
+                same settling rule) and the final period resolved by solve_ivp with the same
+                method and tolerances (radau.sample); the figures are taken by the
                 same post-processing as hmspipe.steady (its _Observer and extrema helpers).
 Every run starts from the same 1 degree first-mode state and settles with the default
 SettleOptions (tol 1e-6). Its time-integration error is measured against the reference
@@ -84,7 +83,8 @@ import numpy as np  # noqa: E402
 
 from hmspipe import kernels, steady  # noqa: E402
 from hmspipe.galerkin import PipeModel, default_quadrature  # noqa: E402
-from hmspipe.integrate import sections  # noqa: E402
+from hmspipe.integrate import radau, sections  # noqa: E402
+from hmspipe.integrate.base import TIME_LIMIT  # noqa: E402
 from hmspipe.integrate.radau import KernelProblem  # noqa: E402
 from hmspipe.params import Field, Numerics, Pattern, Pipe  # noqa: E402
 from hmspipe.steady import SettleOptions, simulate  # noqa: E402
@@ -110,7 +110,6 @@ SCIPY = {
     "scipy Radau": "Radau",
     "scipy LSODA": "LSODA",
 }
-IMPLICIT = ("Radau", "BDF", "LSODA")
 EXPLICIT = ("ours dopri5", "ours dop853", "scipy RK45", "scipy DOP853")
 
 
@@ -209,85 +208,35 @@ def _model(case: Case) -> PipeModel:
     return m
 
 
-def _settle_scipy(problem, method, y0, phi_tip, rtol, atol, opts, t_max, deadline):
-    """Step scipy's `method` from y0 until hmspipe's settling rule is met.
+_SCIPY_STATUS = {
+    sections.PERIODIC: "periodic",
+    sections.DECAYED: "decayed",
+    sections.TIME_UP: "not_settled",
+    TIME_LIMIT: "capped",
+}
 
-    The bookkeeping is that of hmspipe.integrate.radau._run_sections: a maximum of the tip
-    rotation e = phi_tip . p is where de/dt = phi_tip . p' changes sign from + to -, located
-    by brentq on the solver's dense output; the minimum since the previous maximum is kept
-    from the located minima and the step ends; sections.check_events decides. The rest test
-    |f| < still_tol (1 + |y|) uses the solver's own f(t, y) where it keeps one (RK45, DOP853,
-    Radau) and an extra evaluation every 64 steps for LSODA, which keeps none.
+
+def _settle_scipy(problem, method, y0, phi_tip, rtol, atol, opts, t_max, deadline):
+    """Step scipy's `method` from y0 until hmspipe's settling rule is met: the driver of
+    hmspipe's implicit path (integrate.radau.run_sections) with another scipy method. A
+    maximum of the tip rotation e = phi_tip . p is where de/dt changes sign from + to -,
+    located by brentq on the solver's dense output; sections.check_events decides. de/dt and
+    the rest test use the solver's own f(t, y) where it keeps one (RK45, DOP853, Radau) and an
+    extra evaluation per step for LSODA, which keeps none.
     Returns (status, steps, out, y_sec) with out = [m, period, change, change before, t_sec].
     """
-    from scipy import integrate
-    from scipy.optimize import brentq
-
     n = phi_tip.size
-    kw = {"jac": problem.jac} if method in IMPLICIT else {}
-    solver = getattr(integrate, method)(problem.f, 0.0, y0, t_max, rtol=rtol, atol=atol, **kw)
-    ev = np.zeros((4096, 3))
+    c = np.concatenate([phi_tip, np.zeros(n)])
     out = np.zeros(5)
-    nev = 0
-    steps = 0
-    de0 = float(phi_tip @ y0[n:])
-    run_min = math.inf
-    while True:
-        if time.perf_counter() > deadline:
-            return "capped", steps, out, None
-        if solver.status == "finished":
-            return "not_settled", steps, out, None
-        solver.step()
-        if solver.status == "failed":
-            return "failed", steps, out, None
-        steps += 1
-        y1 = solver.y
-        if not np.all(np.isfinite(y1)):
-            return "failed", steps, out, None
-        de1 = float(phi_tip @ y1[n:])
-        e1 = float(phi_tip @ y1[:n])
-        if (de0 < 0.0 <= de1) or (de0 > 0.0 >= de1):
-            sol = solver.dense_output()
-
-            def slope(t, sol=sol):
-                return float(phi_tip @ sol(t)[n:])
-
-            t_a, t_b = solver.t_old, solver.t
-            try:
-                te = brentq(slope, t_a, t_b, xtol=1e-13 * max(1.0, abs(t_b)))
-            except ValueError:
-                te = t_b
-            ye = sol(te)
-            ve = float(phi_tip @ ye[:n])
-            if de0 < 0.0:
-                run_min = min(run_min, ve)
-            else:
-                if nev == ev.shape[0]:
-                    half = nev // 2
-                    ev[: nev - half] = ev[half:nev]
-                    nev -= half
-                ev[nev] = (te, ve, min(run_min, ve))
-                nev += 1
-                run_min = e1
-                st = sections.check_events(ev, nev, opts.tol, opts.min_cycles, opts.decay_amp, out)
-                if st == sections.PERIODIC:
-                    out[4] = te
-                    return "periodic", steps, out, ye
-                if st == sections.DECAYED:
-                    return "decayed", steps, out, None
-        run_min = min(run_min, e1)
-        de0 = de1
-        f1 = getattr(solver, "f", None)
-        if f1 is None and steps % 64 == 0:
-            f1 = problem.f(solver.t, y1)
-        if f1 is not None and np.max(np.abs(f1)) < opts.still_tol * (1.0 + np.max(np.abs(y1))):
-            return "decayed", steps, out, None
+    code, _, _, _, y_sec, steps = radau.run_sections(
+        problem, 0.0, y0, c, np.zeros((4096, 3)), 0, t_max, rtol, atol, opts.tol,
+        opts.min_cycles, opts.decay_amp, opts.still_tol, deadline, out, method=method,
+    )  # fmt: skip
+    return _SCIPY_STATUS.get(code, "failed"), steps, out, y_sec
 
 
 def scipy_steady_state(case, method, rtol, atol, *, settle=None, cap=300.0, t_max=T_MAX):
     """The steady state of a case by scipy's `method` on hmspipe's numba right-hand side."""
-    from scipy.integrate import solve_ivp
-
     opts = settle or SettleOptions()
     t0 = time.perf_counter()
     model = _model(case)
@@ -303,21 +252,12 @@ def scipy_steady_state(case, method, rtol, atol, *, settle=None, cap=300.0, t_ma
         return _record(status, time.perf_counter() - t0, problem.nfev, steps)
     T, t_sec = float(out[1]), float(out[4])
     times = t_sec + T * np.linspace(0.0, 1.0, opts.n_phase + 1)
-    kw = {"jac": problem.jac} if method in IMPLICIT else {}
-    sol = solve_ivp(
-        problem.f,
-        (times[0], times[-1]),
-        y_sec,
-        method=method,
-        t_eval=times,
-        rtol=rtol,
-        atol=atol,
-        **kw,
-    )
-    if sol.status != 0 or sol.y.shape[1] != times.size:
-        return _record("failed", time.perf_counter() - t0, problem.nfev, steps, note=sol.message)
+    Y = radau.sample(problem, y_sec, times, rtol, atol, method=method)
+    if Y is None:
+        return _record("failed", time.perf_counter() - t0, problem.nfev, steps,
+                       note="could not resolve the final period")  # fmt: skip
     obs = steady._Observer.of(model)
-    Yp = sol.y.T[:-1]
+    Yp = Y[:-1]
     th = obs.tip(Yp)[0]
     thx, _ = steady._periodic_extrema(th)
     smax, _ = steady._stress_extrema(obs.stress(Yp), full=False)
@@ -327,7 +267,7 @@ def scipy_steady_state(case, method, rtol, atol, *, settle=None, cap=300.0, t_ma
         "sigma_max": steady._refined_peak(obs.s, smax),
     }
     note = f"multiplicity {int(out[0])}" if out[0] > 1 else ""
-    return _record("periodic", time.perf_counter() - t0, problem.nfev, steps + sol.nfev, figs, note)
+    return _record("periodic", time.perf_counter() - t0, problem.nfev, steps, figs, note)
 
 
 def steady_state(case, integrator, rtol, atol, cap):

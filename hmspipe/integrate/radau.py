@@ -2,7 +2,9 @@
 
 Used for stiff cases (many modes with strong Kelvin-Voigt damping, where the explicit method's
 stability bound and not its accuracy would set the step). The same Poincare-section rule as
-the explicit path (sections.check_events) decides when a cycle has settled.
+the explicit path (sections.check_events) decides when a cycle has settled. The drivers take
+any of scipy's OdeSolver methods by name (`method`, Radau by default), so that benchmarks can
+run scipy's other methods under exactly the same rule.
 """
 
 from __future__ import annotations
@@ -10,11 +12,14 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.integrate import Radau, solve_ivp
+from scipy import integrate
+from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from . import sections
 from .base import NONFINITE, OK, STEP_UNDERFLOW, TIME_LIMIT
+
+IMPLICIT = ("Radau", "BDF", "LSODA")  # scipy methods that take the Jacobian
 
 
 class KernelProblem:
@@ -59,16 +64,24 @@ def run_sections(
     still_tol,
     wall_deadline,
     out,
+    method="Radau",
 ):
-    """Radau counterpart of dopri5.run_sections; returns (status, t, y, nev, y_sec, steps)."""
+    """Counterpart of the explicit run_sections for a scipy method (Radau by default);
+    returns (status, t, y, nev, y_sec, steps)."""
     with _one_blas_thread():
         return _run_sections(problem, t0, y0, c, ev, nev, t_max, rtol, atol, tol, min_cycles,
-                             decay_amp, still_tol, wall_deadline, out)  # fmt: skip
+                             decay_amp, still_tol, wall_deadline, out, method)  # fmt: skip
+
+
+def _jacobian(problem, method) -> dict:
+    return {"jac": problem.jac} if method in IMPLICIT else {}
 
 
 def _run_sections(problem, t0, y0, c, ev, nev, t_max, rtol, atol, tol, min_cycles, decay_amp,
-                  still_tol, wall_deadline, out):  # fmt: skip
-    solver = Radau(problem.f, t0, y0, t_max, rtol=rtol, atol=atol, jac=problem.jac)
+                  still_tol, wall_deadline, out, method):  # fmt: skip
+    solver = getattr(integrate, method)(
+        problem.f, t0, y0, t_max, rtol=rtol, atol=atol, **_jacobian(problem, method)
+    )
     steps = 0
     de0 = float(c @ problem.f(t0, y0))
     run_min = np.inf
@@ -86,7 +99,9 @@ def _run_sections(problem, t0, y0, c, ev, nev, t_max, rtol, atol, tol, min_cycle
         y1 = solver.y
         if not np.all(np.isfinite(y1)):
             return NONFINITE, solver.t, y1, nev, None, steps
-        f1 = problem.f(solver.t, y1)
+        f1 = getattr(solver, "f", None)  # f(t, y) at the step end, where the solver keeps it
+        if f1 is None:
+            f1 = problem.f(solver.t, y1)
         de1 = float(c @ f1)
         e1 = float(c @ y1)
         t_a, t_b = solver.t_old, solver.t
@@ -125,18 +140,18 @@ def _run_sections(problem, t0, y0, c, ev, nev, t_max, rtol, atol, tol, min_cycle
     return OK, solver.t, solver.y, nev, y_sec, steps
 
 
-def sample(problem, y0, times, rtol, atol):
-    """States at the given times (first = start) by Radau with continuous output."""
+def sample(problem, y0, times, rtol, atol, method="Radau"):
+    """States at the given times (first = start) by a scipy method with continuous output."""
     with _one_blas_thread():
         sol = solve_ivp(
             problem.f,
             (times[0], times[-1]),
             y0,
-            method="Radau",
+            method=method,
             t_eval=times,
             rtol=rtol,
             atol=atol,
-            jac=problem.jac,
+            **_jacobian(problem, method),
         )
     if sol.status != 0 or sol.y.shape[1] != times.size:
         return None
