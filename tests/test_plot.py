@@ -15,6 +15,7 @@ from matplotlib.colors import to_rgba
 
 from hmspipe import plot
 from hmspipe.errors import StoreError
+from hmspipe.steady import EXTREMA
 from hmspipe.store import labelled, write_dataset
 
 U = np.arange(8.0, 15.0)  # 8 .. 14
@@ -36,20 +37,7 @@ def sweep_dataset(partial: bool = False) -> xr.Dataset:
     s = np.linspace(0.0, 1.0, N_S)
     shp = (U.size, P.size, N.size)
     status = np.full(shp, "", dtype=object)
-    scal = {
-        k: np.full(shp, np.nan)
-        for k in (
-            "theta_tip_max_deg",
-            "theta_tip_min_deg",
-            "eta_tip_max",
-            "eta_tip_min",
-            "zeta_tip_max",
-            "zeta_tip_min",
-            "sigma_max",
-            "sigma_min",
-            "period",
-        )
-    }
+    scal = {k: np.full(shp, np.nan) for k in (*EXTREMA, "period")}
     ser = {k: np.full((*shp, N_PHASE), np.nan) for k in ("theta_tip_deg", "eta_tip", "zeta_tip")}
     fld = {k: np.full((*shp, N_PHASE, N_S), np.nan) for k in ("shape_x", "shape_y", "sigma")}
     w = 2 * np.pi * phase
