@@ -40,10 +40,12 @@ def test_mass_matrix_and_force_converge_to_round_off(modes, pattern):
         assert np.max(np.abs(f - ff)) <= 1e-10 * np.max(np.abs(ff))
 
 
-def test_kernel_matches_the_numpy_forms():
+@pytest.mark.parametrize("points", [None, 160])
+def test_kernel_matches_the_numpy_forms(points):
     """The numba kernel's acceleration equals M^-1 (-(q + g + D p' + K p + f)) assembled in numpy
-    from MODEL.md's formulas on the same grid."""
-    m = PipeModel(Pipe(), Field(P=40.0), Pattern(5.0), Numerics(modes=5))
+    from MODEL.md's formulas on the same grid: the default one-panel grid (dense cumulative
+    product) and a 10-panel grid past FULL_CUMULATIVE_MAX (panel-by-panel integration)."""
+    m = PipeModel(Pipe(), Field(P=40.0), Pattern(5.0), Numerics(modes=5, quadrature=points))
     U = 11.0
     rng = np.random.default_rng(3)
     p = shape_with_tip_rotation(m, 75.0)
