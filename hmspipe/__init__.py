@@ -8,20 +8,23 @@ magnetizations". Every layer is usable without the CLI.
 __version__ = "0.1.0"
 
 from .errors import HmspipeError, ParameterError, StoreError  # noqa: E402
-from .params import Field, Numerics, Pattern, Pipe  # noqa: E402
+from .params import Field, Numerics, Pattern, Pipe, SettleOptions  # noqa: E402
 from .stability import (  # noqa: E402
     LinearStability,
     StabilityResult,
     critical_flow_velocity,
-    eigenvalue_loci,
-    stability_map,
 )
 
-_LAZY = {"simulate": "steady", "SteadyState": "steady", "SettleOptions": "steady"}
+_LAZY = {
+    "simulate": "steady",
+    "SteadyState": "steady",
+    "stability_map": "store",
+    "eigenvalue_loci": "store",
+}
 
 
 def __getattr__(name):
-    """simulate and its result types load numba only when first used."""
+    """simulate loads numba, and the maps xarray, only when first used."""
     if name in _LAZY:
         import importlib
 

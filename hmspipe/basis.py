@@ -17,7 +17,8 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import legendre
-from scipy.optimize import brentq
+
+from .scipy_core import brentq
 
 PAPER_ROOTS = (1.8751, 4.6941, 7.8547)
 

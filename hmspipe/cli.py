@@ -1,7 +1,11 @@
 """The `hmspipe` command: a thin click layer over the library (no physics here).
 
-Errors the library raises on purpose (HmspipeError) become one-line messages and exit codes
-in one place, `main()`; anything else is a bug and keeps its traceback.
+Every command builds a scene (hmspipe.config) whose defaults come from hmspipe.schema and
+whose values the flags override, and runs it through the one case pipeline
+(hmspipe.runner): `simulate` is a scene of one case, `stability` a scene without U, `sweep`
+a scene from a YAML file. Errors the library raises on purpose (HmspipeError) become
+one-line messages and exit codes in one place, `main()`; anything else is a bug and keeps its
+traceback.
 """
 
 from __future__ import annotations
@@ -12,115 +16,85 @@ import os
 import sys
 
 import click
-import numpy as np
 
-from .errors import HmspipeError, ParameterError
+from . import schema
+from .config import ConfigError, axis_values, scene_from_flags
+from .errors import HmspipeError
+from .plot import KINDS
 
-PIPE_FLAGS = ("beta", "gamma", "alpha", "phi0", "P", "n", "modes")
+PIPE_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", "pattern.n",
+             "numerics.modes", "numerics.roots", "numerics.basis")  # fmt: skip
+SIMULATE_KEYS = ("field.angle_deg", "numerics.rtol", "numerics.atol", "numerics.t_max",
+                 "numerics.quadrature", "numerics.integrator", "settle.wall_limit",
+                 "numerics.truncation", "numerics.target")  # fmt: skip
 
 
-def parse_axis(text: str, name: str, integer: bool = False) -> list[float]:
-    """'0.142' -> [0.142]; 'a:b:count' -> count values from a to b inclusive; 'a,b,c' -> list.
+def _dest(key: str) -> str:
+    return key.replace(".", "__")
 
-    For n, 'uniform' (or 'inf') stands for uniform magnetization (n = inf).
-    """
-    text = str(text).strip()
 
-    def number(tok: str) -> float:
-        tok = tok.strip()
-        if name == "n" and tok.lower() in ("uniform", "inf"):
-            return math.inf
+def _option(p: schema.Param, ranged: bool, default=None):
+    """A click option for a schema parameter: its flag, help and default shown from the schema
+    (the value stays None unless given, so the scene's own default applies)."""
+    shown = p.default
+    kw = {"help": p.help + (" (a range start:stop:count or a list a,b,c)" if ranged else ""),
+          "show_default": str(shown) if shown is not None else False}  # fmt: skip
+    if p.kind == schema.BOOL:
+        return click.option(p.flag, _dest(p.key), default=default, **kw)
+    if p.kind == schema.CHOICE:
+        return click.option(p.flag, _dest(p.key), type=click.Choice(p.choices), **kw)
+    return click.option(p.flag, _dest(p.key), default=None, **kw)
+
+
+def _schema_options(keys, ranged: bool):
+    def wrap(f):
+        for key in reversed(keys):
+            p = schema.FLOW if key == "U" else schema.BY_KEY[key]
+            f = _option(p, ranged and p.axis)(f)
+        return f
+
+    return wrap
+
+
+def _values(kwargs: dict, keys) -> dict:
+    """The flags given (key -> raw text), the others left to the scene's defaults."""
+    return {k: kwargs.pop(_dest(k)) for k in keys if kwargs.get(_dest(k)) is not None}
+
+
+def _flag(key: str) -> str:
+    p = schema.FLOW if key == "U" else schema.BY_KEY[key]
+    return p.flag.split("/", 1)[0]
+
+
+def _split(given: dict, one_value: bool):
+    """Flags -> (section values, sweep axes): a flag with several values is an axis."""
+    sections, sweep = {}, {}
+    for key, raw in given.items():
+        p = schema.FLOW if key == "U" else schema.BY_KEY[key]
+        if not p.axis:
+            sections[key] = raw
+            continue
         try:
-            v = float(tok)
-        except ValueError:
-            raise click.BadParameter(f"{tok!r} is not a number", param_hint=f"--{name}") from None
-        if math.isnan(v):
-            raise click.BadParameter("NaN is not allowed", param_hint=f"--{name}")
-        if integer and not v.is_integer():
-            raise click.BadParameter(f"{tok!r} is not an integer", param_hint=f"--{name}")
-        return v
-
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise click.BadParameter(
-                f"{text!r}: a range is start:stop:count", param_hint=f"--{name}"
-            )
-        a, b = number(parts[0]), number(parts[1])
-        try:
-            count = int(parts[2])
-        except ValueError:
-            count = 0
-        if count < 1 or str(count) != parts[2].strip():
-            raise click.BadParameter(
-                f"{text!r}: count must be a whole number >= 1", param_hint=f"--{name}"
-            )
-        if not (math.isfinite(a) and math.isfinite(b)):
-            raise click.BadParameter(f"{text!r}: range ends must be finite", param_hint=f"--{name}")
-        values = list(np.linspace(a, b, count))
-    else:
-        values = [number(t) for t in text.split(",") if t.strip()]
-    if not values:
-        raise click.BadParameter("no value given", param_hint=f"--{name}")
-    if integer:
-        values = [int(v) for v in values]
-    return values
+            values = axis_values(raw, p.name)
+        except ValueError as exc:
+            raise ConfigError(f"{_flag(key)}: {exc}") from None
+        if len(values) > 1 and one_value:
+            raise ConfigError(f"{_flag(key)}: one value only (use 'hmspipe sweep' for ranges)")
+        if len(values) > 1 or key == "U":
+            sweep[p.name] = [schema.UNIFORM if v == math.inf else v for v in values]
+        else:
+            sections[key] = values[0]
+    return sections, sweep
 
 
-def _pipe_options(f):
-    opts = [
-        click.option("--beta", default="0.142", show_default=True, help="fluid mass ratio (0, 1)"),
-        click.option("--gamma", default="18.9", show_default=True, help="gravity parameter >= 0"),
-        click.option(
-            "--alpha", default="0.0018", show_default=True, help="Kelvin-Voigt damping >= 0"
-        ),
-        click.option(
-            "--phi0", default="0.2", show_default=True, help="volume fraction at the clamp"
-        ),
-        click.option("--P", "P", default="0", show_default=True, help="magnetic parameter"),
-        click.option(
-            "--n", default="uniform", show_default=True, help="pattern 1 - s^n, or 'uniform'"
-        ),
-        click.option("--modes", default="4", show_default=True, help="Galerkin modes N"),
-        click.option(
-            "--roots",
-            type=click.Choice(["exact", "paper"]),
-            default="exact",
-            show_default=True,
-            help="cantilever roots: exact, or rounded as in Eq. (20)",
-        ),
-        click.option(
-            "--basis",
-            type=click.Choice(["cantilever", "legendre"]),
-            default="cantilever",
-            show_default=True,
-            help="trial functions: the paper's Eq. (19), or Legendre (converges for every case)",
-        ),
-    ]
-    for opt in reversed(opts):
-        f = opt(f)
-    return f
-
-
-def _build(values: dict, roots: str):
-    """Parameter objects for one case; a ParameterError names the flag."""
-    from .params import Field, Numerics, Pattern, Pipe
-
+def _number(raw, flag: str, ok, allowed: str) -> float:
     try:
-        pipe = Pipe(
-            beta=values["beta"], gamma=values["gamma"], alpha=values["alpha"], phi0=values["phi0"]
-        )
-        field = Field(P=values["P"])
-        pattern = Pattern(values["n"])
-        numerics = Numerics(
-            modes=int(values["modes"]), roots=roots, basis=values.get("basis", "cantilever")
-        )
-        pattern.check_against(pipe)
-    except ParameterError as exc:
-        raise click.BadParameter(
-            f"{exc.value!r}: allowed {exc.allowed}", param_hint=f"--{exc.name}"
-        ) from None
-    return pipe, field, pattern, numerics
+        v = float(raw)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{flag}: {raw!r} is not a number") from None
+    if not (math.isfinite(v) and ok(v)):
+        raise ConfigError(f"{flag}: {raw!r} is out of range: {allowed}")
+    return v
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -130,9 +104,9 @@ def cli():
 
 
 @cli.command()
-@_pipe_options
-@click.option("--U-max", "U_max", type=float, default=30.0, show_default=True, help="scan limit")
-@click.option("--dU", "dU", type=float, default=0.05, show_default=True, help="scan step in U")
+@_schema_options(PIPE_KEYS, ranged=True)
+@click.option("--U-max", "U_max", default=None, help="scan limit", show_default="30.0")
+@click.option("--dU", "dU", default=None, help="scan step in U", show_default="0.05")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("--argand", is_flag=True, help="eigenvalue loci against U instead of U_cr")
 @click.option("--U-range", "U_range", default=None, help="U values for --argand, start:stop:count")
@@ -142,65 +116,50 @@ def cli():
     help="modal-truncation estimate |U_cr(2N) - U_cr(N)| (default: on for one case)",
 )
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write an HDF5 store")
-def stability(
-    beta, gamma, alpha, phi0, P, n, modes, roots, basis, U_max, dU, as_json, argand, U_range,
-    truncation, output,
-):  # fmt: skip
+def stability(U_max, dU, as_json, argand, U_range, truncation, output, **kwargs):
     """Linear stability about the hanging state: U_cr, flutter frequency, branch (Eqs. 23-27).
 
     Any of --beta --gamma --alpha --phi0 --P --n --modes may be a range start:stop:count or a
     list a,b,c; then a map over all such axes is computed (-o writes it).
     """
-    from . import stability as st
-    from .store import write_dataset
+    from . import runner
 
-    if not (math.isfinite(U_max) and U_max > 0):
-        raise click.BadParameter(f"{U_max}: must be > 0", param_hint="--U-max")
-    if not (math.isfinite(dU) and 0 < dU <= U_max):
-        raise click.BadParameter(f"{dU}: must be in (0, U-max]", param_hint="--dU")
-    raw = {"beta": beta, "gamma": gamma, "alpha": alpha, "phi0": phi0, "P": P, "n": n}
-    raw["modes"] = modes
-    axes = {k: parse_axis(v, k, integer=(k == "modes")) for k, v in raw.items()}
-    for k, vals in axes.items():  # validate every value before any work
-        for v in vals:
-            _build({kk: (v if kk == k else axes[kk][0]) for kk in axes} | {"basis": basis}, roots)
-    ranged = {k: v for k, v in axes.items() if len(v) > 1}
-    first = {k: v[0] for k, v in axes.items()} | {"basis": basis}
-    pipe, field, pattern, numerics = _build(first, roots)
-
+    sections, sweep = _split(_values(kwargs, PIPE_KEYS), one_value=False)
+    u_max = _number(U_max if U_max is not None else 30.0, "--U-max", lambda v: v > 0, "> 0")
+    du = _number(dU if dU is not None else 0.05, "--dU", lambda v: 0 < v <= u_max,
+                 "0 < dU <= U-max")  # fmt: skip
+    single = not sweep
+    sections["numerics.truncation"] = single if truncation is None else truncation
+    scene = scene_from_flags(sections, sweep, ["linear_ucr"])
+    scene.config["linear"] = {"U_max": u_max, "dU": du}
+    if output:
+        _check_writable(output)
     if argand:
-        if ranged:
+        if not single:
             raise click.UsageError("--argand takes a single case (no ranges)")
-        Us = parse_axis(U_range or f"0:{U_max}:301", "U-range")
-        ds = st.eigenvalue_loci(Us, pipe, field, pattern, numerics)
-        if output:
-            write_dataset(ds, output)
-        if as_json:
-            click.echo(_strict_json(ds.to_dict(data="list")))
-        elif not output or sys.stdout.isatty():
-            _print_loci(ds)
-        if output:
-            click.echo(f"wrote {output}", err=as_json)
+        _argand(scene, U_range, u_max, as_json, output)
         return
-
-    if not ranged:
-        result = st.LinearStability(pipe, field, pattern, numerics).critical_flow_velocity(
-            U_max=U_max, dU=dU, truncation=truncation is not False
-        )
+    if single:
+        (case,) = runner.cases(scene)
+        result = runner.linear_result(scene.config, case.values)
         if as_json:
             click.echo(json.dumps(result.to_dict()))
         else:
-            click.echo(_describe(pipe, field, pattern, numerics))
+            click.echo(_describe(scene.config))
             click.echo(result.summary())
         if output:
-            ds = st.stability_map({}, pipe, field, pattern, numerics, U_max=U_max, dU=dU,
-                                  truncation=truncation is not False)  # fmt: skip
-            write_dataset(ds, output)
+            from .store import Table, write_dataset
+
+            table = Table(scene)
+            table.add(runner.linear_record(case.flat, result))
+            write_dataset(table.dataset(), output)
             click.echo(f"wrote {output}", err=as_json)
         return
+    from .store import Table, write_dataset
 
-    ds = st.stability_map(ranged, pipe, field, pattern, numerics, U_max=U_max, dU=dU,
-                          truncation=bool(truncation))  # fmt: skip
+    table = Table(scene)
+    runner.run(scene, table, quiet=True)
+    ds = table.dataset()
     if output:
         write_dataset(ds, output)
     if as_json:
@@ -211,53 +170,28 @@ def stability(
         click.echo(f"wrote {output}", err=as_json)
 
 
+def _argand(scene, U_range, u_max, as_json, output):
+    from .config import case_objects
+    from .store import eigenvalue_loci, write_dataset
+
+    try:
+        Us = axis_values(U_range or f"0:{u_max}:301", "U")
+    except ValueError as exc:
+        raise ConfigError(f"--U-range: {exc}") from None
+    pipe, field, pattern, numerics, _ = case_objects(scene.config, {})
+    ds = eigenvalue_loci(Us, pipe, field, pattern, numerics)
+    if output:
+        write_dataset(ds, output)
+    if as_json:
+        click.echo(_strict_json(ds.to_dict(data="list")))
+    elif not output or sys.stdout.isatty():
+        _print_loci(ds)
+    if output:
+        click.echo(f"wrote {output}", err=as_json)
+
+
 @cli.command()
-@_pipe_options
-@click.option("--U", "U", required=True, help="flow velocity U >= 0")
-@click.option(
-    "--angle-deg",
-    type=float,
-    default=0.0,
-    show_default=True,
-    help="field inclination from the X-axis, degrees (Sec. 4)",
-)
-@click.option("--rtol", type=float, default=1e-8, show_default=True, help="relative tolerance")
-@click.option("--atol", type=float, default=1e-10, show_default=True, help="absolute tolerance")
-@click.option(
-    "--t-max",
-    "t_max",
-    type=float,
-    default=2000.0,
-    show_default=True,
-    help="longest dimensionless time to wait for settling",
-)
-@click.option("--quadrature", type=int, default=None, help="grid points along s (default from N)")
-@click.option(
-    "--integrator",
-    type=click.Choice(["auto", "dopri5", "dop853", "radau"]),
-    default="auto",
-    show_default=True,
-    help="auto: DOP853 (DOPRI5 above rtol 1e-7), Radau once stiffness is detected",
-)
-@click.option(
-    "--wall-limit",
-    type=float,
-    default=300.0,
-    show_default=True,
-    help="seconds before the case is recorded as failed",
-)
-@click.option(
-    "--truncation/--no-truncation",
-    default=True,
-    show_default=True,
-    help="also run N + 2 modes: the modal truncation estimate of the figures",
-)
-@click.option(
-    "--target",
-    type=float,
-    default=None,
-    help="raise N by 2 until the truncation estimate is below this (relative)",
-)
+@_schema_options(PIPE_KEYS + ("U",) + SIMULATE_KEYS, ranged=False)
 @click.option("--json", "as_json", is_flag=True, help="print the figures as one JSON object")
 @click.option(
     "-o",
@@ -265,63 +199,54 @@ def stability(
     type=click.Path(dir_okay=False),
     help="write traces, shapes, stress field and envelope to an HDF5 store",
 )
-def simulate(beta, gamma, alpha, phi0, P, n, modes, roots, basis, U, angle_deg, rtol, atol, t_max,
-             quadrature, integrator, wall_limit, truncation, target, as_json,
-             output):  # fmt: skip
+def simulate(as_json, output, **kwargs):
     """One case: integrate to the steady state and print its figures (Sec. 5)."""
-    from dataclasses import replace
+    from . import runner
 
-    from .errors import ParameterError
-    from .params import Field, Numerics, as_dict
-    from .steady import OUTPUTS, SettleOptions
-    from .steady import simulate as run
-    from .store import case_dataset, write_dataset
-
-    raw = {"beta": beta, "gamma": gamma, "alpha": alpha, "phi0": phi0, "P": P, "n": n}
-    raw["modes"] = modes
-    values = {}
-    for k, v in raw.items():
-        vals = parse_axis(v, k, integer=(k == "modes"))
-        if len(vals) != 1:
-            raise click.BadParameter("one value only (use 'hmspipe sweep' for ranges)",
-                                     param_hint=f"--{k}")  # fmt: skip
-        values[k] = vals[0]
-    (U_value,) = parse_axis(U, "U")
-    if U_value < 0 or not math.isfinite(U_value):
-        raise click.BadParameter(f"{U_value}: allowed U >= 0", param_hint="--U")
-    pipe, field, pattern, numerics = _build(values | {"basis": basis}, roots)
-    try:
-        field = Field(P=field.P, angle=math.radians(angle_deg))
-        numerics = Numerics(modes=numerics.modes, roots=roots, quadrature=quadrature, rtol=rtol,
-                            atol=atol, t_max=t_max, integrator=integrator,
-                            basis=basis)  # fmt: skip
-        settle = replace(SettleOptions(), wall_limit=wall_limit)
-        if not (math.isfinite(wall_limit) and wall_limit > 0):
-            raise ParameterError("wall_limit", wall_limit, "wall_limit > 0 seconds")
-    except ParameterError as exc:
-        flag = {"angle": "angle-deg", "t_max": "t-max", "wall_limit": "wall-limit"}
-        if exc.name == "angle":
-            exc.value, exc.allowed = angle_deg, "-180 <= angle-deg <= 180 (degrees)"
-        raise click.BadParameter(
-            f"{exc.value!r}: allowed {exc.allowed}", param_hint=f"--{flag.get(exc.name, exc.name)}"
-        ) from None
-    if target is not None and not (math.isfinite(target) and 0 < target < 1):
-        raise click.BadParameter(f"{target}: allowed 0 < target < 1", param_hint="--target")
-    outputs = OUTPUTS if output else ()
-    res = run(pipe, field, pattern, numerics, U=U_value, outputs=outputs, settle=settle,
-              truncation=truncation, target=target)  # fmt: skip
-    inputs = as_dict(pipe, field, pattern, numerics) | {"U": U_value}
+    given = _values(kwargs, PIPE_KEYS + ("U",) + SIMULATE_KEYS)
+    if "U" not in given:
+        raise click.UsageError("Missing option '--U'.")
+    sections, sweep = _split(given, one_value=True)
+    outputs = schema.SERIES_GROUPS if output else ()
+    scene = scene_from_flags(sections, sweep, outputs)
     if output:
+        _check_writable(output)
+    (case,) = runner.cases(scene)
+    res = runner.steady_result(scene.config, case.values, outputs,
+                               initial=runner.initial_state(scene.config))  # fmt: skip
+    if output:
+        from .store import case_dataset, case_inputs, write_dataset
+
+        inputs = case_inputs(scene.config, case.values) | {"modes": res.modes}
         write_dataset(case_dataset(res, inputs), output)
     if as_json:
         click.echo(json.dumps(res.summary()))
     else:
-        click.echo(_describe(pipe, field, pattern, numerics) + f", U {U_value:g}")
+        click.echo(_describe(scene.config, modes=res.modes) + f", U {case.values['U']:g}")
         click.echo(_describe_steady(res))
     if output:
         click.echo(f"wrote {output}", err=as_json)
     if res.status == "failed":
         raise SystemExit(3)
+
+
+def _check_writable(path) -> None:
+    """Refuse an output that cannot be written before anything is computed."""
+    from pathlib import Path
+
+    from .errors import StoreError
+
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise StoreError(f"{path}: is a folder")
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise StoreError(f"{path}: cannot write there ({probe} is not a writable folder)")
+    if target.exists() and not os.access(target, os.W_OK):
+        raise StoreError(f"{path}: the file is not writable")
 
 
 @cli.command()
@@ -354,7 +279,7 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet):  
     from pathlib import Path
 
     from .config import load_scene
-    from .sweep import run_sweep
+    from .store import run_sweep
 
     sc = load_scene(scene, list(overrides))
     if workers is None:
@@ -410,6 +335,8 @@ def _describe_steady(res) -> str:
             f"  modal truncation       {res.truncation_error:.2e} (figures, N = {res.modes} "
             f"vs {res.modes + 2})"
         )
+    if res.error_estimate is not None:
+        lines.append(f"  error estimate         {res.error_estimate:.2e} (relative)")
     err = res.settle_error if res.settle_error is not None else float("nan")
     lines.append(
         f"  {res.integrator}: {res.steps} steps ({res.rejected} rejected), tau = {res.t_end:.4g}, "
@@ -420,6 +347,7 @@ def _describe_steady(res) -> str:
 
 def _strict_json(obj) -> str:
     """JSON (RFC 8259) of nested data: NaN and +-inf become null (n = inf is 'uniform')."""
+    import numpy as np
 
     def clean(v):
         if isinstance(v, dict):
@@ -435,11 +363,14 @@ def _strict_json(obj) -> str:
     return json.dumps(clean(obj), default=str, allow_nan=False)
 
 
-def _describe(pipe, field, pattern, numerics) -> str:
+def _describe(config: dict, modes: int | None = None) -> str:
+    p, f, num = config["pipe"], config["field"], config["numerics"]
+    n = config["pattern"]["n"]
+    lam = "uniform" if n == schema.UNIFORM else f"1 - s^{float(n):g}"
     return (
-        f"beta {pipe.beta:g}, gamma {pipe.gamma:g}, alpha {pipe.alpha:g}, phi0 {pipe.phi0:g}, "
-        f"P {field.P:g}, lam = {pattern.label}, N = {numerics.modes} "
-        f"({numerics.basis}, {numerics.roots} roots)"
+        f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 {p['phi0']:g}, "
+        f"P {f['P']:g}, lam = {lam}, N = {modes or num['modes']} "
+        f"({num['basis']}, {num['roots']} roots)"
     )
 
 
@@ -453,6 +384,8 @@ def _print_map(ds) -> None:
 
 
 def _print_loci(ds) -> None:
+    import numpy as np
+
     U = ds.U.values
     pick = np.unique(np.linspace(0, U.size - 1, min(U.size, 11)).astype(int))
     modes = ds.mode.values[: min(4, ds.mode.size)]
@@ -465,9 +398,48 @@ def _print_loci(ds) -> None:
         click.echo(f"{U[i]:8.3f}  " + "  ".join(f"{c:>22}" for c in cells))
 
 
-from . import plot as _plot  # noqa: E402  (the plot command lives beside its library)
+@cli.command("plot")
+@click.argument("store", type=click.Path(dir_okay=False))
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="figure file, .png .pdf or .svg [default: STORE with suffix .png]; with several "
+    "kinds, one file per kind: OUTPUT's stem + _KIND + suffix",
+)
+@click.option(
+    "--kind",
+    type=click.Choice(KINDS),
+    default=None,
+    help="one kind of figure [default: every kind the store holds]",
+)
+@click.option(
+    "--select",
+    "select_spec",
+    default=None,
+    help="cases to draw, e.g. U=14,P=40,n=5 (n=uniform; repeat a key for more values)",
+)
+def plot(store, output, kind, select_spec):
+    """The paper's figures from a store: bifurcation diagrams (Figs. 2, 6), stability
+    maps (Figs. 4, 5), Argand diagrams, and one period of steady oscillation (Figs.
+    7-11). One-period figures draw at most 8 cases: with more, two U values are kept
+    unless --select says otherwise."""
+    from pathlib import Path
 
-_plot.add_command(cli)
+    from .plot import PlotError, SelectError, output_format, plot_store
+
+    out = Path(output) if output else Path(store).with_suffix(".png")
+    try:
+        output_format(out)
+    except PlotError as exc:
+        raise click.BadParameter(str(exc), param_hint="'-o' / '--output'") from None
+    try:
+        paths = plot_store(store, out, kind=kind, select=select_spec)
+    except SelectError as exc:
+        raise click.BadParameter(str(exc), param_hint="'--select'") from None
+    for p in paths:
+        click.echo(f"wrote {p}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -36,53 +36,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from . import schema
 from .errors import HmspipeError, ParameterError
+from .params import Field, Numerics, Pattern, Pipe, SettleOptions
 
-SWEEP_AXES = ("U", "P", "beta", "n", "gamma", "alpha", "modes")
-OUTPUT_NAMES = ("envelope", "traces", "trajectory", "shapes", "stress_field", "linear_ucr")
-DIRECTIONS = ("none", "up", "down", "both")
-
-DEFAULTS = {
-    "name": "",
-    "pipe": {"beta": 0.142, "gamma": 18.9, "alpha": 0.0018, "phi0": 0.2, "density_ratio": 0.1287},
-    "field": {"P": 0.0, "angle_deg": 0.0},
-    "pattern": {"n": "uniform"},
-    "numerics": {
-        "modes": 4,
-        "quadrature": None,
-        "roots": "exact",
-        "basis": "cantilever",
-        "rtol": 1e-8,
-        "atol": 1e-10,
-        "t_max": 2000.0,
-        "integrator": "auto",
-        "truncation": True,
-        "target": None,
-    },
-    "settle": {
-        "tol": 1e-6,
-        "min_cycles": 6,
-        "n_phase": 256,
-        "decay_amp": 1e-4,
-        "wall_limit": 300.0,
-        "perturbation_deg": 1.0,
-    },
-    "initial": {"state": None},
-    "sweep": {},
-    "continuation": {"direction": "none"},
-    "outputs": [],
-}
-
-# where a swept axis lives in the sections
-AXIS_SECTION = {
-    "U": None,
-    "P": "field",
-    "beta": "pipe",
-    "n": "pattern",
-    "gamma": "pipe",
-    "alpha": "pipe",
-    "modes": "numerics",
-}
+SWEEP_AXES = schema.AXES
+OUTPUT_NAMES = schema.SCENE_OUTPUTS
+DEFAULTS = schema.scene_defaults()
 
 
 class _Loader(yaml.SafeLoader):
@@ -119,13 +79,16 @@ class _Lines:
 
     def __init__(self, node):
         self.lines: dict[str, int] = {}
+        self.duplicate: tuple[str, int] | None = None  # the first key given twice
         self._walk(node, "")
 
     def _walk(self, node, prefix):
         if isinstance(node, yaml.MappingNode):
             for k, v in node.value:
                 path = f"{prefix}.{k.value}" if prefix else str(k.value)
-                self.lines[path] = k.start_mark.line + 1
+                if path in self.lines and self.duplicate is None:
+                    self.duplicate = (path, k.start_mark.line + 1)
+                self.lines.setdefault(path, k.start_mark.line + 1)
                 self._walk(v, path)
         elif isinstance(node, yaml.SequenceNode):
             for i, v in enumerate(node.value):
@@ -192,11 +155,19 @@ def parse_scene(text: str, name: str = "<scene>", overrides: list[str] | None = 
     except yaml.YAMLError as exc:
         raise ConfigError(f"{name}: not valid YAML ({exc})") from None
     lines = _Lines(node) if node is not None else _Lines(None)
+    overridden = [item.split("=", 1)[0].strip() for item in overrides or []]
 
     def fail(key: str, msg: str):
+        plain = key.split("[", 1)[0]
+        if any(plain == k or plain.startswith(k + ".") for k in overridden):
+            raise ConfigError(f"--set {key}: {msg}")
         line = lines.get(key)
         where = f":{line}" if line else ""
         raise ConfigError(f"{name}{where}: {key}: {msg}")
+
+    if lines.duplicate is not None:
+        key, line = lines.duplicate
+        raise ConfigError(f"{name}:{line}: {key}: given twice")
 
     if data is None:
         raise ConfigError(f"{name}: the scene is empty (it needs at least 'sweep: {{U: ...}}')")
@@ -271,157 +242,97 @@ def _apply_override(config, item: str, name: str):
         raise ConfigError(f"--set {key}: use section.key=value")
 
 
-def _number(v, key, fail, integer=False):
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        if isinstance(v, str):
-            try:
-                v = float(v)
-            except ValueError:
-                fail(key, f"{v!r} is not a number")
-        else:
-            fail(key, f"expected a number, got {type(v).__name__}")
-    v = float(v)
-    if math.isnan(v):
-        fail(key, "NaN is not allowed")
-    if integer:
-        if not v.is_integer():
-            fail(key, f"{v!r} is not an integer")
-        return int(v)
-    return v
-
-
-def _axis_values(raw, axis, fail):
-    key = f"sweep.{axis}"
+def axis_values(raw, axis: str) -> list:
+    """The values of a sweep axis from a scene or a flag: 'start:stop:count' (inclusive),
+    'a,b,c', a YAML list or one value; each typed and range-checked by the schema. Raises
+    ValueError with the reason (the caller names the key or flag); n: 'uniform' is inf."""
+    param = schema.axis_param(axis)
     if isinstance(raw, str) and ":" in raw:
         parts = raw.split(":")
         if len(parts) != 3:
-            fail(key, f"{raw!r}: a range is start:stop:count")
-        a = _number(parts[0].strip(), key, fail)
-        b = _number(parts[1].strip(), key, fail)
-        try:
-            count = int(parts[2])
-        except ValueError:
-            fail(key, f"{raw!r}: count must be a whole number >= 1")
-        if count < 1:
-            fail(key, f"{raw!r}: the axis is empty (count < 1)")
-        values = list(np.linspace(a, b, count))
+            raise ValueError(f"{raw!r}: a range is start:stop:count")
+        a, b = (schema.Param("", 0.0).check(x.strip(), axis) for x in parts[:2])
+        count = parts[2].strip()
+        if not count.isdigit():
+            raise ValueError(f"{raw!r}: count must be a whole number >= 1")
+        if int(count) < 1:
+            raise ValueError(f"{raw!r}: the axis is empty (count < 1)")
+        values = list(np.linspace(a, b, int(count)))
+    elif isinstance(raw, str) and "," in raw:
+        values = [t for t in raw.split(",") if t.strip()]
     elif isinstance(raw, list):
-        if not raw:
-            fail(key, "the axis is empty")
         values = raw
     else:
         values = [raw]
+    if not values:
+        raise ValueError("the axis is empty")
     out = []
     for i, v in enumerate(values):
-        if axis == "n" and (
-            v is None or (isinstance(v, str) and v.strip().lower() in ("uniform", "inf"))
-        ):
-            out.append(math.inf)
-            continue
-        out.append(
-            _number(
-                v, f"{key}[{i}]" if isinstance(raw, list) else key, fail, integer=(axis == "modes")
-            )
-        )
+        if isinstance(v, str):
+            v = v.strip()
+        try:
+            out.append(param.check(v, axis))
+        except ParameterError as exc:
+            where = f"[{i}]" if len(values) > 1 else ""
+            raise _AxisError(where, f"{exc.value!r} is out of range: {exc.allowed}") from None
     if len(set(out)) != len(out):
-        fail(key, "values repeat")
+        raise ValueError("values repeat")
     return out
 
 
-def _validate(config, fail, text, name) -> Scene:
-    from .params import Field, Numerics, Pattern, Pipe
+class _AxisError(ValueError):
+    """A bad value of an axis: where (an index, or ''), and why."""
 
-    stability_only = "U" not in config["sweep"]
+    def __init__(self, where: str, why: str):
+        self.where, self.why = where, why
+        super().__init__(why)
+
+
+def _validate(config, fail, text, name, one_case: bool = False) -> Scene:
+    """Type and range-check every key against the schema, then the rules between keys."""
+    for sec, keys in schema.SECTIONS.items():
+        for k in keys:
+            key = f"{sec}.{k}"
+            value = config[sec][k]
+            if schema.BY_KEY[key].kind == schema.STATE:
+                continue
+            try:
+                config[sec][k] = schema.BY_KEY[key].check(value, key)
+            except ParameterError as exc:
+                fail(key, f"{exc.value!r} is out of range: {exc.allowed}")
+    if config["pattern"]["n"] == math.inf:
+        config["pattern"]["n"] = schema.UNIFORM
+    axes = {}
+    for axis, raw in config["sweep"].items():
+        try:
+            axes[axis] = axis_values(raw, axis)
+        except _AxisError as exc:
+            fail(f"sweep.{axis}{exc.where}", exc.why)
+        except ValueError as exc:
+            fail(f"sweep.{axis}", str(exc))
+    stability_only = "U" not in axes
     if stability_only and config["outputs"] != ["linear_ucr"]:
         fail("sweep", "needs the flow velocities U (or outputs: [linear_ucr] alone for a map)")
-    if stability_only and not config["sweep"]:
+    if stability_only and not axes and not one_case:
         fail("sweep", "needs at least one axis")
-    axes = {k: _axis_values(v, k, fail) for k, v in config["sweep"].items()}
-    direction = config["continuation"]["direction"]
-    if direction not in DIRECTIONS:
-        fail("continuation.direction", f"{direction!r} is not one of {', '.join(DIRECTIONS)}")
-    extra = set(config["continuation"]) - {"direction"}
-    if extra:
-        fail(f"continuation.{extra.pop()}", "unknown key (did you mean 'direction'?)")
-    # numbers and physical ranges: build the parameter objects for every value on every axis
-    sections = {
-        "pipe": ("beta", "gamma", "alpha", "phi0", "density_ratio"),
-        "field": ("P", "angle_deg"),
-        "settle": ("tol", "decay_amp", "wall_limit", "perturbation_deg"),
-    }
-    for sec, keys in sections.items():
-        for k in keys:
-            config[sec][k] = _number(config[sec][k], f"{sec}.{k}", fail)
-    for k in ("min_cycles", "n_phase"):
-        config["settle"][k] = _number(config["settle"][k], f"settle.{k}", fail, integer=True)
     num = config["numerics"]
-    num["modes"] = _number(num["modes"], "numerics.modes", fail, integer=True)
-    if num["quadrature"] is not None:
-        num["quadrature"] = _number(num["quadrature"], "numerics.quadrature", fail, integer=True)
-    for k in ("rtol", "atol", "t_max"):
-        num[k] = _number(num[k], f"numerics.{k}", fail)
-    if not isinstance(num["truncation"], bool):
-        fail("numerics.truncation", f"{num['truncation']!r} is not true or false")
-    if num["target"] is not None:
-        num["target"] = _number(num["target"], "numerics.target", fail)
-        if not 0 < num["target"] < 1:
-            fail("numerics.target", f"{num['target']!r} is out of range: 0 < target < 1")
-    n0 = config["pattern"]["n"]
-    if n0 is None or (isinstance(n0, str) and n0.lower() in ("uniform", "inf")):
-        config["pattern"]["n"] = "uniform"
-    else:
-        config["pattern"]["n"] = _number(n0, "pattern.n", fail)
-
-    def check(make, key):
-        try:
-            make()
-        except ParameterError as exc:
-            fail(key, f"{exc.value!r} is out of range: {exc.allowed}")
-
-    p, f = config["pipe"], config["field"]
-    check(lambda: Pipe(**p), "pipe")
-    check(lambda: Field(P=f["P"], angle=math.radians(f["angle_deg"])), "field.angle_deg")
-    check(lambda: Pattern(_n(config["pattern"]["n"])).check_against(Pipe(**p)), "pattern.n")
-    numerics_only = {k: v for k, v in num.items() if k not in ("truncation", "target")}
-    check(lambda: Numerics(**numerics_only), "numerics")
-    for axis, values in axes.items():
-        for v in values:
-            key = f"sweep.{axis}"
-            if axis == "U":
-                if not (math.isfinite(v) and v >= 0):
-                    fail(key, f"{v!r} is out of range: U >= 0")
-            elif axis in ("beta", "gamma", "alpha"):
-                check(lambda v=v, axis=axis: Pipe(**(p | {axis: v})), key)
-            elif axis == "P":
-                check(lambda v=v: Field(P=v), key)
-            elif axis == "n":
-                check(lambda v=v: Pattern(v), key)
-            elif axis == "modes":
-                check(lambda v=v: Numerics(**(numerics_only | {"modes": v})), key)
-    st = config["settle"]
-    if not 0 < st["tol"] < 1:
-        fail("settle.tol", f"{st['tol']!r} is out of range: 0 < tol < 1")
-    if st["min_cycles"] < 3:
-        fail("settle.min_cycles", f"{st['min_cycles']} is out of range: min_cycles >= 3")
-    if not 16 <= st["n_phase"] <= 8192:
-        fail("settle.n_phase", f"{st['n_phase']} is out of range: 16 <= n_phase <= 8192")
-    if not st["wall_limit"] > 0:
-        fail("settle.wall_limit", f"{st['wall_limit']!r} is out of range: wall_limit > 0 s")
-    if not st["decay_amp"] > 0:
-        fail("settle.decay_amp", f"{st['decay_amp']!r} is out of range: decay_amp > 0")
     state = config["initial"]["state"]
     if state is not None:
         if not isinstance(state, list) or not state:
             fail("initial.state", "must be a list of 2N numbers [p, p']")
-        config["initial"]["state"] = [_number(x, "initial.state", fail) for x in state]
+        try:
+            config["initial"]["state"] = [_real(x) for x in state]
+        except ParameterError as exc:
+            fail("initial.state", f"{exc.value!r} is not a finite number")
         sizes = {2 * m for m in axes.get("modes", [num["modes"]])}
         if len(sizes) > 1 or len(state) not in sizes:
             fail("initial.state", f"has {len(state)} numbers; 2N = {sorted(sizes)} needed")
+    direction = config["continuation"]["direction"]
     if direction != "none" and len(axes.get("U", [])) < 2:
         fail("continuation.direction", "continuation along U needs at least two U values")
     directions = ("up", "down") if direction == "both" else ()
     for axis, values in axes.items():
-        config["sweep"][axis] = ["uniform" if v == math.inf else v for v in values]
+        config["sweep"][axis] = [schema.UNIFORM if v == math.inf else v for v in values]
     return Scene(
         config=config,
         axes=axes,
@@ -433,34 +344,51 @@ def _validate(config, fail, text, name) -> Scene:
     )
 
 
+def _real(x) -> float:
+    return schema.Param("initial.state", 0.0).check(x, "initial.state")
+
+
 def _n(v):
-    return None if v in ("uniform", None) or v == math.inf else float(v)
+    return None if v in (schema.UNIFORM, None) or v == math.inf else float(v)
 
 
 def case_objects(config: dict, values: dict):
-    """Parameter objects of one case: the scene's sections with the case's axis values."""
-    from .params import Field, Numerics, Pattern, Pipe
-    from .steady import SettleOptions
+    """The parameter objects of one case: the resolved scene's sections with the case's axis
+    values (the one place where a configuration becomes Pipe, Field, Pattern, Numerics and
+    SettleOptions)."""
+    sec = {k: dict(config[k]) for k in ("pipe", "field", "pattern", "numerics", "settle")}
+    for axis, v in values.items():
+        if axis != "U":
+            sec[schema.axis_param(axis).section][axis] = v
+    pipe = Pipe(**sec["pipe"])
+    field_ = Field(P=sec["field"]["P"], angle=math.radians(sec["field"]["angle_deg"]))
+    pattern = Pattern(_n(sec["pattern"]["n"]))
+    num = {k: v for k, v in sec["numerics"].items() if k not in ("truncation", "target")}
+    num["modes"] = int(num["modes"])
+    return pipe, field_, pattern, Numerics(**num), SettleOptions(**sec["settle"])
 
-    p = dict(config["pipe"])
-    for k in ("beta", "gamma", "alpha"):
-        if k in values:
-            p[k] = values[k]
-    pipe = Pipe(**p)
-    P = values.get("P", config["field"]["P"])
-    field_ = Field(P=P, angle=math.radians(config["field"]["angle_deg"]))
-    pattern = Pattern(_n(values["n"]) if "n" in values else _n(config["pattern"]["n"]))
-    num = {k: v for k, v in config["numerics"].items() if k not in ("truncation", "target")}
-    if "modes" in values:
-        num["modes"] = int(values["modes"])
-    numerics = Numerics(**num)
-    st = config["settle"]
-    settle = SettleOptions(
-        tol=st["tol"],
-        min_cycles=st["min_cycles"],
-        n_phase=st["n_phase"],
-        decay_amp=st["decay_amp"],
-        wall_limit=st["wall_limit"],
-        perturbation_deg=st["perturbation_deg"],
-    )
-    return pipe, field_, pattern, numerics, settle
+
+def scene_from_flags(sections: dict, sweep: dict, outputs=(), flags: dict | None = None):
+    """A scene from command-line values (the commands' flags are overrides of the defaults):
+    `sections` maps section.key to a value, `sweep` an axis to its raw values. An error names
+    the flag (flags: section.key or axis -> flag; schema flags by default)."""
+    flags = flags or {}
+
+    def flag_of(key: str) -> str:
+        plain = key.split("[", 1)[0]
+        name = plain.split(".", 1)[1] if plain.startswith("sweep.") else plain
+        if name in flags:
+            return flags[name]
+        p = schema.BY_KEY.get(name) or schema.BY_NAME.get(name.rsplit(".", 1)[-1])
+        return (p.flag or name).split("/", 1)[0] if p is not None else name
+
+    def fail(key: str, msg: str):
+        raise ConfigError(f"{flag_of(key)}: {msg}")
+
+    config = copy.deepcopy(DEFAULTS)
+    for key, value in sections.items():
+        sec, k = key.split(".", 1)
+        config[sec][k] = value
+    config["sweep"] = dict(sweep)
+    config["outputs"] = list(outputs)
+    return _validate(config, fail, "", "<command line>", one_case=True)

@@ -17,51 +17,36 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from . import schema
 from .errors import ParameterError
 
-PHI_MAX = 0.4
+PHI_MAX = 0.4  # the largest particle volume fraction of the material laws (Sec. 2)
 
 
-def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, "a real number") from None
-    if not math.isfinite(v):
-        raise ParameterError(name, value, "a finite real number")
-    return v
+def _checked(obj, section: str, names) -> None:
+    """Type and range-check fields of a frozen dataclass against the schema, in place."""
+    for name in names:
+        value = schema.BY_KEY[f"{section}.{name}"].check(getattr(obj, name), name)
+        object.__setattr__(obj, name, value)
+
+
+def _d(key: str):
+    return schema.default(key)
 
 
 @dataclass(frozen=True)
 class Pipe:
-    """The pipe and its fluid: mass ratio, gravity, damping and the particle loading.
+    """The pipe and its fluid: mass ratio, gravity, damping and the particle loading (Eq. 16;
+    the ranges are those of hmspipe.schema)."""
 
-    beta:  fluid mass ratio M / (M + m(phi0)), 0 < beta < 1 (Eq. 16)
-    gamma: gravity parameter (M + m) g L^3 / (E I), >= 0, hanging pipe (tension)
-    alpha: Kelvin-Voigt damping, >= 0
-    phi0:  particle volume fraction at the clamp, 0 < phi0 <= 0.4
-    density_ratio: rho_m / rho_e of polymer and particles (PDMS / NdFeB: 0.1287)
-    """
-
-    beta: float = 0.142
-    gamma: float = 18.9
-    alpha: float = 0.0018
-    phi0: float = 0.2
-    density_ratio: float = 0.1287
+    beta: float = _d("pipe.beta")
+    gamma: float = _d("pipe.gamma")
+    alpha: float = _d("pipe.alpha")
+    phi0: float = _d("pipe.phi0")
+    density_ratio: float = _d("pipe.density_ratio")
 
     def __post_init__(self):
-        for name in ("beta", "gamma", "alpha", "phi0", "density_ratio"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
-        if not 0.0 < self.beta < 1.0:
-            raise ParameterError("beta", self.beta, "0 < beta < 1")
-        if self.gamma < 0.0:
-            raise ParameterError("gamma", self.gamma, "gamma >= 0 (hanging pipe)")
-        if self.alpha < 0.0:
-            raise ParameterError("alpha", self.alpha, "alpha >= 0")
-        if not 0.0 < self.phi0 <= PHI_MAX:
-            raise ParameterError("phi0", self.phi0, "0 < phi0 <= 0.4")
-        if not self.density_ratio > 0.0:
-            raise ParameterError("density_ratio", self.density_ratio, "density_ratio > 0")
+        _checked(self, "pipe", schema.SECTIONS["pipe"])
 
 
 @dataclass(frozen=True)
@@ -74,21 +59,24 @@ class Field:
        moment term becomes P lam sin(theta - angle). Zero for the paper's Secs. 5.
     """
 
-    P: float = 0.0
+    P: float = _d("field.P")
     angle: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "P", _finite("P", self.P))
-        object.__setattr__(self, "angle", _finite("angle", self.angle))
-        if abs(self.angle) > math.pi:
-            raise ParameterError("angle", self.angle, "-pi <= angle <= pi (radians)")
+        _checked(self, "field", ("P",))
+        try:
+            deg = math.degrees(float(self.angle))
+        except (TypeError, ValueError):
+            raise ParameterError("angle", self.angle, "a real number (radians)") from None
+        schema.BY_KEY["field.angle_deg"].check(deg, "angle_deg")
+        object.__setattr__(self, "angle", float(self.angle))
 
 
 @dataclass(frozen=True)
 class Pattern:
     """The magnetic polarity pattern lam(s) (Eq. 3): uniform (n = None) or lam = 1 - s^n.
 
-    Uniform magnetization is the limit n -> inf of 1 - s^n; n = inf is accepted as uniform.
+    Uniform magnetization is the limit n -> inf of 1 - s^n; n = inf and 'uniform' are accepted.
     """
 
     n: float | None = None
@@ -96,16 +84,8 @@ class Pattern:
     def __post_init__(self):
         if self.n is None:
             return
-        try:
-            n = float(self.n)
-        except (TypeError, ValueError):
-            raise ParameterError("n", self.n, "n > 0, or 'uniform'") from None
-        if n == math.inf:
-            object.__setattr__(self, "n", None)
-            return
-        if not (math.isfinite(n) and n > 0.0):
-            raise ParameterError("n", self.n, "n > 0, or 'uniform'")
-        object.__setattr__(self, "n", n)
+        n = schema.BY_KEY["pattern.n"].check(self.n, "n")
+        object.__setattr__(self, "n", None if n == math.inf else n)
 
     @property
     def uniform(self) -> bool:
@@ -129,24 +109,13 @@ class Pattern:
         n = self.n
         return (1.0 - s) - (1.0 - s ** (n + 1.0)) / (n + 1.0)
 
-    def lam_tip(self) -> float:
-        return 1.0 if self.n is None else 0.0
 
-    def check_against(self, pipe: Pipe) -> None:
-        """phi = phi0 lam must stay in [0, 0.4] (Sec. 2): lam in [0, 1] here, so phi0 <= 0.4."""
-        lam_max = 1.0
-        if pipe.phi0 * lam_max > PHI_MAX:
-            raise ParameterError("phi0", pipe.phi0, "phi0 * max(lam) <= 0.4")
-
-
-BASES = ("cantilever", "legendre")
-ROOTS = ("exact", "paper")
-INTEGRATORS = ("auto", "dopri5", "dop853", "radau")
+_NUMERIC = ("modes", "quadrature", "roots", "basis", "rtol", "atol", "t_max", "integrator")
 
 
 @dataclass(frozen=True)
 class Numerics:
-    """Discretization and time-integration settings.
+    """Discretization and time-integration settings (ranges in hmspipe.schema).
 
     modes: number N of Galerkin terms (Eq. 18).
     quadrature: points of the quadrature grid along s (None: chosen from N).
@@ -155,46 +124,45 @@ class Numerics:
         theta(0) = 0 and converges spectrally for every scene (see basis.LegendreBasis).
     """
 
-    modes: int = 4
-    quadrature: int | None = None
-    roots: str = "exact"
-    basis: str = "cantilever"
-    rtol: float = 1e-8
-    atol: float = 1e-10
-    t_max: float = 2000.0
-    integrator: str = "auto"
+    modes: int = _d("numerics.modes")
+    quadrature: int | None = _d("numerics.quadrature")
+    roots: str = _d("numerics.roots")
+    basis: str = _d("numerics.basis")
+    rtol: float = _d("numerics.rtol")
+    atol: float = _d("numerics.atol")
+    t_max: float = _d("numerics.t_max")
+    integrator: str = _d("numerics.integrator")
 
     def __post_init__(self):
-        if isinstance(self.modes, bool) or not isinstance(self.modes, int | np.integer):
-            if not (isinstance(self.modes, float) and float(self.modes).is_integer()):
-                raise ParameterError("modes", self.modes, "an integer 1 <= modes <= 40")
-        object.__setattr__(self, "modes", int(self.modes))
-        if not 1 <= self.modes <= 40:
-            raise ParameterError("modes", self.modes, "an integer 1 <= modes <= 40")
-        if self.quadrature is not None:
-            try:
-                q = int(self.quadrature)
-            except (TypeError, ValueError):
-                raise ParameterError(
-                    "quadrature", self.quadrature, "an integer 8 <= q <= 4096"
-                ) from None
-            if q != self.quadrature or not 8 <= q <= 4096:
-                raise ParameterError("quadrature", self.quadrature, "an integer 8 <= q <= 4096")
-            object.__setattr__(self, "quadrature", q)
-        if self.roots not in ROOTS:
-            raise ParameterError("roots", self.roots, "one of " + ", ".join(ROOTS))
-        if self.basis not in BASES:
-            raise ParameterError("basis", self.basis, "one of " + ", ".join(BASES))
-        for name in ("rtol", "atol", "t_max"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
-        if not 1e-14 <= self.rtol <= 1e-1:
-            raise ParameterError("rtol", self.rtol, "1e-14 <= rtol <= 0.1")
-        if not self.atol > 0:
-            raise ParameterError("atol", self.atol, "atol > 0")
-        if not self.t_max > 0:
-            raise ParameterError("t_max", self.t_max, "t_max > 0")
-        if self.integrator not in INTEGRATORS:
-            raise ParameterError("integrator", self.integrator, "one of " + ", ".join(INTEGRATORS))
+        _checked(self, "numerics", _NUMERIC)
+
+
+@dataclass(frozen=True)
+class SettleOptions:
+    """How a steady state is recognised and resolved (hmspipe.steady; ranges in the schema).
+
+    tol: relative cycle-to-cycle change of max, min and period that counts as settled.
+    min_cycles: cycles to see before settling is tested.
+    n_phase: samples of the resolved period.
+    decay_amp: tip-rotation half-amplitude (rad) under which a shrinking motion counts as
+        decayed (the linear range, where shrinking means stable).
+    wall_limit: seconds of wall time a case may take before it is recorded as failed.
+    perturbation_deg: tip rotation of the first-mode start when no initial state is given.
+    still_tol: |y'| below still_tol (1 + |y|) counts as at rest.
+    chunk: steps per call of the compiled driver (between wall-time checks).
+    """
+
+    tol: float = _d("settle.tol")
+    min_cycles: int = _d("settle.min_cycles")
+    n_phase: int = _d("settle.n_phase")
+    decay_amp: float = _d("settle.decay_amp")
+    wall_limit: float = _d("settle.wall_limit")
+    perturbation_deg: float = _d("settle.perturbation_deg")
+    still_tol: float = 1e-10
+    chunk: int = 20000
+
+    def __post_init__(self):
+        _checked(self, "settle", schema.SECTIONS["settle"])
 
 
 @dataclass(frozen=True)
@@ -223,7 +191,6 @@ def density(phi, density_ratio: float) -> np.ndarray:
 
 def material(pipe: Pipe, pattern: Pattern, s) -> Material:
     """Sample J, Gam, mu, T and lam at the points s (T in closed form: rho is linear in phi)."""
-    pattern.check_against(pipe)
     s = np.asarray(s, dtype=float)
     lam = pattern.lam(s)
     phi = pipe.phi0 * lam

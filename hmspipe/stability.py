@@ -11,15 +11,15 @@ and the first crossing is refined by Brent's method.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
-from scipy.optimize import brentq, linear_sum_assignment, minimize_scalar
 
+from . import schema
 from .errors import ParameterError
 from .galerkin import LinearMatrices, PipeModel
 from .params import Field, Numerics, Pattern, Pipe, as_dict
+from .scipy_core import brentq, linear_sum_assignment
 
 FLUTTER, DIVERGENCE, STABLE = "flutter", "divergence", "stable"
 _NOISE = 1e-10  # relative size of round-off in Re(Omega) (eigenvalues on the imaginary axis)
@@ -64,6 +64,7 @@ class StabilityResult:
     U_max: float
     inputs: dict = field(default_factory=dict)
     truncation: float = float("nan")
+    truncation_modes: int = 0  # the finer N the truncation estimate compared with
 
     def to_dict(self) -> dict:
         out = asdict(self)
@@ -85,7 +86,10 @@ class StabilityResult:
             )
         if not np.isnan(self.truncation):
             n = self.inputs.get("modes", "N")
-            text += f"\nmodal truncation |U_cr({2 * n}) - U_cr({n})| = {self.truncation:.2e}"
+            n2 = self.truncation_modes
+            text += f"\nmodal truncation |U_cr({n2}) - U_cr({n})| = {self.truncation:.2e}"
+        elif self.truncation_modes == -1:
+            text += f"\nmodal truncation: not estimated (N = {schema.MAX_MODES} is the largest)"
         return text
 
 
@@ -128,12 +132,16 @@ class LinearStability:
         result = self._critical(U_max, dU, xtol)
         if truncation:
             result.truncation = self.truncation_estimate(result, U_max, dU, xtol)
+            n2 = min(2 * self.model.modes, schema.MAX_MODES)
+            result.truncation_modes = n2 if n2 > self.model.modes else -1
         return result
 
     def truncation_estimate(self, result, U_max=30.0, dU=0.05, xtol=1e-9) -> float:
         """|U_cr(2N) - U_cr(N)| with the same basis: the change that doubling the modes makes
         (0 if both are stable up to U_max; inf if doubling changes the kind of instability)."""
-        n2 = min(2 * self.model.modes, 40)
+        n2 = min(2 * self.model.modes, schema.MAX_MODES)
+        if n2 <= self.model.modes:
+            return float("nan")
         num = replace(self.model.numerics, modes=n2, quadrature=None)
         fine = LinearStability(self.model.pipe, self.model.field, self.model.pattern, num)
         other = fine._critical(U_max, dU, xtol)
@@ -161,6 +169,8 @@ class LinearStability:
                 vertex = _parabola_peak(U[k - 1 : k + 2], g[k - 1 : k + 2])
                 if vertex < -(abs(g[k - 1] - g[k]) + abs(g[k + 1] - g[k])):
                     continue
+                from scipy.optimize import minimize_scalar  # rare: a narrow window
+
                 res = minimize_scalar(
                     lambda u: -self.growth_rate(u),
                     bounds=(U[k - 1], U[k + 1]),
@@ -248,112 +258,3 @@ def critical_flow_velocity(
         pipe or Pipe(), field or Field(), pattern or Pattern(), numerics or Numerics()
     )
     return ls.critical_flow_velocity(U_max=U_max, dU=dU, truncation=truncation)
-
-
-MAP_AXES = ("beta", "gamma", "alpha", "phi0", "density_ratio", "P", "n", "modes")
-
-
-def _case(pipe: Pipe, field: Field, pattern: Pattern, numerics: Numerics, values: dict):
-    pipe_kw = {
-        k: values[k] for k in ("beta", "gamma", "alpha", "phi0", "density_ratio") if k in values
-    }
-    pipe = replace(pipe, **pipe_kw)
-    if "P" in values:
-        field = replace(field, P=values["P"])
-    if "n" in values:
-        pattern = Pattern(values["n"])
-    if "modes" in values:
-        numerics = replace(numerics, modes=int(values["modes"]))
-    return pipe, field, pattern, numerics
-
-
-def stability_map(
-    axes: dict,
-    pipe: Pipe | None = None,
-    field: Field | None = None,
-    pattern: Pattern | None = None,
-    numerics: Numerics | None = None,
-    U_max: float = 30.0,
-    dU: float = 0.05,
-    progress=None,
-    truncation: bool = False,
-) -> xr.Dataset:  # noqa: F821
-    """U_cr, frequency, kind and branch over the outer product of `axes` (Fig. 4 and 5).
-
-    axes maps a name of MAP_AXES to its values; n = inf stands for uniform magnetization.
-    """
-    import xarray as xr
-
-    from .store import labelled
-
-    pipe, field = pipe or Pipe(), field or Field()
-    pattern, numerics = pattern or Pattern(), numerics or Numerics()
-    unknown = [k for k in axes if k not in MAP_AXES]
-    if unknown:
-        raise ValueError(f"cannot map over {unknown}; axes are {', '.join(MAP_AXES)}")
-    names = list(axes)
-    coords = {k: np.asarray(axes[k], dtype=float) for k in names}
-    shape = tuple(coords[k].size for k in names)
-    out = {
-        "U_cr": np.full(shape, np.nan),
-        "frequency": np.full(shape, np.nan),
-        "growth_slope": np.full(shape, np.nan),
-        "mode": np.zeros(shape, dtype=np.int32),
-        "kind": np.full(shape, "", dtype=object),
-    }
-    if truncation:
-        out["U_cr_truncation"] = np.full(shape, np.nan)
-    # build every case first: a bad value anywhere fails before any work
-    cases = []
-    for idx in itertools.product(*(range(n) for n in shape)):
-        values = {k: coords[k][i] for k, i in zip(names, idx, strict=True)}
-        cases.append((idx, _case(pipe, field, pattern, numerics, values)))
-    for done, (idx, case) in enumerate(cases):
-        r = LinearStability(*case).critical_flow_velocity(U_max=U_max, dU=dU, truncation=truncation)
-        if truncation:
-            out["U_cr_truncation"][idx] = r.truncation
-        out["U_cr"][idx], out["frequency"][idx] = r.U_cr, r.frequency
-        out["growth_slope"][idx], out["mode"][idx], out["kind"][idx] = (
-            r.growth_slope,
-            r.mode,
-            r.kind,
-        )
-        if progress is not None:
-            progress(done + 1, len(cases))
-    fixed = {k: v for k, v in as_dict(pipe, field, pattern).items() if k not in names}
-    fixed.update(
-        {
-            k: v
-            for k, v in as_dict(numerics).items()
-            if k in ("modes", "roots", "basis") and k not in names
-        }
-    )
-    ds = xr.Dataset(
-        {k: (names, v.astype(str) if k == "kind" else v) for k, v in out.items()},
-        coords={k: coords[k] for k in names},
-    )
-    return labelled(ds, kind="stability_map", inputs=fixed | {"U_max": U_max, "dU": dU})
-
-
-def eigenvalue_loci(
-    U,
-    pipe: Pipe | None = None,
-    field: Field | None = None,
-    pattern: Pattern | None = None,
-    numerics: Numerics | None = None,
-) -> xr.Dataset:  # noqa: F821
-    """Eigenvalue branches Omega(U) of the upper half plane (Argand diagram, mode = 1..N)."""
-    import xarray as xr
-
-    from .store import labelled
-
-    pipe, field = pipe or Pipe(), field or Field()
-    pattern, numerics = pattern or Pattern(), numerics or Numerics()
-    U = np.asarray(U, dtype=float)
-    om = LinearStability(pipe, field, pattern, numerics).loci(U)
-    ds = xr.Dataset(
-        {"Omega_real": (("U", "mode"), om.real), "Omega_imag": (("U", "mode"), om.imag)},
-        coords={"U": U, "mode": np.arange(1, om.shape[1] + 1)},
-    )
-    inputs = as_dict(pipe, field, pattern) | {"modes": numerics.modes, "roots": numerics.roots}
-    return labelled(ds, kind="eigenvalue_loci", inputs=inputs)

@@ -16,108 +16,88 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from . import kernels
+from . import kernels, schema
 from .galerkin import PipeModel
 from .integrate import base, sections
-from .params import Field, Numerics, Pattern, Pipe
+from .params import Field, Numerics, Pattern, Pipe, SettleOptions
 
-STATUSES = ("stable", "static", "periodic", "not_settled", "failed")
-OUTPUTS = ("envelope", "traces", "trajectory", "shapes", "stress_field")
-
-
-@dataclass(frozen=True)
-class SettleOptions:
-    """How a steady state is recognised and resolved.
-
-    tol: relative cycle-to-cycle change of max, min and period that counts as settled.
-    min_cycles: cycles to see before settling is tested.
-    n_phase: samples of the resolved period.
-    decay_amp: tip-rotation half-amplitude (rad) under which a shrinking motion counts as
-        decayed (the linear range, where shrinking means stable).
-    still_tol: |y'| below still_tol (1 + |y|) counts as at rest.
-    wall_limit: seconds of wall time a case may take before it is recorded as failed.
-    perturbation_deg: tip rotation of the first-mode start when no initial state is given.
-    """
-
-    tol: float = 1e-6
-    min_cycles: int = 6
-    n_phase: int = 256
-    decay_amp: float = 1e-4
-    still_tol: float = 1e-10
-    wall_limit: float = 300.0
-    perturbation_deg: float = 1.0
-    chunk: int = 20000
-
-
+OUTPUTS = schema.SERIES_GROUPS
 # the figures of a steady state: extrema over one period (and over the pipe for sigma)
-EXTREMA = (
-    "theta_tip_max_deg",
-    "theta_tip_min_deg",
-    "eta_tip_max",
-    "eta_tip_min",
-    "zeta_tip_max",
-    "zeta_tip_min",
-    "sigma_max",
-    "sigma_min",
-)
-RUN_RECORD = ("t_end", "steps", "rejected", "evaluations", "integrator", "stiff_switch", "wall_s")
+FIGURES = tuple(o.name for o in schema.steady_scalars() if o.figure)
+EXTREMA = tuple(k for k in FIGURES if k != "period")
+_VALUES = {o.name: o for o in schema.steady_scalars() if o.name not in ("status", "reason")}
+
+__all__ = ["EXTREMA", "FIGURES", "SettleOptions", "SteadyState", "simulate"]
 
 
-@dataclass
 class SteadyState:
-    """The steady state of one case. Figures are None where the status gives none."""
+    """The steady state of one case: its status, and every scalar output of the schema as an
+    attribute (None where the status gives none; keyword arguments set them); series by
+    name in `series`, over `phase` and `s`."""
 
-    status: str
-    reason: str = ""
-    U: float = math.nan
-    period: float | None = None
-    multiplicity: int = 0
-    theta_tip_max_deg: float | None = None
-    theta_tip_min_deg: float | None = None
-    eta_tip_max: float | None = None
-    eta_tip_min: float | None = None
-    zeta_tip_max: float | None = None
-    zeta_tip_min: float | None = None
-    sigma_max: float | None = None
-    sigma_min: float | None = None
-    settle_error: float | None = None
-    closure_error: float | None = None
-    truncation_error: float | None = None
-    modes: int = 0
-    t_end: float = 0.0
-    steps: int = 0
-    rejected: int = 0
-    evaluations: int = 0
-    integrator: str = ""
-    stiff_switch: bool = False
-    wall_s: float = 0.0
-    state: np.ndarray | None = field(default=None, repr=False)
-    s: np.ndarray | None = field(default=None, repr=False)
-    phase: np.ndarray | None = field(default=None, repr=False)
-    series: dict = field(default_factory=dict, repr=False)
+    def __init__(self, status: str, reason: str = "", U: float = math.nan, **values):
+        unknown = set(values) - set(_VALUES)
+        if unknown:
+            raise TypeError(f"not outputs of a steady state: {', '.join(sorted(unknown))}")
+        self.status, self.reason, self.U = status, reason, U
+        self.values = {name: o.initial for name, o in _VALUES.items()} | values
+        self.state: np.ndarray | None = None
+        self.s: np.ndarray | None = None
+        self.phase: np.ndarray | None = None
+        self.series: dict = {}
+        self.tip_phi: np.ndarray | None = None
 
-    SUMMARY_KEYS = (
-        ("status", "reason", "U", "period", "multiplicity")
-        + EXTREMA
-        + ("settle_error", "closure_error", "truncation_error", "modes")
-        + RUN_RECORD
-    )
+    def __repr__(self) -> str:
+        figures = ", ".join(
+            f"{k}={self.values[k]!r}" for k in FIGURES if self.values[k] is not None
+        )
+        return f"SteadyState({self.status!r}, U={self.U!r}{', ' if figures else ''}{figures})"
+
+    def __getattr__(self, name):
+        if name in _VALUES:
+            return self.__dict__["values"].get(name)
+        raise AttributeError(f"'SteadyState' object has no attribute {name!r}")
+
+    def __setattr__(self, name, value):
+        if name in _VALUES:
+            self.values[name] = value
+        else:
+            object.__setattr__(self, name, value)
+
+    @property
+    def modes(self) -> int:
+        """Galerkin modes of this result (raised above the asked N to meet a target)."""
+        return self.values["modes_used"]
+
+    @modes.setter
+    def modes(self, n: int) -> None:
+        self.values["modes_used"] = n
 
     def summary(self) -> dict:
-        """The scalar figures, JSON-ready (NaN and inf become None)."""
-        out = {}
-        for k in self.SUMMARY_KEYS:
-            v = getattr(self, k)
+        """The scalar outputs in schema order, JSON-ready (NaN and inf become None)."""
+        out = {"status": self.status, "reason": self.reason, "U": self.U}
+        out.update({k: self.values.get(k) for k in _VALUES})
+        for k, v in out.items():
             if isinstance(v, np.generic):
                 v = v.item()
             if isinstance(v, float) and not math.isfinite(v):
                 v = None
             out[k] = v
         return out
+
+    def warm_start(self, perturbation_deg: float) -> np.ndarray | None:
+        """The start of the next case along U: the settled cycle's section state; from an
+        equilibrium, that state plus the usual small first-mode kick (a state at rest stays
+        at rest)."""
+        if self.state is None or self.status == "failed":
+            return None
+        y = np.array(self.state, dtype=float)
+        if self.status in ("stable", "static"):
+            y[0] += np.deg2rad(perturbation_deg) / self.tip_phi[0]
+        return y
 
 
 def _periodic_extrema(x: np.ndarray, axis: int = -1, factor: int = 16):
@@ -280,29 +260,31 @@ def simulate(
     bad = [o for o in outputs if o not in OUTPUTS]
     if bad:
         raise ValueError(f"unknown outputs {bad}; choose from {', '.join(OUTPUTS)}")
-    try:
-        U = float(U)
-        if not math.isfinite(U) or U < 0:
-            raise ValueError
-    except (TypeError, ValueError):
-        from .errors import ParameterError
-
-        raise ParameterError("U", U, "a finite U >= 0") from None
+    U = schema.FLOW.check(U, "U")
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
     if truncation or target is not None:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target)
+    res.error_estimate = error_estimate(res)
     res.wall_s = time.perf_counter() - t_start
     return res
 
 
-TRUNCATION_KEYS = ("period",) + EXTREMA
-MAX_MODES = 40
+def error_estimate(res: SteadyState) -> float | None:
+    """One number per case: the settling estimate, the period-closure mismatch and the modal
+    truncation estimate (all relative) added; None where the case has no figures."""
+    if res.status == "failed" or res.theta_tip_max_deg is None:
+        return None
+    parts = [v for v in (res.settle_error, res.closure_error, res.truncation_error)
+             if v is not None]  # fmt: skip
+    return float(sum(parts)) if parts else None
 
 
 def _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts) -> SteadyState:
     res = SteadyState(status="failed", U=U)
     try:
-        _simulate(res, _model(pipe, field, pattern, numerics), numerics, U, initial, outputs, opts)
+        model = _model(pipe, field, pattern, numerics)
+        res.tip_phi = model.tip.phi[:, 0]
+        _simulate(res, model, numerics, U, initial, outputs, opts)
     except Exception as exc:  # a case must never bring the batch down
         res.status, res.reason = "failed", f"{type(exc).__name__}: {exc}"
     res.modes = numerics.modes
@@ -315,7 +297,7 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
     if a.status != b.status or a.status in ("failed",):
         return math.inf
     worst = 0.0
-    for k in TRUNCATION_KEYS:
+    for k in FIGURES:
         va, vb = getattr(a, k), getattr(b, k)
         if va is None and vb is None:
             continue
@@ -333,11 +315,11 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
 def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target):
     """Modal truncation estimate: the change of the figures from N to N + 2 modes (the finer
     run starts from the coarse cycle). With a target, the modes are raised by 2 until the
-    estimate meets it (or N = 40); the result is the coarsest N that meets it."""
+    estimate meets it (or N = MAX_MODES); the result is the coarsest N that meets it."""
     from dataclasses import replace
 
     while True:
-        if res.status == "failed" or res.modes >= MAX_MODES:
+        if res.status == "failed" or res.modes + 2 > schema.MAX_MODES:
             res.truncation_error = None if res.status == "failed" else res.truncation_error
             return res
         finer = replace(numerics, modes=res.modes + 2, quadrature=None)
@@ -356,7 +338,11 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
         res = other
 
 
+_FAILURES = (base.STEP_UNDERFLOW, base.NONFINITE, base.RHS_FAILED, base.MAX_STEPS)
+
+
 def _simulate(res, model, numerics, U, initial, outputs, opts):
+    """Run one model to its steady state and fill res: status, then the figures."""
     n = model.modes
     args = model.rhs_args(U)
     c = np.concatenate([model.tip.phi[:, 0], np.zeros(n)])
@@ -368,86 +354,13 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
     if y.shape != (2 * n,) or not np.all(np.isfinite(y)):
         res.reason = f"initial state must be {2 * n} finite numbers"
         return
-    deadline = time.perf_counter() + opts.wall_limit
-    ev = np.zeros((4096, 3))
-    out = np.zeros(5)
-    y_sec = np.zeros(2 * n)
-    h_max = 0.5
-    use_radau = numerics.integrator == "radau"
-    explicit = explicit_method(numerics)
-    status = sections.RUNNING
-    nev = 0
-    t = 0.0
-    if not use_radau:
-        method, _, run = kernels.EXPLICIT[explicit]
-        ws, rc, ctrl = method.workspace(2 * n)
-        rs = method.driver_state()
-        res.integrator = explicit
-        while status == sections.RUNNING:
-            status = run(
-                args,
-                y,
-                ws,
-                rc,
-                ctrl,
-                rs,
-                c,
-                ev,
-                numerics.t_max,
-                numerics.rtol,
-                numerics.atol,
-                h_max,
-                opts.chunk,
-                opts.tol,
-                opts.min_cycles,
-                opts.decay_amp,
-                opts.still_tol,
-                y_sec,
-                out,
-            )
-            if status == sections.RUNNING and time.perf_counter() > deadline:
-                status = base.TIME_LIMIT
-            if status == base.STIFF and numerics.integrator != "auto":
-                ctrl[method.S_STIFF] = 0.0
-                ctrl[method.S_IASTI] = 0.0
-                status = sections.RUNNING
-        res.steps = int(rs[method.R_STEPS])
-        res.rejected = int(ctrl[method.S_NREJ])
-        res.evaluations = int(ctrl[method.S_NEVAL])
-        t = rs[method.R_T]
-        nev = int(rs[method.R_NEV])
-        if status == base.STIFF:
-            use_radau = True
-            res.stiff_switch = True
-    problem = None
-    if use_radau:
-        from .integrate import radau
-
-        problem = radau.KernelProblem(kernels.rhs_value, kernels.rhs_jacobian, args)
-        res.integrator = f"{explicit}+radau" if res.stiff_switch else "radau"
-        status, t, y, nev, ye, steps = radau.run_sections(
-            problem,
-            t,
-            y,
-            c,
-            ev,
-            nev,
-            numerics.t_max,
-            numerics.rtol,
-            numerics.atol,
-            opts.tol,
-            opts.min_cycles,
-            opts.decay_amp,
-            opts.still_tol,
-            deadline,
-            out,
-        )
-        res.steps += steps
-        res.evaluations += problem.nfev
-        if ye is not None:
-            y_sec = ye
-    res.t_end = float(t)
-    if status in (base.STEP_UNDERFLOW, base.NONFINITE, base.RHS_FAILED, base.MAX_STEPS):
+    num = numerics
+    run = kernels.settle(args, y, c, num.integrator, num.rtol, num.atol, num.t_max, opts)
+    res.integrator, res.stiff_switch = run.integrator, run.stiff_switch
+    res.steps, res.rejected, res.evaluations = run.steps, run.rejected, run.evaluations
+    res.t_end = run.t
+    status, t = run.status, run.t
+    if status in _FAILURES:
         res.status, res.reason = "failed", base.STATUS_TEXT[status] + f" at tau = {t:.4g}"
         return
     if status == base.TIME_LIMIT:
@@ -456,75 +369,87 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         return
     obs = _Observer.of(model)
     if status == sections.DECAYED:
-        p_eq = _equilibrium(model, args, y[:n])
-        Y = np.concatenate([p_eq, np.zeros(n)])[None, :]
-        th, eta, zeta = obs.tip(Y)
-        res.status = "stable" if np.max(np.abs(p_eq)) < 1e-7 else "static"
-        res.reason = (
-            "decays to the hanging state"
-            if res.status == "stable"
-            else "settles to a deflected equilibrium"
-        )
-        res.period = None
-        deg = float(np.rad2deg(th[0]))
-        res.theta_tip_max_deg = res.theta_tip_min_deg = deg
-        res.eta_tip_max = res.eta_tip_min = float(eta[0])
-        res.zeta_tip_max = res.zeta_tip_min = float(zeta[0])
-        sig = obs.stress(Y)[0]
-        res.sigma_max, res.sigma_min = float(sig.max()), float(sig.min())
-        res.state = Y[0]
-        res.settle_error = 0.0
-        if "envelope" in outputs:
-            res.s = obs.s
-            res.series["sigma_env_max"] = sig
-            res.series["sigma_env_min"] = sig
+        _equilibrium_figures(res, model, obs, args, run.y[:n], outputs)
         return
+    ev, nev = run.ev, run.nev
     if status == sections.TIME_UP:
         res.status = "not_settled"
         res.reason = f"no settled cycle by tau = {numerics.t_max:g}"
         if nev < 3:
             res.reason += " (fewer than 3 cycles seen)"
-            res.state = y.copy()
+            res.state = run.y.copy()
             return
         T = ev[nev - 1, 0] - ev[nev - 2, 0]
-        y_sec = y.copy()
+        y_sec = run.y.copy()
         res.settle_error = float(sections.cycle_change(ev, nev - 1, 1) if nev >= 3 else math.nan)
         t_sec = t
     else:
-        m = int(out[0])
-        T = float(out[1])
-        res.multiplicity = m
-        res.settle_error = float(sections.settle_estimate(out[2], out[3]))
-        t_sec = float(out[4])
+        res.multiplicity = int(run.out[0])
+        T = float(run.out[1])
+        res.settle_error = float(sections.settle_estimate(run.out[2], run.out[3]))
+        t_sec = float(run.out[4])
+        y_sec = run.y_sec
     res.period = T
     phase = np.linspace(0.0, 1.0, opts.n_phase + 1)
-    times = t_sec + T * phase
-    Y = _sample(problem, args, y_sec, times, numerics)
+    Y = kernels.sample(run, args, y_sec, t_sec + T * phase, num.integrator, num.rtol, num.atol)
     if Y is None:
         res.status, res.reason = "failed", "could not resolve the final period"
         return
     scale = np.max(np.abs(Y), axis=0) + 1e-300
     res.closure_error = float(np.max(np.abs(Y[-1] - Y[0]) / scale))
-    Yp = Y[:-1]
-    th, eta, zeta = obs.tip(Yp)
-    sig = obs.stress(Yp)
-    (thx, thn), (ex, en), (zx, zn) = (_periodic_extrema(v) for v in (th, eta, zeta))
-    smax, smin = _stress_extrema(sig, full="envelope" in outputs)
-    if not all(np.isfinite(v) for v in (thx, thn, ex, en, zx, zn)):
+    if not _cycle_figures(res, obs, Y[:-1], outputs):
         res.status, res.reason = "failed", "non-finite figures from the final period"
         return
     if res.status != "not_settled":
         res.status = "periodic"
         m = res.multiplicity
         res.reason = f"{m} local maxima of the tip rotation per period" if m > 1 else ""
+    res.state = y_sec.copy()
+    res.s = obs.s
+    res.phase = phase[:-1]
+
+
+def _equilibrium_figures(res, model, obs, args, p_end, outputs):
+    """A motion that died out: the equilibrium it reached and its figures."""
+    n = model.modes
+    p_eq = _equilibrium(model, args, p_end)
+    Y = np.concatenate([p_eq, np.zeros(n)])[None, :]
+    th, eta, zeta = obs.tip(Y)
+    res.status = "stable" if np.max(np.abs(p_eq)) < 1e-7 else "static"
+    res.reason = (
+        "decays to the hanging state"
+        if res.status == "stable"
+        else "settles to a deflected equilibrium"
+    )
+    res.period = None
+    deg = float(np.rad2deg(th[0]))
+    res.theta_tip_max_deg = res.theta_tip_min_deg = deg
+    res.eta_tip_max = res.eta_tip_min = float(eta[0])
+    res.zeta_tip_max = res.zeta_tip_min = float(zeta[0])
+    sig = obs.stress(Y)[0]
+    res.sigma_max, res.sigma_min = float(sig.max()), float(sig.min())
+    res.state = Y[0]
+    res.settle_error = 0.0
+    if "envelope" in outputs:
+        res.s = obs.s
+        res.series["sigma_env_max"] = sig
+        res.series["sigma_env_min"] = sig
+
+
+def _cycle_figures(res, obs, Yp, outputs) -> bool:
+    """The figures of one resolved period (phases Yp, the closing sample excluded); False if
+    they are not finite."""
+    th, eta, zeta = obs.tip(Yp)
+    sig = obs.stress(Yp)
+    (thx, thn), (ex, en), (zx, zn) = (_periodic_extrema(v) for v in (th, eta, zeta))
+    smax, smin = _stress_extrema(sig, full="envelope" in outputs)
+    if not all(np.isfinite(v) for v in (thx, thn, ex, en, zx, zn)):
+        return False
     res.theta_tip_max_deg, res.theta_tip_min_deg = float(np.rad2deg(thx)), float(np.rad2deg(thn))
     res.eta_tip_max, res.eta_tip_min = float(ex), float(en)
     res.zeta_tip_max, res.zeta_tip_min = float(zx), float(zn)
     res.sigma_max = _refined_peak(obs.s, smax)
     res.sigma_min = -_refined_peak(obs.s, -smin)
-    res.state = y_sec.copy()
-    res.s = obs.s
-    res.phase = phase[:-1]
     if "envelope" in outputs:
         res.series["sigma_env_max"] = smax
         res.series["sigma_env_min"] = smin
@@ -538,28 +463,4 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         res.series["shape_y"] = ys
     if "stress_field" in outputs:
         res.series["sigma"] = sig
-
-
-def _sample(problem, args, y0, times, numerics):
-    if problem is not None:
-        from .integrate import radau
-
-        return radau.sample(problem, y0, times, numerics.rtol, numerics.atol)
-    Y = np.zeros((times.size, y0.size))
-    stats = np.zeros(5)
-    solve = kernels.EXPLICIT[explicit_method(numerics)][1]
-    st = solve(args, times[0], y0, times, numerics.rtol, numerics.atol, 0.5, 10**7, Y, stats)
-    return Y if st == base.OK else None
-
-
-def explicit_method(numerics: Numerics) -> str:
-    """The explicit Runge-Kutta method of a run: the one named, or for 'auto' (and 'radau',
-    for its sampling) DOP853 at tolerances of 1e-7 and below, where its 8th order takes about
-    half the evaluations of DOPRI5, and DOPRI5 above (Hairer, Norsett, Wanner I, Sec. II.10)."""
-    if numerics.integrator in ("dopri5", "dop853"):
-        return numerics.integrator
-    return "dop853" if numerics.rtol <= 1e-7 else "dopri5"
-
-
-def summary_fields() -> tuple[str, ...]:
-    return tuple(f.name for f in fields(SteadyState))
+    return True

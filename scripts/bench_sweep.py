@@ -21,8 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hmspipe.config import load_scene, parse_scene
-from hmspipe.store import open_store
-from hmspipe.sweep import run_sweep
+from hmspipe.store import open_store, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -4,8 +4,9 @@ checked through matplotlib's objects (labels, series, marks, no empty panel, abs
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
-import click
 import h5py
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ import xarray as xr
 from click.testing import CliRunner
 from matplotlib.colors import to_rgba
 
-from hmspipe import plot
+from hmspipe import cli, plot
 from hmspipe.errors import StoreError
 from hmspipe.steady import EXTREMA
 from hmspipe.store import labelled, write_dataset
@@ -198,6 +199,26 @@ def finite_points(line):
 
 
 # ----------------------------------------------------------------------------- kinds
+
+
+def test_registry():
+    """One registry entry per kind, and the CLI offers exactly these kinds."""
+    assert plot.KINDS == tuple(plot.REGISTRY)
+    for kind in plot.KINDS:
+        entry = plot.REGISTRY[kind]
+        assert entry.name == kind
+        assert callable(entry.draw) and callable(entry.available)
+        assert isinstance(entry.needs, str) and entry.needs.strip()
+    (option,) = [p for p in cli.plot.params if p.name == "kind"]
+    assert tuple(option.type.choices) == plot.KINDS
+
+
+def test_import_is_light():
+    """The CLI imports hmspipe.plot at start-up: no matplotlib, xarray or PIL there."""
+    heavy = ("matplotlib", "xarray", "PIL")
+    code = f"import sys, hmspipe.plot; print([m for m in {heavy!r} if m in sys.modules])"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "[]"
 
 
 def test_available_kinds(stores):
@@ -515,45 +536,31 @@ def test_plot_store_files(tmp_path, stores):
 # ----------------------------------------------------------------------------- CLI
 
 
-def test_add_command(tmp_path, stores):
-    @click.group()
-    def group():
-        pass
-
-    plot.add_command(group)
+def test_plot_command(tmp_path, stores):
     runner = CliRunner()
-    res = runner.invoke(group, ["plot", str(stores["loci"]), "-o", str(tmp_path / "l.svg")])
+    res = runner.invoke(cli.cli, ["plot", str(stores["loci"]), "-o", str(tmp_path / "l.svg")])
     assert res.exit_code == 0, res.output
     assert res.output == f"wrote {tmp_path / 'l.svg'}\n"
-    res = runner.invoke(group, ["plot", str(stores["loci"]), "--select", "U=1,Q=2"])
+    res = runner.invoke(cli.cli, ["plot", str(stores["loci"]), "--select", "U=1,Q=2"])
     assert res.exit_code == 2 and "Invalid value for '--select': unknown key 'Q'" in res.output
-    res = runner.invoke(group, ["plot", str(stores["loci"]), "-o", "x.gif"])
+    res = runner.invoke(cli.cli, ["plot", str(stores["loci"]), "-o", "x.gif"])
     assert res.exit_code == 2 and "must end in .png" in res.output
-    res = runner.invoke(group, ["plot", str(stores["loci"]), "--kind", "nope"])
+    res = runner.invoke(cli.cli, ["plot", str(stores["loci"]), "--kind", "nope"])
     assert res.exit_code == 2
-    res = runner.invoke(group, ["plot", str(stores["loci"]), "--kind", "shapes"])
+    res = runner.invoke(cli.cli, ["plot", str(stores["loci"]), "--kind", "shapes"])
     assert isinstance(res.exception, StoreError)
 
 
 def test_cli_main(tmp_path, stores, capsys):
-    from hmspipe import cli
-
-    added = "plot" not in cli.cli.commands
-    if added:
-        plot.add_command(cli.cli)
-    try:
-        steady = tmp_path / "case.h5"
-        steady.write_bytes(stores["steady"].read_bytes())
-        assert cli.main(["plot", str(steady), "--kind", "traces"]) == 0
-        assert capsys.readouterr().out == f"wrote {tmp_path / 'case.png'}\n"
-        assert (tmp_path / "case.png").is_file()
-        assert cli.main(["plot", str(stores["sweep"]), "--kind", "argand"]) == 2
-        err = capsys.readouterr().err
-        assert err.startswith("Error: ") and err.count("\n") == 1 and "lacks eigenvalue" in err
-        bad = tmp_path / "bad.h5"
-        bad.write_text("text")
-        assert cli.main(["plot", str(bad)]) == 2
-        assert "not a readable HDF5/netCDF file" in capsys.readouterr().err
-    finally:
-        if added:
-            cli.cli.commands.pop("plot")
+    steady = tmp_path / "case.h5"
+    steady.write_bytes(stores["steady"].read_bytes())
+    assert cli.main(["plot", str(steady), "--kind", "traces"]) == 0
+    assert capsys.readouterr().out == f"wrote {tmp_path / 'case.png'}\n"
+    assert (tmp_path / "case.png").is_file()
+    assert cli.main(["plot", str(stores["sweep"]), "--kind", "argand"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("Error: ") and err.count("\n") == 1 and "lacks eigenvalue" in err
+    bad = tmp_path / "bad.h5"
+    bad.write_text("text")
+    assert cli.main(["plot", str(bad)]) == 2
+    assert "not a readable HDF5/netCDF file" in capsys.readouterr().err

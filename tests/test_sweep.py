@@ -14,8 +14,7 @@ import xarray as xr
 
 from hmspipe.cli import main
 from hmspipe.config import ConfigError, load_scene, parse_scene
-from hmspipe.store import open_store
-from hmspipe.sweep import parts_dir, run_sweep
+from hmspipe.store import open_store, parts_dir, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

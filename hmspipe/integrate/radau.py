@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from . import sections
-from .base import NONFINITE, OK, STEP_UNDERFLOW, TIME_LIMIT
+from .base import NONFINITE, STEP_UNDERFLOW, TIME_LIMIT
 
 IMPLICIT = ("Radau", "BDF", "LSODA")  # scipy methods that take the Jacobian
 
@@ -85,7 +85,6 @@ def _run_sections(problem, t0, y0, c, ev, nev, t_max, rtol, atol, tol, min_cycle
     steps = 0
     de0 = float(c @ problem.f(t0, y0))
     run_min = np.inf
-    y_sec = None
     while True:
         if time.perf_counter() > wall_deadline:
             return TIME_LIMIT, solver.t, solver.y, nev, None, steps
@@ -137,7 +136,6 @@ def _run_sections(problem, t0, y0, c, ev, nev, t_max, rtol, atol, tol, min_cycle
         de0 = de1
         if np.max(np.abs(f1)) < still_tol * (1.0 + np.max(np.abs(y1))):
             return sections.DECAYED, t_b, y1, nev, None, steps
-    return OK, solver.t, solver.y, nev, y_sec, steps
 
 
 def sample(problem, y0, times, rtol, atol, method="Radau"):

@@ -1,0 +1,154 @@
+"""The bifurcation diagram (Figs. 2 and 6): max/min over one period of the tip rotation (deg),
+eta, zeta and the stress against U, one series per line of the non-U sweep axes.
+
+The line joins the periodic cases, the others are marked (hollow: not settled, x: failed, at
+the foot of the panel when it has no figures; squares/diamonds: equilibria), cases not
+computed yet are absent (a gap, never a zero), and the linear U_cr is a dashed vertical line
+where stored.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import StoreError
+from .cases import _as_number, _combos, _finite_any, _fixed, _fmt, _labels, _params, _status
+from .frame import _frame, _legend, _legend_rows, _proxy
+from .style import LABELS, MARK_GREY, UCR_DASH, _style_of
+
+# panels: label key, the variables of the max and the min over one period
+BIFURCATION_PANELS = (
+    ("theta", "theta_tip_max_deg", "theta_tip_min_deg"),
+    ("eta", "eta_tip_max", "eta_tip_min"),
+    ("zeta", "zeta_tip_max", "zeta_tip_min"),
+    ("sigma", "sigma_max", "sigma_min"),
+)
+
+# marked statuses of a bifurcation diagram: legend text, marker, filled
+STATUS_MARKS = {
+    "not_settled": ("not settled", "o", False),
+    "failed": ("failed", "x", True),
+    "stable": ("stable (hanging state)", "s", True),  # drawn grey: the same for every line
+    "static": ("static (deflected)", "D", False),
+}
+ON_BRANCH = ("periodic",)  # statuses joined by the line (not settled: marks only)
+
+
+def _has_u_axis(ds, var: str) -> bool:
+    return var in ds and "U" in ds[var].dims and _finite_any(ds[var])
+
+
+def has_bifurcation(ds) -> bool:
+    """Whether ds holds tip or stress extrema over a U axis."""
+    return any(_has_u_axis(ds, v) for p in BIFURCATION_PANELS for v in p[1:])
+
+
+def bifurcation(ds):
+    """A panel per quantity the store holds, a line (max and min) per combination of the
+    other sweep axes that has a computed case."""
+    panels = [p for p in BIFURCATION_PANELS if any(_has_u_axis(ds, v) for v in p[1:])]
+    ref = ds[next(v for p in panels for v in p[1:] if _has_u_axis(ds, v))]
+    sdims = [d for d in ref.dims if d != "U"]
+    ucr = ds["U_cr"] if "U_cr" in ds and "U" not in ds["U_cr"].dims else None
+    U_all = np.asarray(ds["U"].values, dtype=float)
+
+    needed = [v for p in panels for v in p[1:] if v in ds] + (["status"] if "status" in ds else [])
+    base = ds[needed]
+    series = []
+    for idx in _combos(ds, sdims):
+        sub = base.isel(idx) if idx else base
+        st = _status(sub, U_all.size)
+        vals = {}
+        for p in panels:
+            for v in p[1:]:
+                if v in sub and sub[v].dims == ("U",):
+                    vals[v] = np.asarray(sub[v].values, dtype=float)
+                else:
+                    vals[v] = np.full(U_all.size, np.nan)
+        finite = np.zeros(U_all.size, bool)
+        for y in vals.values():
+            finite |= np.isfinite(y)
+        if not (finite.any() or (st == "failed").any()):
+            continue  # a line with no case computed yet: absent
+        u = math.nan
+        if ucr is not None and all(d in idx for d in ucr.dims):
+            u = _as_number(ucr.isel({d: idx[d] for d in ucr.dims}).values.item())
+        series.append((_params(ds, idx), st, vals, u))
+    if not series:
+        raise StoreError("no bifurcation plot: no case of the store has been computed")
+
+    labels = _labels([p for p, *_ in series], _fixed(ds))
+    colour_keys: list[tuple] = []
+    styles = []
+    for params, *_ in series:
+        key = tuple((k, _fmt(k, v)) for k, v in params.items() if k != "direction")
+        if key not in colour_keys:
+            colour_keys.append(key)
+        colour, ls = _style_of(colour_keys.index(key))
+        if params.get("direction") == "down":
+            ls = "--" if ls == "-" else ":"
+        styles.append((colour, ls, key))
+
+    present = [s for s in STATUS_MARKS if any((st == s).any() for _, st, _, _ in series)]
+    has_ucr = any(math.isfinite(u) for *_, u in series)
+    handles = [
+        _proxy(lab, color=c, ls=ls, marker="o")
+        for lab, (c, ls, _) in zip(labels, styles, strict=True)
+    ]
+    for s in present:
+        text, marker, filled = STATUS_MARKS[s]
+        handles.append(
+            _proxy(
+                text, color=MARK_GREY, ls="none", marker=marker, mfc=MARK_GREY if filled else "none"
+            )
+        )
+    if has_ucr:
+        handles.append(_proxy(r"linear $U_{cr}$", color=MARK_GREY, ls=UCR_DASH, lw=0.8))
+
+    fig, axes = _frame(len(panels), row_height=2.0, legend_rows=_legend_rows(len(handles)))
+    for ax, (name, vmax, vmin) in zip(axes, panels, strict=True):
+        drawn_ucr = set()
+        for (_, st, vals, u), (colour, ls, ckey) in zip(series, styles, strict=True):
+            on = np.isin(st, ON_BRANCH)
+            for which, v in (("series", vmax), ("series_min", vmin)):
+                y = np.where(on, vals[v], np.nan)
+                if not np.isfinite(y).any():
+                    continue
+                marks = list(np.flatnonzero((st == "periodic") & np.isfinite(y)))
+                ax.plot(U_all, y, color=colour, ls=ls, marker="o", markevery=marks, gid=which)
+            for s in present:
+                _, marker, filled = STATUS_MARKS[s]
+                mask = st == s
+                if not mask.any():
+                    continue
+                xs = np.concatenate([U_all[mask], U_all[mask]])
+                ys = np.concatenate([vals[vmax][mask], vals[vmin][mask]])
+                ok = np.isfinite(ys)
+                c = MARK_GREY if s == "stable" else colour  # the hanging state, shared
+                kw = dict(
+                    color=c,
+                    ls="none",
+                    marker=marker,
+                    gid=f"status:{s}",
+                    mfc=c if filled else "none",
+                    zorder=3,
+                )
+                if ok.any():
+                    ax.plot(xs[ok], ys[ok], **kw)
+                lost = mask & ~(np.isfinite(vals[vmax]) | np.isfinite(vals[vmin]))
+                if lost.any():  # no figures (a failed case): a mark at the foot of the panel
+                    ax.plot(
+                        U_all[lost],
+                        np.full(lost.sum(), 0.03),
+                        transform=ax.get_xaxis_transform(),
+                        **kw,
+                    )
+            if math.isfinite(u) and ckey not in drawn_ucr:
+                drawn_ucr.add(ckey)
+                ax.axvline(u, color=colour, ls=UCR_DASH, lw=0.8, gid="U_cr", zorder=1)
+        ax.set_xlabel(LABELS["U"])
+        ax.set_ylabel(LABELS[name])
+    _legend(fig, handles)
+    return fig

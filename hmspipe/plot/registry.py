@@ -1,0 +1,116 @@
+"""The kinds of figure: one table of what each needs, whether a dataset holds it, and how it
+is drawn; and `figure`, which draws one kind from a store's Dataset."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from ..errors import StoreError
+from . import bifurcation, linear, period
+from .cases import select as _select
+from .errors import PlotError
+from .style import style
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from xarray import Dataset
+
+
+@dataclass(frozen=True)
+class FigureKind:
+    """One kind of figure: `needs` names the data it is drawn from (for the error when a store
+    lacks it), `available(ds)` says whether ds holds that data, `draw(ds)` makes the Figure
+    (under the style's rcParams, see `figure`)."""
+
+    name: str
+    needs: str
+    available: Callable[[Dataset], bool]
+    draw: Callable[[Dataset], Figure]
+
+
+REGISTRY: dict[str, FigureKind] = {
+    k.name: k
+    for k in (
+        FigureKind(
+            "bifurcation",
+            "tip or stress extrema (theta_tip_max_deg, ...) over a U axis (a sweep)",
+            bifurcation.has_bifurcation,
+            bifurcation.bifurcation,
+        ),
+        FigureKind(
+            "stability_map",
+            "U_cr over a ranged axis such as beta or P (hmspipe stability with ranges, or a "
+            "sweep with linear_ucr)",
+            linear.has_stability_map,
+            linear.stability_map,
+        ),
+        FigureKind(
+            "ucr_beta",
+            "U_cr over several beta and several patterns n",
+            linear.has_ucr_beta,
+            linear.ucr_beta,
+        ),
+        FigureKind(
+            "argand",
+            "eigenvalue loci Omega_real, Omega_imag over U (hmspipe stability --argand)",
+            linear.has_argand,
+            linear.argand,
+        ),
+        FigureKind(
+            "traces",
+            "tip series theta_tip_deg, eta_tip or zeta_tip over phase (outputs: traces)",
+            period.has_traces,
+            period.traces,
+        ),
+        FigureKind(
+            "phase_planes",
+            "tip series over phase with a period (outputs: traces)",
+            period.has_phase_planes,
+            period.phase_planes,
+        ),
+        FigureKind(
+            "trajectory",
+            "tip series eta_tip and zeta_tip over phase (outputs: trajectory)",
+            period.has_trajectory,
+            period.trajectory,
+        ),
+        FigureKind(
+            "shapes",
+            "centreline shapes shape_x, shape_y over phase and s (outputs: shapes)",
+            period.has_shapes,
+            period.shapes,
+        ),
+        FigureKind(
+            "stress_field",
+            "the stress field sigma over phase and s (outputs: stress_field)",
+            period.has_stress_field,
+            period.stress_field,
+        ),
+    )
+}
+KINDS = tuple(REGISTRY)
+
+
+def available_kinds(ds) -> list[str]:
+    """The kinds of figure the dataset holds the data for, in KINDS order."""
+    return [k for k, entry in REGISTRY.items() if entry.available(ds)]
+
+
+def figure(ds, kind: str, select: str | None = None):
+    """The figure of one kind from a store's Dataset (optionally narrowed by a --select
+    spec), a matplotlib Figure made without pyplot. Raises StoreError, one line, when the
+    data lacks what the kind needs."""
+    import matplotlib as mpl
+
+    if kind not in REGISTRY:
+        raise PlotError(f"unknown kind {kind!r}; kinds are {', '.join(KINDS)}")
+    entry = REGISTRY[kind]
+    picked = _select(ds, select)
+    if not entry.available(picked):
+        held = ds.attrs.get("hmspipe_kind", "unknown")
+        where = " for the selected cases" if select else ""
+        raise StoreError(f"no {kind} plot{where}: this {held!r} store lacks {entry.needs}")
+    with mpl.rc_context(style()):
+        return entry.draw(picked)

@@ -1,0 +1,414 @@
+"""Every parameter and every output of hmspipe, declared once.
+
+A parameter is a key of a scene (`section.name`): its default, its kind, its allowed range
+(as a predicate and as the text a person reads), the command-line flag that overrides it,
+its units and long name, and whether a sweep may take it as an axis. An output is a variable
+of a result: its dimensions beyond the case axes, units, long name, and the output groups of
+a scene (`outputs: [...]`) that ask for it.
+
+Everything else is derived from these two tables: the scene defaults and their validation
+(hmspipe.config), the parameter objects' checks (hmspipe.params), the click options
+(hmspipe.cli), the store's variables and attributes (hmspipe.store), the records a sweep
+keeps and what `simulate --json` prints. To add a scalar figure of a steady state, declare it
+in OUTPUTS and compute it in hmspipe.steady: nothing else changes.
+
+This module imports nothing of hmspipe but the errors: it is the bottom layer.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from .errors import ParameterError
+
+MAX_MODES = 40  # Galerkin modes N: the largest the kernels and the truncation estimates take
+UNIFORM = "uniform"  # the label of uniform magnetization (lam = 1, the limit n -> inf)
+
+REAL, INT, CHOICE, BOOL, PATTERN, STATE, TEXT = (
+    "real",
+    "int",
+    "choice",
+    "bool",
+    "n",
+    "state",
+    "text",
+)
+
+
+@dataclass(frozen=True)
+class Param:
+    """One scene key. `ok` tests an already-typed value; `allowed` says the range in words."""
+
+    key: str
+    default: object
+    kind: str = REAL
+    ok: Callable[[object], bool] | None = None
+    allowed: str = ""
+    help: str = ""
+    units: str = "1"
+    long_name: str = ""
+    flag: str | None = None
+    axis: bool = False
+    choices: tuple = ()
+    nullable: bool = False
+
+    @property
+    def section(self) -> str:
+        return self.key.split(".", 1)[0] if "." in self.key else ""
+
+    @property
+    def name(self) -> str:
+        return self.key.rsplit(".", 1)[-1]
+
+    def check(self, value, where: str | None = None):
+        """The value typed and range-checked; ParameterError naming `where` (or the name)."""
+        name = where or self.name
+        if value is None:
+            if self.nullable:
+                return None
+            raise ParameterError(name, value, self.allowed or "a value")
+        v = _typed(self, value, name)
+        if self.ok is not None and not self.ok(v):
+            raise ParameterError(name, value, self.allowed)
+        return v
+
+
+def _typed(p: Param, value, name: str):
+    if p.kind == BOOL:
+        if not isinstance(value, bool):
+            raise ParameterError(name, value, "true or false")
+        return value
+    if p.kind == CHOICE:
+        if value not in p.choices:
+            raise ParameterError(name, value, "one of " + ", ".join(p.choices))
+        return value
+    if p.kind == TEXT:
+        if not isinstance(value, str):
+            raise ParameterError(name, value, "a string")
+        return value
+    if p.kind == PATTERN:
+        if isinstance(value, str) and value.strip().lower() in (UNIFORM, "inf"):
+            return math.inf
+        v = _real(value, name, p)
+        if math.isinf(v) and v > 0:
+            return math.inf
+        return v
+    if p.kind == INT:
+        v = _real(value, name, p)
+        if not v.is_integer():
+            raise ParameterError(name, value, p.allowed or "an integer")
+        return int(v)
+    return _real(value, name, p)
+
+
+def _real(value, name: str, p: Param) -> float:
+    if isinstance(value, bool):
+        raise ParameterError(name, value, p.allowed or "a real number")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, p.allowed or "a real number") from None
+    if math.isnan(v):
+        raise ParameterError(name, value, p.allowed or "a real number (not NaN)")
+    if math.isinf(v) and p.kind != PATTERN:
+        raise ParameterError(name, value, p.allowed or "a finite real number")
+    return v
+
+
+def _fin(f):
+    return lambda v: math.isfinite(v) and f(v)
+
+
+# fmt: off
+PARAMS: tuple[Param, ...] = (
+    # the pipe and its fluid (Eq. 16; material grading Eqs. 1-3)
+    Param("pipe.beta", 0.142, ok=lambda v: 0.0 < v < 1.0, allowed="0 < beta < 1",
+          help="fluid mass ratio M / (M + m(phi0))", long_name="fluid mass ratio beta",
+          flag="--beta", axis=True),
+    Param("pipe.gamma", 18.9, ok=lambda v: v >= 0.0, allowed="gamma >= 0 (hanging pipe)",
+          help="gravity parameter (M + m) g L^3 / (E I)", long_name="gravity parameter gamma",
+          flag="--gamma", axis=True),
+    Param("pipe.alpha", 0.0018, ok=lambda v: v >= 0.0, allowed="alpha >= 0",
+          help="Kelvin-Voigt damping", long_name="Kelvin-Voigt damping alpha",
+          flag="--alpha", axis=True),
+    Param("pipe.phi0", 0.2, ok=lambda v: 0.0 < v <= 0.4, allowed="0 < phi0 <= 0.4",
+          help="particle volume fraction at the clamp",
+          long_name="particle volume fraction at the clamp phi0", flag="--phi0", axis=True),
+    Param("pipe.density_ratio", 0.1287, ok=lambda v: v > 0.0, allowed="density_ratio > 0",
+          help="rho_m / rho_e of polymer and particles (PDMS / NdFeB)",
+          long_name="polymer to particle density ratio rho_m/rho_e", axis=True),
+    # the field (Eq. 16, Sec. 4)
+    Param("field.P", 0.0, allowed="a finite real number",
+          help="magnetic parameter A L^2 B_r B_a / (E I mu0); negative: antiparallel field",
+          long_name="magnetic parameter P", flag="--P", axis=True),
+    Param("field.angle_deg", 0.0, ok=lambda v: -180.0 <= v <= 180.0,
+          allowed="-180 <= angle_deg <= 180 (degrees)", units="degree",
+          help="field inclination from the X-axis, degrees (Sec. 4)",
+          long_name="field inclination from the X-axis", flag="--angle-deg"),
+    # the polarity pattern lam = 1 - s^n (Eq. 3)
+    Param("pattern.n", UNIFORM, kind=PATTERN, ok=lambda v: v > 0.0,
+          allowed="n > 0, or 'uniform'", help="pattern lam = 1 - s^n, or 'uniform'",
+          long_name="degree n of the polarity pattern 1 - s^n (inf: uniform)", flag="--n",
+          axis=True),
+    # the discretization (Eqs. 18-20) and the time integration
+    Param("numerics.modes", 4, kind=INT, ok=lambda v: 1 <= v <= MAX_MODES,
+          allowed=f"an integer 1 <= modes <= {MAX_MODES}", help="Galerkin modes N",
+          long_name="number of Galerkin modes N", flag="--modes", axis=True),
+    Param("numerics.quadrature", None, kind=INT, ok=lambda v: 8 <= v <= 4096, nullable=True,
+          allowed="an integer 8 <= q <= 4096", help="grid points along s (default from N)",
+          flag="--quadrature"),
+    Param("numerics.roots", "exact", kind=CHOICE, choices=("exact", "paper"),
+          help="cantilever roots: exact, or rounded as in Eq. (20)", flag="--roots"),
+    Param("numerics.basis", "cantilever", kind=CHOICE, choices=("cantilever", "legendre"),
+          help="trial functions: the paper's Eq. (19), or Legendre (converges for every case)",
+          flag="--basis"),
+    Param("numerics.rtol", 1e-8, ok=lambda v: 1e-14 <= v <= 0.1,
+          allowed="1e-14 <= rtol <= 0.1", help="relative tolerance", flag="--rtol"),
+    Param("numerics.atol", 1e-10, ok=lambda v: v > 0.0, allowed="atol > 0",
+          help="absolute tolerance", flag="--atol"),
+    Param("numerics.t_max", 2000.0, ok=lambda v: v > 0.0, allowed="t_max > 0",
+          help="longest dimensionless time to wait for settling", flag="--t-max"),
+    Param("numerics.integrator", "auto", kind=CHOICE,
+          choices=("auto", "dopri5", "dop853", "radau"),
+          help="auto: DOP853 (DOPRI5 above rtol 1e-7), Radau once stiffness is detected",
+          flag="--integrator"),
+    Param("numerics.truncation", True, kind=BOOL,
+          help="also run N + 2 modes: the modal truncation estimate of the figures",
+          flag="--truncation/--no-truncation"),
+    Param("numerics.target", None, ok=lambda v: 0.0 < v < 1.0, nullable=True,
+          allowed="0 < target < 1",
+          help="raise N by 2 until the truncation estimate is below this (relative)",
+          flag="--target"),
+    # how a steady state is recognised and resolved (hmspipe.steady)
+    Param("settle.tol", 1e-6, ok=lambda v: 0.0 < v < 1.0, allowed="0 < tol < 1",
+          help="cycle-to-cycle change of max, min and period that counts as settled"),
+    Param("settle.min_cycles", 6, kind=INT, ok=lambda v: 3 <= v <= 10000,
+          allowed="an integer 3 <= min_cycles <= 10000",
+          help="cycles to see before settling is tested"),
+    Param("settle.n_phase", 256, kind=INT, ok=lambda v: 16 <= v <= 8192,
+          allowed="an integer 16 <= n_phase <= 8192", help="samples of the resolved period"),
+    Param("settle.decay_amp", 1e-4, ok=lambda v: 0.0 < v <= 0.1, allowed="0 < decay_amp <= 0.1",
+          units="rad", help="tip-rotation half-amplitude under which a shrinking motion "
+          "has decayed"),
+    Param("settle.wall_limit", 300.0, ok=lambda v: v > 0.0, allowed="wall_limit > 0 (s)",
+          units="s", help="seconds before the case is recorded as failed",
+          flag="--wall-limit"),
+    Param("settle.perturbation_deg", 1.0, ok=lambda v: 0.0 < abs(v) <= 90.0,
+          allowed="0 < |perturbation_deg| <= 90", units="degree",
+          help="tip rotation of the first-mode start"),
+    # the start of every case, warm starts along U, a label
+    Param("initial.state", None, kind=STATE, nullable=True,
+          help="2N numbers [p_1..p_N, p'_1..p'_N] to start every case from"),
+    Param("continuation.direction", "none", kind=CHOICE, choices=("none", "up", "down", "both"),
+          help="warm start along U: each U starts from the previous state"),
+    Param("name", "", kind=TEXT, help="a label"),
+)
+# fmt: on
+
+# the flow velocity: the one axis of every dynamic scene (not a section key)
+FLOW = Param(
+    "U",
+    None,
+    ok=lambda v: v >= 0.0,
+    allowed="U >= 0",
+    help="flow velocity U >= 0",
+    long_name="dimensionless flow velocity U",
+    flag="--U",
+    axis=True,
+)
+
+# options of the linear search only (hmspipe stability), not scene keys
+SEARCH = (
+    Param(
+        "U_max", 30.0, ok=lambda v: v > 0.0, allowed="U_max > 0", help="scan limit", flag="--U-max"
+    ),
+    Param(
+        "dU",
+        0.05,
+        ok=lambda v: v > 0.0,
+        allowed="0 < dU <= U_max",
+        help="scan step in U",
+        flag="--dU",
+    ),
+)
+
+BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
+BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS if p.section} | {"U": FLOW}
+SECTIONS: dict[str, tuple[str, ...]] = {}
+for _p in PARAMS:
+    if _p.section:
+        SECTIONS.setdefault(_p.section, ())
+        SECTIONS[_p.section] += (_p.name,)
+# the axes a sweep may take: U first, then the parameters marked as axes
+AXES: tuple[str, ...] = ("U",) + tuple(p.name for p in PARAMS if p.axis)
+
+
+def default(key: str):
+    return BY_KEY[key].default
+
+
+def scene_defaults() -> dict:
+    """The default scene (every section with every key), fresh each call."""
+    out: dict = {"name": ""}
+    for p in PARAMS:
+        if p.section:
+            out.setdefault(p.section, {})[p.name] = p.default
+    out["sweep"] = {}
+    out["outputs"] = []
+    return out
+
+
+def axis_param(name: str) -> Param:
+    return BY_NAME[name]
+
+
+def check_axis_value(name: str, value, where: str | None = None):
+    return axis_param(name).check(value, where or name)
+
+
+# ---------------------------------------------------------------------------- outputs
+
+
+@dataclass(frozen=True)
+class Output:
+    """A variable of a result. dims: beyond the case axes. groups: the scene outputs that ask
+    for it ('steady' is every steady state, 'linear' every U_cr; the others are opt-in)."""
+
+    name: str
+    units: str
+    long_name: str
+    groups: tuple[str, ...] = ("steady",)
+    dims: tuple[str, ...] = ()
+    dtype: str = "f"  # f: float, i: integer, b: flag, s: text
+    figure: bool = False  # a figure of the steady state: its modal truncation is estimated
+    default: object = None  # the value before a case computes it
+
+    @property
+    def initial(self):
+        if self.default is not None:
+            return self.default
+        return {"i": 0, "b": False, "s": ""}.get(self.dtype)
+
+    @property
+    def scalar(self) -> bool:
+        return not self.dims
+
+
+# fmt: off
+OUTPUTS: tuple[Output, ...] = (
+    # the steady state (Sec. 5): status, then its figures over one period
+    Output("status", "", "steady state: stable, static, periodic, not_settled or failed",
+           dtype="s"),
+    Output("reason", "", "why a case has its status", dtype="s"),
+    Output("period", "1", "period of the steady oscillation (dimensionless time tau)",
+           figure=True),
+    Output("multiplicity", "1", "maxima of the tip rotation per period", dtype="i"),
+    Output("theta_tip_max_deg", "degree", "maximum tip rotation over one period",
+           figure=True),
+    Output("theta_tip_min_deg", "degree", "minimum tip rotation over one period",
+           figure=True),
+    Output("eta_tip_max", "1", "maximum tip transverse displacement eta = y(1)",
+           figure=True),
+    Output("eta_tip_min", "1", "minimum tip transverse displacement eta = y(1)",
+           figure=True),
+    Output("zeta_tip_max", "1", "maximum tip longitudinal displacement zeta = x(1) - 1",
+           figure=True),
+    Output("zeta_tip_min", "1", "minimum tip longitudinal displacement zeta = x(1) - 1",
+           figure=True),
+    Output("sigma_max", "1", "maximum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
+           figure=True),
+    Output("sigma_min", "1", "minimum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
+           figure=True),
+    # what the figures carry
+    Output("settle_error", "1", "estimated relative distance to the limit cycle at settling"),
+    Output("closure_error", "1", "relative mismatch of the state after one resolved period"),
+    Output("truncation_error", "1", "relative change of the figures from N to N + 2 modes"),
+    Output("error_estimate", "1", "relative error estimate: settling + closure + truncation"),
+    Output("modes_used", "1", "Galerkin modes of the stored result (raised to meet a target)",
+           dtype="i"),
+    # the run
+    Output("t_end", "1", "dimensionless time integrated", default=0.0),
+    Output("steps", "1", "accepted integration steps", dtype="i"),
+    Output("rejected", "1", "rejected integration steps", dtype="i"),
+    Output("evaluations", "1", "right-hand side evaluations", dtype="i"),
+    Output("integrator", "", "integrator(s) used", dtype="s"),
+    Output("stiff_switch", "1", "1 if stiffness was detected and the implicit path took over",
+           dtype="b"),
+    Output("wall_s", "s", "wall time of the case", default=0.0),
+    # one period, and the stress along the pipe (opt-in)
+    Output("theta_tip_deg", "degree", "tip rotation over one period",
+           groups=("traces", "trajectory"), dims=("phase",)),
+    Output("eta_tip", "1", "tip transverse displacement over one period",
+           groups=("traces", "trajectory"), dims=("phase",)),
+    Output("zeta_tip", "1", "tip longitudinal displacement over one period",
+           groups=("traces", "trajectory"), dims=("phase",)),
+    Output("sigma_env_max", "1", "stress envelope along s: maximum over one period",
+           groups=("envelope",), dims=("s",)),
+    Output("sigma_env_min", "1", "stress envelope along s: minimum over one period",
+           groups=("envelope",), dims=("s",)),
+    Output("shape_x", "1", "deformed centreline X(s) over one period", groups=("shapes",),
+           dims=("phase", "s")),
+    Output("shape_y", "1", "deformed centreline Y(s) over one period", groups=("shapes",),
+           dims=("phase", "s")),
+    Output("sigma", "1", "dimensionless stress sigma(s, phase) over one period",
+           groups=("stress_field",), dims=("phase", "s")),
+    # linear stability (Sec. 3.2, Eq. 27)
+    Output("U_cr", "1", "critical flow velocity U_cr", groups=("linear",)),
+    Output("frequency", "1", "flutter frequency Im(Omega) at U_cr", groups=("linear",)),
+    Output("kind", "", "kind of instability (flutter, divergence, stable up to U_max)",
+           groups=("linear",), dtype="s"),
+    Output("U_cr_truncation", "1", "modal truncation estimate of U_cr (|U_cr(N) - U_cr(2N)|)",
+           groups=("linear",)),
+    Output("growth_slope", "1", "d max Re(Omega) / dU at U_cr", groups=("linear",)),
+    Output("mode", "1", "mode number (by |Omega| at U = 0)",
+           groups=("linear",), dtype="i"),
+    Output("Omega_real", "1", "growth rate Re(Omega)", groups=("loci",), dims=("mode",)),
+    Output("Omega_imag", "1", "frequency Im(Omega)", groups=("loci",), dims=("mode",)),
+)
+OUTPUT: dict[str, Output] = {o.name: o for o in OUTPUTS}
+
+# the opt-in groups a scene may name in `outputs:` (linear_ucr: U_cr of each line along U)
+SCENE_OUTPUTS: tuple[str, ...] = ("envelope", "traces", "trajectory", "shapes", "stress_field",
+                                  "linear_ucr")  # fmt: skip
+SERIES_GROUPS = SCENE_OUTPUTS[:-1]
+
+
+def steady_scalars() -> tuple[Output, ...]:
+    """The scalar outputs of every steady state, in the order they are printed and stored."""
+    return tuple(o for o in OUTPUTS if o.scalar and "steady" in o.groups)
+
+
+def series_of(groups) -> tuple[Output, ...]:
+    """The series (non-scalar) outputs that the given scene output groups ask for."""
+    gs = set(groups)
+    return tuple(o for o in OUTPUTS if o.dims and gs.intersection(o.groups))
+
+
+def linear_outputs() -> tuple[Output, ...]:
+    return tuple(o for o in OUTPUTS if "linear" in o.groups)
+
+
+# extents of the series dimensions and the coordinates that are not parameters
+S_POINTS = 201
+COORDS: dict[str, tuple[str, str]] = {
+    "s": ("1", "arc length from the clamp s"),
+    "phase": ("1", "phase within one period (0 to 1)"),
+    "mode": ("1", "mode number (by |Omega| at U = 0)"),
+    "direction": ("", "direction of continuation along U"),
+}
+
+
+def attrs_of(name: str) -> dict | None:
+    """units and long_name of a variable or coordinate, from the two tables."""
+    if name in OUTPUT:
+        o = OUTPUT[name]
+        return {"units": o.units, "long_name": o.long_name}
+    if name in COORDS:
+        units, long_name = COORDS[name]
+        return {"units": units, "long_name": long_name}
+    p = BY_NAME.get(name)
+    if p is not None:
+        return {"units": p.units, "long_name": p.long_name or p.help}
+    return None
