@@ -88,7 +88,7 @@ def steady_record(flat: int, res, groups) -> dict:
     for o in schema.series_of(groups):
         if o.name in res.series:
             series[o.name] = np.asarray(res.series[o.name], dtype=float)
-    return {"flat": flat, "summary": res.summary(), "series": series}
+    return {"flat": flat, "summary": res.summary(strict=False), "series": series}
 
 
 def linear_search(config: dict) -> tuple[float, float]:

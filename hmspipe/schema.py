@@ -283,6 +283,7 @@ class Output:
     dims: tuple[str, ...] = ()
     dtype: str = "f"  # f: float, i: integer, b: flag, s: text
     figure: bool = False  # a figure of the steady state: its modal truncation is estimated
+    scale: tuple[str, ...] = ()  # figures whose size scales this one's change (with its own)
     default: object = None  # the value before a case computes it
 
     @property
@@ -306,21 +307,21 @@ OUTPUTS: tuple[Output, ...] = (
            figure=True),
     Output("multiplicity", "1", "maxima of the tip rotation per period", dtype="i"),
     Output("theta_tip_max_deg", "degree", "maximum tip rotation over one period",
-           figure=True),
+           figure=True, scale=("theta_tip_min_deg",)),
     Output("theta_tip_min_deg", "degree", "minimum tip rotation over one period",
-           figure=True),
+           figure=True, scale=("theta_tip_max_deg",)),
     Output("eta_tip_max", "1", "maximum tip transverse displacement eta = y(1)",
-           figure=True),
+           figure=True, scale=("eta_tip_min",)),
     Output("eta_tip_min", "1", "minimum tip transverse displacement eta = y(1)",
-           figure=True),
+           figure=True, scale=("eta_tip_max",)),
     Output("zeta_tip_max", "1", "maximum tip longitudinal displacement zeta = x(1) - 1",
-           figure=True),
+           figure=True, scale=("zeta_tip_min",)),
     Output("zeta_tip_min", "1", "minimum tip longitudinal displacement zeta = x(1) - 1",
-           figure=True),
+           figure=True, scale=("zeta_tip_max",)),
     Output("sigma_max", "1", "maximum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
-           figure=True),
+           figure=True, scale=("sigma_min",)),
     Output("sigma_min", "1", "minimum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
-           figure=True),
+           figure=True, scale=("sigma_max",)),
     # what the figures carry
     Output("settle_error", "1", "estimated relative distance to the limit cycle at settling"),
     Output("closure_error", "1", "relative mismatch of the state after one resolved period"),

@@ -1,10 +1,12 @@
-"""Two of scipy.optimize's compiled routines without the cost of importing scipy.optimize.
+"""Three small pieces of scipy without the cost of importing the packages that hold them.
 
 `import scipy.optimize` takes about 0.35 s (it loads linprog, the minimizers and more), three
-times what `hmspipe stability` needs for one U_cr. Brent's root finder and the linear sum
-assignment live in small compiled modules of their own; they are loaded here from their
-files without the package's __init__, and the public functions are used whenever that fails
-(another scipy layout), so results are scipy's in either case.
+times what `hmspipe stability` needs for one U_cr, and `import scipy.integrate` about 0.5 s
+more, for the table of DOP853 coefficients alone. Brent's root finder and the linear sum
+assignment live in small compiled modules of their own, the coefficients in a plain module;
+they are loaded here from their files without their package's __init__, and the public
+import is used whenever that fails (another scipy layout), so the numbers are scipy's in
+either case.
 """
 
 from __future__ import annotations
@@ -37,6 +39,24 @@ def _compiled(name: str):
         return module
     except Exception:  # noqa: BLE001  (any layout we do not know: use the public API)
         return None
+
+
+def dop853_coefficients():
+    """scipy.integrate._ivp.dop853_coefficients (the constants of Hairer's DOP853)."""
+    try:
+        import scipy
+
+        path = os.path.join(os.path.dirname(scipy.__file__), "integrate", "_ivp",
+                            "dop853_coefficients.py")  # fmt: skip
+        spec = importlib.util.spec_from_file_location("_hmspipe_dop853_coefficients", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        module.A, module.C, module.E3, module.E5, module.D  # noqa: B018  (all there?)
+        return module
+    except Exception:  # noqa: BLE001  (another layout: the public import)
+        from scipy.integrate._ivp import dop853_coefficients
+
+        return dop853_coefficients
 
 
 def brentq(f, a: float, b: float, xtol: float = 2e-12, rtol: float = _RTOL, maxiter=100):

@@ -29,6 +29,7 @@ OUTPUTS = schema.SERIES_GROUPS
 FIGURES = tuple(o.name for o in schema.steady_scalars() if o.figure)
 EXTREMA = tuple(k for k in FIGURES if k != "period")
 _VALUES = {o.name: o for o in schema.steady_scalars() if o.name not in ("status", "reason")}
+_SCALE = {k: schema.OUTPUT[k].scale for k in FIGURES}
 
 __all__ = ["EXTREMA", "FIGURES", "SettleOptions", "SteadyState", "simulate"]
 
@@ -76,14 +77,15 @@ class SteadyState:
     def modes(self, n: int) -> None:
         self.values["modes_used"] = n
 
-    def summary(self) -> dict:
-        """The scalar outputs in schema order, JSON-ready (NaN and inf become None)."""
+    def summary(self, strict: bool = True) -> dict:
+        """The scalar outputs in schema order; strict: JSON-ready (NaN and inf become None;
+        otherwise an infinite estimate, such as a status that changes with N, stays inf)."""
         out = {"status": self.status, "reason": self.reason, "U": self.U}
         out.update({k: self.values.get(k) for k in _VALUES})
         for k, v in out.items():
             if isinstance(v, np.generic):
                 v = v.item()
-            if isinstance(v, float) and not math.isfinite(v):
+            if isinstance(v, float) and not math.isfinite(v) and (strict or math.isnan(v)):
                 v = None
             out[k] = v
         return out
@@ -292,8 +294,9 @@ def _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts) -> Stea
 
 
 def figure_change(a: SteadyState, b: SteadyState) -> float:
-    """Largest relative change of the figures from a to b (inf if the status changes),
-    relative to the size of each figure's oscillation (max |max|, |min| of its pair)."""
+    """Largest relative change of the figures from a to b (inf if the status changes), each
+    relative to the size of b's figure and of the figures its schema entry scales it by (the
+    other end of a max/min pair: the size of the oscillation)."""
     if a.status != b.status or a.status in ("failed",):
         return math.inf
     worst = 0.0
@@ -303,11 +306,7 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
             continue
         if va is None or vb is None:
             return math.inf
-        pair = k.rsplit("_", 1)[0] if k.endswith(("_max", "_min", "_deg")) else k
-        scale = max(abs(vb), 1e-12)
-        if pair != "period":
-            other = k.replace("max", "min") if "max" in k else k.replace("min", "max")
-            scale = max(scale, abs(getattr(b, other) or 0.0))
+        scale = max([abs(vb), 1e-12] + [abs(getattr(b, o) or 0.0) for o in _SCALE[k]])
         worst = max(worst, abs(va - vb) / scale)
     return worst
 

@@ -65,7 +65,7 @@ def case_dataset(result, inputs: dict | None = None) -> xr.Dataset:
     """One steady state (steady.SteadyState) as a Dataset: scalars, plus series over phase
     and s where the case computed them."""
     data = {}
-    for k, v in result.summary().items():
+    for k, v in result.summary(strict=False).items():
         if v is None:
             v = np.nan
         if isinstance(v, bool):

@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy.integrate._ivp import dop853_coefficients as _co
 
+from ..scipy_core import dop853_coefficients
 from . import explicit
 from .base import (
     ACCEPT,
@@ -50,6 +50,7 @@ from .explicit import (  # noqa: F401  (re-exported: the driver state of run_sec
     driver_state,
 )
 
+_co = dop853_coefficients()
 _USED = set()
 
 

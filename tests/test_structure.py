@@ -1,0 +1,109 @@
+"""The package's layers: each module imports only modules of its own layer or below.
+
+params -> model -> numerics -> analysis -> runner -> store -> plot -> cli (DESIGN of the
+project, docs in README "How it is built"). Imports are read from the sources (every
+`import` and `from ... import` of hmspipe, at any depth), so a lazy import inside a function
+counts as much as one at the top.
+"""
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "hmspipe"
+
+LAYERS = {
+    "errors": 0, "schema": 0, "scipy_core": 0,
+    "params": 1,
+    "basis": 2, "galerkin": 2,
+    "rhs": 3, "integrate": 3, "kernels": 3,
+    "steady": 4, "stability": 4, "motion": 4, "orbits": 4,
+    "config": 5, "runner": 5,
+    "store": 6,
+    "plot": 7,
+    "cli": 8, "__init__": 8,
+}  # fmt: skip
+
+
+def _module_of(path: Path) -> str:
+    rel = path.relative_to(PACKAGE).with_suffix("")
+    return ".".join(rel.parts)
+
+
+def _imports(path: Path) -> set[str]:
+    """hmspipe modules that `path` imports (first component below the package)."""
+    here = path.relative_to(PACKAGE).parent.parts
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                if node.module and node.module.startswith("hmspipe"):
+                    parts = node.module.split(".")[1:]
+                else:
+                    continue
+            else:
+                parts = list(here[: len(here) - (node.level - 1)])
+                parts += node.module.split(".") if node.module else []
+            if parts:
+                out.add(parts[0])
+            else:
+                out.update(a.name for a in node.names)
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("hmspipe."):
+                    out.add(a.name.split(".")[1])
+    return out
+
+
+def test_every_module_has_a_layer():
+    top = {p.stem if p.is_file() else p.name for p in PACKAGE.iterdir()
+           if (p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").exists()))}  # fmt: skip
+    assert top <= set(LAYERS), sorted(top - set(LAYERS))
+
+
+def test_no_module_imports_a_layer_above_it():
+    wrong = []
+    for path in PACKAGE.rglob("*.py"):
+        top = path.relative_to(PACKAGE).parts[0].removesuffix(".py")
+        for target in _imports(path):
+            if target in LAYERS and target != top and LAYERS[target] > LAYERS[top]:
+                wrong.append(f"{_module_of(path)} -> {target}")
+    assert not wrong, wrong
+
+
+def test_no_import_cycle_between_modules():
+    graph = {}
+    for path in PACKAGE.rglob("*.py"):
+        top = path.relative_to(PACKAGE).parts[0].removesuffix(".py")
+        if top == "__init__":
+            continue
+        graph.setdefault(top, set()).update(t for t in _imports(path) if t != top and
+                                            t != "__init__")  # fmt: skip
+    state: dict[str, int] = {}
+
+    def visit(node, trail):
+        if state.get(node) == 1:
+            raise AssertionError("cycle: " + " -> ".join([*trail, node]))
+        if state.get(node) == 2:
+            return
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            visit(nxt, [*trail, node])
+        state[node] = 2
+
+    for node in sorted(graph):
+        visit(node, [])
+
+
+def test_the_integrators_know_nothing_of_pipes():
+    for path in (PACKAGE / "integrate").glob("*.py"):
+        assert not _imports(path) & {"galerkin", "basis", "params", "steady", "rhs"}, path
+    assert not _imports(PACKAGE / "rhs.py") - {"errors"}
+
+
+def test_the_store_document_names_every_output_and_axis():
+    from hmspipe import schema
+
+    doc = (PACKAGE.parent / "docs" / "STORE.md").read_text()
+    missing = [o.name for o in schema.OUTPUTS if f"`{o.name}`" not in doc]
+    missing += [a for a in schema.AXES if f"`{a}`" not in doc]
+    assert not missing, missing
