@@ -14,9 +14,8 @@ import xarray as xr
 from click.testing import CliRunner
 from matplotlib.colors import to_rgba
 
-from hmspipe import cli, plot
+from hmspipe import cli, plot, schema
 from hmspipe.errors import StoreError
-from hmspipe.steady import EXTREMA
 from hmspipe.store import labelled, write_dataset
 
 U = np.arange(8.0, 15.0)  # 8 .. 14
@@ -28,6 +27,19 @@ FAILED = {"U": 13.0, "P": 0.0, "n": np.inf}
 N_PHASE, N_S = 32, 11
 # the (P, n) lines in store order (P outer)
 SERIES_NAMES = ("uniform, P = 0", "n = 5, P = 0", "uniform, P = 40", "n = 5, P = 40")
+# the figures of a steady state the synthetic sweep holds (all declared figure=True in the
+# schema, which may declare more): the period and the paper's max/min pairs
+SWEEP_FIGURES = (
+    "period",
+    "theta_tip_max_deg",
+    "theta_tip_min_deg",
+    "eta_tip_max",
+    "eta_tip_min",
+    "zeta_tip_max",
+    "zeta_tip_min",
+    "sigma_max",
+    "sigma_min",
+)
 
 
 def sweep_dataset(partial: bool = False) -> xr.Dataset:
@@ -38,7 +50,7 @@ def sweep_dataset(partial: bool = False) -> xr.Dataset:
     s = np.linspace(0.0, 1.0, N_S)
     shp = (U.size, P.size, N.size)
     status = np.full(shp, "", dtype=object)
-    scal = {k: np.full(shp, np.nan) for k in (*EXTREMA, "period")}
+    scal = {k: np.full(shp, np.nan) for k in SWEEP_FIGURES}
     ser = {k: np.full((*shp, N_PHASE), np.nan) for k in ("theta_tip_deg", "eta_tip", "zeta_tip")}
     fld = {k: np.full((*shp, N_PHASE, N_S), np.nan) for k in ("shape_x", "shape_y", "sigma")}
     w = 2 * np.pi * phase
@@ -226,7 +238,7 @@ def test_available_kinds(stores):
 
     got = {k: plot.available_kinds(open_store(p)) for k, p in stores.items()}
     per_case = ["traces", "phase_planes", "trajectory", "shapes", "stress_field"]
-    assert got["sweep"] == ["bifurcation", "stability_map"] + per_case
+    assert got["sweep"] == ["bifurcation", "figures", "stability_map"] + per_case
     assert got["partial"] == got["sweep"]
     assert got["map"] == ["stability_map"]
     assert got["map_n"] == ["stability_map", "ucr_beta"]
@@ -314,6 +326,90 @@ def test_partial_store_plots_without_missing_cases(partial):
         assert_no_empty_panel(f)
         labels = legend_texts(f) or [panel_name(ax) for ax in f.axes]
         assert not any("n = 5" in lab for lab in labels), (kind, labels)
+
+
+def figure_label(o) -> str:
+    """The y label of a figure's panel: its long name and units (none when dimensionless)."""
+    return o.long_name + ("" if o.units in ("", "1") else f" ({o.units})")
+
+
+def test_figures(sweep):
+    """A panel per figure of the schema (figure=True) the store holds over U, its y label
+    from the variable's long_name and units, a line per (P, n) marked as in bifurcation."""
+    figures = [o for o in schema.steady_scalars() if o.figure]
+    assert set(SWEEP_FIGURES) <= {o.name for o in figures}
+    declared = [o for o in figures if o.name in sweep]  # schema order
+    assert sorted(o.name for o in declared) == sorted(SWEEP_FIGURES)
+    fig = plot.figure(sweep, "figures")
+    axes = fig.axes
+    assert len(axes) == len(declared)
+    assert [ax.get_ylabel().replace("\n", " ") for ax in axes] == [
+        figure_label(o) for o in declared
+    ]
+    assert all(ax.get_xlabel() == "$U$" for ax in axes)
+    assert_no_empty_panel(fig)
+    texts = legend_texts(fig)
+    assert texts[:4] == list(SERIES_NAMES)
+    assert {"not settled", "failed", "stable (hanging state)", r"linear $U_{cr}$"} <= set(texts)
+    for ax, o in zip(axes, declared, strict=True):
+        series = lines(ax, "series")
+        assert len(series) == 4 and not lines(ax, "series_min")  # one variable per panel
+        ns = lines(ax, "status:not_settled")
+        assert len(ns) == 1 and set(ns[0].get_xdata()) == {NOT_SETTLED["U"]}
+        assert [set(ln.get_xdata()) for ln in lines(ax, "status:failed")] == [{FAILED["U"]}]
+        assert len(lines(ax, "U_cr")) == 4
+        x, y = finite_points(series[2])  # uniform, P = 40: the store's values where periodic
+        want = sweep[o.name].sel(P=40.0, n=np.inf)
+        periodic = sweep["status"].sel(P=40.0, n=np.inf).values == "periodic"
+        assert list(x) == list(U[periodic]) and list(y) == list(want.values[periodic])
+
+    # an output the store lacks, or holds only as NaN, has no panel; the labels do not
+    # need the store's attributes (the schema's are the fallback)
+    fewer = sweep.drop_vars(["sigma_max", "sigma_min"]).assign(period=sweep["period"] * np.nan)
+    for v in fewer.variables:
+        fewer[v].attrs = {}
+    fig = plot.figure(fewer, "figures")
+    held = [o for o in declared if o.name not in ("sigma_max", "sigma_min", "period")]
+    assert [ax.get_ylabel().replace("\n", " ") for ax in fig.axes] == [
+        figure_label(o) for o in held
+    ]
+
+
+def test_figures_of_a_new_output(monkeypatch, tmp_path):
+    """A figure declared in the schema only (figure=True) is drawn by the figures kind with
+    no change to the plot code; an output that is not a figure is not."""
+    from hmspipe.store import open_store
+
+    new = schema.Output("x_test", "1", "a test figure", figure=True)
+    other = schema.Output("y_test", "s", "not a figure")
+    monkeypatch.setattr(schema, "OUTPUTS", schema.OUTPUTS + (new, other))
+    monkeypatch.setattr(schema, "OUTPUT", schema.OUTPUT | {"x_test": new, "y_test": other})
+    assert new in schema.steady_scalars() and other in schema.steady_scalars()
+
+    ds = sweep_dataset()
+    periodic = ds["status"].values == "periodic"
+    grid = U[:, None, None] + P[None, :, None] / 10 + np.zeros((1, 1, N.size))
+    ds["x_test"] = (("U", "P", "n"), np.where(periodic, grid, np.nan))
+    ds["y_test"] = (("U", "P", "n"), grid)
+    ds = open_store(write_dataset(labelled(ds, kind="sweep"), tmp_path / "new.h5"))
+    assert ds["x_test"].attrs["long_name"] == "a test figure"  # the store labels it
+
+    fig = plot.figure(ds, "figures")
+    assert len(fig.axes) == len(SWEEP_FIGURES) + 1
+    ax = fig.axes[-1]
+    assert ax.get_ylabel() == "a test figure"
+    assert "not a figure" not in [a.get_ylabel() for a in fig.axes]
+    series = lines(ax, "series")
+    assert len(series) == 4
+    x, y = finite_points(series[3])  # n = 5, P = 40: periodic from U = 11, not settled at 12
+    assert list(x) == [11.0, 13.0, 14.0] and list(y) == [15.0, 17.0, 18.0]
+    assert len(lines(ax, "status:not_settled")) == 1
+
+    # held alone, it is still a figure of the store, and the only one
+    only = ds[["status", "x_test", "y_test"]]
+    assert plot.available_kinds(only) == ["figures"]
+    (ax,) = plot.figure(only, "figures").axes
+    assert ax.get_ylabel() == "a test figure" and len(lines(ax, "series")) == 4
 
 
 def test_one_period_kinds(sweep):
@@ -517,6 +613,7 @@ def test_plot_store_files(tmp_path, stores):
     names = sorted(p.name for p in written)
     kinds = plot.available_kinds(plot.select(xr.open_dataset(stores["sweep"]), "U=14"))
     assert names == sorted(f"fig_{k}.png" for k in kinds)
+    assert {"fig_bifurcation.png", "fig_figures.png"} <= set(names)
     for p in written:
         head = p.read_bytes()[:8]
         assert head == b"\x89PNG\r\n\x1a\n" and p.stat().st_size < 400_000

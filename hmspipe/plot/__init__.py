@@ -1,10 +1,12 @@
 """The paper's figures from an hmspipe store (docs/STORE.md).
 
 Kinds of figure (`KINDS`, one `REGISTRY` entry each), each drawn only from data the store
-holds: ``bifurcation`` (Figs. 2 and 6, module bifurcation); ``stability_map``, ``ucr_beta``
-and ``argand`` (Figs. 4 and 5, module linear); ``traces``, ``phase_planes``, ``trajectory``,
-``shapes`` and ``stress_field``, one period of steady oscillation of chosen cases (Figs.
-7-11, module period).
+holds: ``bifurcation`` (Figs. 2 and 6, module bifurcation); ``figures``, every figure of
+the steady state that hmspipe.schema declares (figure=True) against U, a panel each (module
+scalars); ``stability_map``, ``ucr_beta`` and ``argand`` (Figs. 4 and 5, module linear);
+``traces``, ``phase_planes``, ``trajectory``, ``shapes`` and ``stress_field``, one period of
+steady oscillation of chosen cases (Figs. 7-11, module period). The outputs drawn are named
+as the schema declares them (module quantities).
 
 `figure(ds, kind, select)` returns a matplotlib Figure made without pyplot, `save(fig,
 path)` writes PNG, PDF or SVG, and `plot_store(path, out, kind, select)` does both for a

@@ -1,10 +1,11 @@
 """The bifurcation diagram (Figs. 2 and 6): max/min over one period of the tip rotation (deg),
-eta, zeta and the stress against U, one series per line of the non-U sweep axes.
+eta, zeta and the stress against U, one series per line of the non-U sweep axes; every
+max/min pair of figures the schema declares (quantities.extremum_pairs) has a panel.
 
 The line joins the periodic cases, the others are marked (hollow: not settled, x: failed, at
 the foot of the panel when it has no figures; squares/diamonds: equilibria), cases not
 computed yet are absent (a gap, never a zero), and the linear U_cr is a dashed vertical line
-where stored.
+where stored. The helpers draw the figures kind (module scalars) the same way.
 """
 
 from __future__ import annotations
@@ -16,15 +17,12 @@ import numpy as np
 from ..errors import StoreError
 from .cases import _as_number, _combos, _finite_any, _fixed, _fmt, _labels, _params, _status
 from .frame import _frame, _legend, _legend_rows, _proxy
+from .quantities import axis_label, extremum_pairs, symbol
 from .style import LABELS, MARK_GREY, UCR_DASH, _style_of
 
-# panels: label key, the variables of the max and the min over one period
-BIFURCATION_PANELS = (
-    ("theta", "theta_tip_max_deg", "theta_tip_min_deg"),
-    ("eta", "eta_tip_max", "eta_tip_min"),
-    ("zeta", "zeta_tip_max", "zeta_tip_min"),
-    ("sigma", "sigma_max", "sigma_min"),
-)
+# panels: label key (style.LABELS, else the quantity), the variables of the max and the min
+# over one period; from the schema's figures, ((theta, theta_tip_max_deg, ...), ...)
+BIFURCATION_PANELS = tuple((symbol(q), vmax, vmin) for q, vmax, vmin in extremum_pairs())
 
 # marked statuses of a bifurcation diagram: legend text, marker, filled
 STATUS_MARKS = {
@@ -45,28 +43,27 @@ def has_bifurcation(ds) -> bool:
     return any(_has_u_axis(ds, v) for p in BIFURCATION_PANELS for v in p[1:])
 
 
-def bifurcation(ds):
-    """A panel per quantity the store holds, a line (max and min) per combination of the
-    other sweep axes that has a computed case."""
-    panels = [p for p in BIFURCATION_PANELS if any(_has_u_axis(ds, v) for v in p[1:])]
-    ref = ds[next(v for p in panels for v in p[1:] if _has_u_axis(ds, v))]
+def _series(ds, names: list[str], kind: str):
+    """U and the lines of ds over U: (params, status, values by name, linear U_cr) per
+    combination of the other axes of the first of names held over U that has a computed
+    case (NaN values for a name a line lacks). StoreError naming kind when none has."""
+    ref = ds[next(v for v in names if _has_u_axis(ds, v))]
     sdims = [d for d in ref.dims if d != "U"]
     ucr = ds["U_cr"] if "U_cr" in ds and "U" not in ds["U_cr"].dims else None
     U_all = np.asarray(ds["U"].values, dtype=float)
 
-    needed = [v for p in panels for v in p[1:] if v in ds] + (["status"] if "status" in ds else [])
+    needed = [v for v in names if v in ds] + (["status"] if "status" in ds else [])
     base = ds[needed]
     series = []
     for idx in _combos(ds, sdims):
         sub = base.isel(idx) if idx else base
         st = _status(sub, U_all.size)
         vals = {}
-        for p in panels:
-            for v in p[1:]:
-                if v in sub and sub[v].dims == ("U",):
-                    vals[v] = np.asarray(sub[v].values, dtype=float)
-                else:
-                    vals[v] = np.full(U_all.size, np.nan)
+        for v in names:
+            if v in sub and sub[v].dims == ("U",):
+                vals[v] = np.asarray(sub[v].values, dtype=float)
+            else:
+                vals[v] = np.full(U_all.size, np.nan)
         finite = np.zeros(U_all.size, bool)
         for y in vals.values():
             finite |= np.isfinite(y)
@@ -77,9 +74,13 @@ def bifurcation(ds):
             u = _as_number(ucr.isel({d: idx[d] for d in ucr.dims}).values.item())
         series.append((_params(ds, idx), st, vals, u))
     if not series:
-        raise StoreError("no bifurcation plot: no case of the store has been computed")
+        raise StoreError(f"no {kind} plot: no case of the store has been computed")
+    return U_all, series
 
-    labels = _labels([p for p, *_ in series], _fixed(ds))
+
+def _styles(series) -> list[tuple]:
+    """(colour, line style, colour key) per line: a colour per combination of the axes other
+    than the direction, dashed (dotted) on the way down."""
     colour_keys: list[tuple] = []
     styles = []
     for params, *_ in series:
@@ -90,7 +91,12 @@ def bifurcation(ds):
         if params.get("direction") == "down":
             ls = "--" if ls == "-" else ":"
         styles.append((colour, ls, key))
+    return styles
 
+
+def _handles(series, labels, styles) -> tuple[list, list[str]]:
+    """The legend (a line per series, the marked statuses present, the linear U_cr), and
+    the marked statuses present."""
     present = [s for s in STATUS_MARKS if any((st == s).any() for _, st, _, _ in series)]
     has_ucr = any(math.isfinite(u) for *_, u in series)
     handles = [
@@ -106,49 +112,79 @@ def bifurcation(ds):
         )
     if has_ucr:
         handles.append(_proxy(r"linear $U_{cr}$", color=MARK_GREY, ls=UCR_DASH, lw=0.8))
+    return handles, present
 
-    fig, axes = _frame(len(panels), row_height=2.0, legend_rows=_legend_rows(len(handles)))
-    for ax, (name, vmax, vmin) in zip(axes, panels, strict=True):
-        drawn_ucr = set()
-        for (_, st, vals, u), (colour, ls, ckey) in zip(series, styles, strict=True):
-            on = np.isin(st, ON_BRANCH)
-            for which, v in (("series", vmax), ("series_min", vmin)):
-                y = np.where(on, vals[v], np.nan)
-                if not np.isfinite(y).any():
-                    continue
-                marks = list(np.flatnonzero((st == "periodic") & np.isfinite(y)))
-                ax.plot(U_all, y, color=colour, ls=ls, marker="o", markevery=marks, gid=which)
-            for s in present:
-                _, marker, filled = STATUS_MARKS[s]
-                mask = st == s
-                if not mask.any():
-                    continue
-                xs = np.concatenate([U_all[mask], U_all[mask]])
-                ys = np.concatenate([vals[vmax][mask], vals[vmin][mask]])
-                ok = np.isfinite(ys)
-                c = MARK_GREY if s == "stable" else colour  # the hanging state, shared
-                kw = dict(
-                    color=c,
-                    ls="none",
-                    marker=marker,
-                    gid=f"status:{s}",
-                    mfc=c if filled else "none",
-                    zorder=3,
+
+def _draw(ax, U_all, series, styles, present, names, gids) -> None:
+    """One panel: per series a line (gid from gids) per variable of names through its
+    periodic cases, the marked statuses of all of names, and its linear U_cr."""
+    drawn_ucr = set()
+    for (_, st, vals, u), (colour, ls, ckey) in zip(series, styles, strict=True):
+        on = np.isin(st, ON_BRANCH)
+        for which, v in zip(gids, names, strict=True):
+            y = np.where(on, vals[v], np.nan)
+            if not np.isfinite(y).any():
+                continue
+            marks = list(np.flatnonzero((st == "periodic") & np.isfinite(y)))
+            ax.plot(U_all, y, color=colour, ls=ls, marker="o", markevery=marks, gid=which)
+        for s in present:
+            _, marker, filled = STATUS_MARKS[s]
+            mask = st == s
+            if not mask.any():
+                continue
+            xs = np.concatenate([U_all[mask] for _ in names])
+            ys = np.concatenate([vals[v][mask] for v in names])
+            ok = np.isfinite(ys)
+            c = MARK_GREY if s == "stable" else colour  # the hanging state, shared
+            kw = dict(
+                color=c,
+                ls="none",
+                marker=marker,
+                gid=f"status:{s}",
+                mfc=c if filled else "none",
+                zorder=3,
+            )
+            if ok.any():
+                ax.plot(xs[ok], ys[ok], **kw)
+            held = np.zeros(U_all.size, bool)
+            for v in names:
+                held |= np.isfinite(vals[v])
+            lost = mask & ~held
+            if lost.any():  # no figures (a failed case): a mark at the foot of the panel
+                ax.plot(
+                    U_all[lost],
+                    np.full(lost.sum(), 0.03),
+                    transform=ax.get_xaxis_transform(),
+                    **kw,
                 )
-                if ok.any():
-                    ax.plot(xs[ok], ys[ok], **kw)
-                lost = mask & ~(np.isfinite(vals[vmax]) | np.isfinite(vals[vmin]))
-                if lost.any():  # no figures (a failed case): a mark at the foot of the panel
-                    ax.plot(
-                        U_all[lost],
-                        np.full(lost.sum(), 0.03),
-                        transform=ax.get_xaxis_transform(),
-                        **kw,
-                    )
-            if math.isfinite(u) and ckey not in drawn_ucr:
-                drawn_ucr.add(ckey)
-                ax.axvline(u, color=colour, ls=UCR_DASH, lw=0.8, gid="U_cr", zorder=1)
+        if math.isfinite(u) and ckey not in drawn_ucr:
+            drawn_ucr.add(ckey)
+            ax.axvline(u, color=colour, ls=UCR_DASH, lw=0.8, gid="U_cr", zorder=1)
+
+
+def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None):
+    """A figure of panels (label, variables) over U, a line per variable and series."""
+    names = [v for _, vs in panels for v in vs]
+    U_all, series = _series(ds, names, kind)
+    labels = _labels([p for p, *_ in series], _fixed(ds))
+    styles = _styles(series)
+    handles, present = _handles(series, labels, styles)
+    fig, axes = _frame(len(panels), row_height=row_height, legend_rows=_legend_rows(len(handles)))
+    for ax, (label, vs) in zip(axes, panels, strict=True):
+        gids = ("series", "series_min")[: len(vs)]
+        _draw(ax, U_all, series, styles, present, vs, gids)
         ax.set_xlabel(LABELS["U"])
-        ax.set_ylabel(LABELS[name])
+        ax.set_ylabel(label)
     _legend(fig, handles)
     return fig
+
+
+def bifurcation(ds):
+    """A panel per quantity the store holds, a line (max and min) per combination of the
+    other sweep axes that has a computed case."""
+    panels = [
+        (LABELS[name] if name in LABELS else axis_label(ds, vmax, strip="maximum "), (vmax, vmin))
+        for name, vmax, vmin in BIFURCATION_PANELS
+        if any(_has_u_axis(ds, v) for v in (vmax, vmin))
+    ]
+    return _over_u(ds, panels, "bifurcation")

@@ -247,7 +247,7 @@ def _scalar(sub, name: str) -> float:
 
 
 @dataclass
-class Case:
+class DrawnCase:
     """One case of a one-period figure: its parameters and its slice of the store."""
 
     params: dict
@@ -256,7 +256,7 @@ class Case:
     period: float
 
 
-def _cases(ds, names: tuple[str, ...], need_period: bool = False) -> list[Case]:
+def _cases(ds, names: tuple[str, ...], need_period: bool = False) -> list[DrawnCase]:
     """Cases with finite data in any of names (all of names must be variables), thinned to
     MAX_CASES: with more, only two U values are kept, the largest and the one nearest the
     middle of the U values with data."""
@@ -275,7 +275,7 @@ def _cases(ds, names: tuple[str, ...], need_period: bool = False) -> list[Case]:
         if need_period and not (math.isfinite(period) and period > 0):
             continue
         st = _status(sub, 1)[0] if "status" in sub and sub["status"].ndim == 0 else "periodic"
-        out.append(Case(fixed if fixed is not None else _params(ds, idx), sub, st, period))
+        out.append(DrawnCase(fixed if fixed is not None else _params(ds, idx), sub, st, period))
     if len(out) > MAX_CASES and "U" in cdims:
         Us = sorted({_as_number(c.params["U"]) for c in out})
         mid = min(Us, key=lambda u: abs(u - 0.5 * (Us[0] + Us[-1])))
@@ -303,7 +303,7 @@ def _steady_params(ds) -> dict:
     return out
 
 
-def _case_labels(cases: list[Case], ds) -> list[str]:
+def _case_labels(cases: list[DrawnCase], ds) -> list[str]:
     labels = _labels([c.params for c in cases], _fixed(ds))
     return [
         lab + (" (not settled)" if c.status == "not_settled" else "")

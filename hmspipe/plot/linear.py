@@ -17,7 +17,9 @@ from .cases import _as_number, _combos, _finite_any, _fixed, _fmt, _inputs, _lab
 from .frame import _frame, _legend, _legend_rows, _proxy
 from .style import LABELS, MARK_GREY, UCR_DASH, _style_of
 
-MAX_MODES = 4  # Argand branches drawn when a store holds more than 2 * MAX_MODES
+# Argand branches drawn when a store holds more than twice as many (not schema.MAX_MODES,
+# the Galerkin limit)
+ARGAND_BRANCHES = 4
 # x-axes of a stability map, in preference order
 MAP_X_ORDER = ("beta", "P", "gamma", "alpha", "phi0", "density_ratio", "modes", "n")
 
@@ -252,8 +254,8 @@ def ucr_beta(ds):
 
 
 def argand(ds):
-    """The loci Omega(U) of the branches (the first MAX_MODES of more than 2 * MAX_MODES),
-    Re and Im against U, and the linear U_cr where the largest growth rate crosses zero."""
+    """The loci Omega(U) of the branches (the first ARGAND_BRANCHES of more than twice as
+    many), Re and Im against U, and the linear U_cr where the largest growth rate crosses zero."""
     re = ds["Omega_real"].transpose("U", ...)
     im = ds["Omega_imag"].transpose("U", ...)
     U = np.asarray(ds["U"].values, dtype=float)
@@ -264,8 +266,8 @@ def argand(ds):
     else:
         modes = list(range(1, R.shape[1] + 1))
     keep = [j for j in range(R.shape[1]) if np.isfinite(R[:, j]).any()]
-    if len(keep) > 2 * MAX_MODES:
-        keep = keep[:MAX_MODES]
+    if len(keep) > 2 * ARGAND_BRANCHES:
+        keep = keep[:ARGAND_BRANCHES]
     labels = _labels([{"mode": modes[j]} for j in keep])
     if len(keep) == 1:
         labels = [f"mode {_fmt('mode', modes[keep[0]])}"]

@@ -8,11 +8,13 @@ import math
 import numpy as np
 
 from ..errors import StoreError
-from .cases import Case, _case_labels, _cases, _finite_any, _fmt
+from .cases import DrawnCase, _case_labels, _cases, _finite_any, _fmt
 from .frame import _frame, _legend, _legend_rows, _proxy
+from .quantities import axis_label, symbol, tip_series
 from .style import LABELS, LINESTYLES, OKABE_ITO, _style_of
 
-TIP_SERIES = (("theta", "theta_tip_deg"), ("eta", "eta_tip"), ("zeta", "zeta_tip"))
+# (label key, variable) of the tip series, from the schema: ((theta, theta_tip_deg), ...)
+TIP_SERIES = tuple((symbol(v), v) for v in tip_series())
 SNAPSHOTS = 12  # deformed shapes per cycle
 
 
@@ -105,13 +107,14 @@ def traces(ds, phase_plane: bool = False):
                     xs = xs * c.period
             ax.plot(xs, ys, color=colour, ls=ls, gid="case")
         handles.append(_proxy(lab, color=colour, ls=ls))
-    for ax, (name, _) in zip(axes, panels, strict=True):
+    for ax, (name, v) in zip(axes, panels, strict=True):
+        label = LABELS[name] if name in LABELS else axis_label(ds, v)
         if phase_plane:
-            ax.set_xlabel(LABELS[name])
-            ax.set_ylabel(LABELS["d" + name])
+            ax.set_xlabel(label)
+            ax.set_ylabel(LABELS.get("d" + name, r"$\mathrm{d}/\mathrm{d}\tau$ of " + label))
         else:
             ax.set_xlabel(LABELS["tau"] if by_tau else LABELS["phase"])
-            ax.set_ylabel(LABELS[name])
+            ax.set_ylabel(label)
     _legend(fig, handles)
     return fig
 
@@ -159,7 +162,7 @@ def _titled(ax, i: int, lab: str, tagged: bool) -> None:
     ax.set_title("\n".join(lines), loc="left", fontsize=7)
 
 
-def _case_styles(cases: list[Case]) -> list[tuple[str, str]]:
+def _case_styles(cases: list[DrawnCase]) -> list[tuple[str, str]]:
     """(colour, line style) per case: when U varies, colour names the other parameters and
     the line style the U value (solid for the largest); else a colour per case."""
     Us = sorted({_fmt("U", c.params["U"]) for c in cases if "U" in c.params}, key=float)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ..errors import StoreError
-from . import bifurcation, linear, period
+from . import bifurcation, linear, period, scalars
 from .cases import select as _select
 from .errors import PlotError
 from .style import style
@@ -38,6 +38,13 @@ REGISTRY: dict[str, FigureKind] = {
             "tip or stress extrema (theta_tip_max_deg, ...) over a U axis (a sweep)",
             bifurcation.has_bifurcation,
             bifurcation.bifurcation,
+        ),
+        FigureKind(
+            "figures",
+            "figures of the steady state (period, theta_tip_max_deg, ...: the schema's "
+            "figure=True outputs) over a U axis (a sweep)",
+            scalars.has_figures,
+            scalars.figures,
         ),
         FigureKind(
             "stability_map",
