@@ -318,6 +318,8 @@ OUTPUTS: tuple[Output, ...] = (
            figure=True, scale=("zeta_tip_min",)),
     Output("zeta_tip_min", "1", "minimum tip longitudinal displacement zeta = x(1) - 1",
            figure=True, scale=("zeta_tip_max",)),
+    Output("theta_tip_mean_deg", "degree", "mean tip rotation over one period", figure=True,
+           scale=("theta_tip_max_deg", "theta_tip_min_deg")),
     Output("sigma_max", "1", "maximum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
            figure=True, scale=("sigma_min",)),
     Output("sigma_min", "1", "minimum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",

@@ -422,7 +422,7 @@ def _equilibrium_figures(res, model, obs, args, p_end, outputs):
     )
     res.period = None
     deg = float(np.rad2deg(th[0]))
-    res.theta_tip_max_deg = res.theta_tip_min_deg = deg
+    res.theta_tip_max_deg = res.theta_tip_min_deg = res.theta_tip_mean_deg = deg
     res.eta_tip_max = res.eta_tip_min = float(eta[0])
     res.zeta_tip_max = res.zeta_tip_min = float(zeta[0])
     sig = obs.stress(Y)[0]
@@ -445,6 +445,7 @@ def _cycle_figures(res, obs, Yp, outputs) -> bool:
     if not all(np.isfinite(v) for v in (thx, thn, ex, en, zx, zn)):
         return False
     res.theta_tip_max_deg, res.theta_tip_min_deg = float(np.rad2deg(thx)), float(np.rad2deg(thn))
+    res.theta_tip_mean_deg = float(np.rad2deg(th.mean()))
     res.eta_tip_max, res.eta_tip_min = float(ex), float(en)
     res.zeta_tip_max, res.zeta_tip_min = float(zx), float(zn)
     res.sigma_max = _refined_peak(obs.s, smax)
