@@ -68,6 +68,7 @@ def test_both_bases_give_the_same_converged_steady_state():
         assert getattr(a, k) == pytest.approx(getattr(b, k), rel=1e-3), k
 
 
+@pytest.mark.slow
 def test_truncation_estimate_and_target():
     """The estimate is the change from N to N + 2; asking for a target raises N until the
     change meets it, and the result then agrees with a much finer run to about the target."""

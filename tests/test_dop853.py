@@ -175,6 +175,7 @@ def test_dense_functional_matches_dense_output():
     assert v == pytest.approx(-np.sqrt(2.0), abs=1e-7)
 
 
+@pytest.mark.slow
 def test_tolerance_proportionality_and_cost():
     """Global error follows rtol (about 10^3 per 10^3 of rtol), is below 1e-9 at rtol 1e-10,
     and DOP853 needs fewer evaluations than DOPRI5 at rtol 1e-8."""
@@ -211,6 +212,7 @@ def test_dense_output_is_lazy_and_accurate():
     assert dense_steps in (stats[0] - 1, stats[0]), (dense_steps, stats[0])
 
 
+@pytest.mark.slow
 def test_van_der_pol_limit_cycle():
     """run_sections settles on the mu = 1 cycle: period and extrema of y0 on the dense output,
     y_sec at the maximum (y0' = y1 = 0 there); resuming in small chunks changes nothing."""

@@ -103,6 +103,7 @@ outputs: [traces]
 """
 
 
+@pytest.mark.slow
 def test_sigkill_keeps_whole_cases_and_resume_completes(tmp_path):
     scene_path = write(tmp_path, KILL_SCENE)
     store = tmp_path / "kill.h5"
@@ -249,6 +250,7 @@ def test_continuation_runs_lines_in_order_and_both_ways(tmp_path):
     assert set(ds.status.values.ravel()) <= {"periodic", "stable"}
 
 
+@pytest.mark.slow
 def test_demo_scene_documented_variables(tmp_path):
     out = tmp_path / "demo.h5"
     assert main(["sweep", str(ROOT / "configs" / "demo.yaml"), "-o", str(out), "--quiet"]) == 0
