@@ -7,7 +7,7 @@ rounds them). phi_n(0) = 0 and phi_n'(1) = 0 for any l, since v is chosen so.
 
 The grid is composite Gauss-Legendre: integrals over [0, 1] are exact for polynomials of
 degree 2m - 1 per panel, and cumulative integrals int_0^s f (which every nested integral of
-Eq. 17 becomes, see MODEL.md) use the spectral integration matrix of each panel.
+Eq. 17 becomes, see docs/MODEL.md, Sec. 2.4) use the spectral integration matrix of each panel.
 """
 
 from __future__ import annotations

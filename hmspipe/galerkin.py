@@ -1,8 +1,9 @@
 """Galerkin discretization of Eq. (17): constant matrices and the linear operator.
 
-The forms are those of MODEL.md, derived from the PDE (17) itself rather than copied from the
-paper's Eqs. (21), (22), (25), which carry sign and index typos. Stiffness and damping are in
-the weak form int J phi_i' phi_j' and alpha int phi_i' phi_j' (theta_s(1) = 0 is natural).
+The forms are those of docs/MODEL.md (Secs. 3-4), derived from the PDE (17) itself rather than
+copied from the paper's Eqs. (21), (22), (25), which carry sign and index typos (listed in
+docs/MODEL.md, Sec. 5). Stiffness and damping are in the weak form int J phi_i' phi_j' and
+alpha int phi_i' phi_j' (theta_s(1) = 0 is natural).
 This module knows nothing of time integration.
 """
 
@@ -84,7 +85,7 @@ class PipeModel:
 
     @cached_property
     def linear(self) -> LinearMatrices:
-        """Eqs. (24)-(25), corrected (MODEL.md)."""
+        """Eqs. (24)-(25), corrected (docs/MODEL.md, Sec. 4.1)."""
         v, m, w = self.values, self.mat, self.grid.w
         phi, dphi, Phi = v.phi, v.dphi, v.Phi
 
@@ -103,7 +104,7 @@ class PipeModel:
             K_m1=gram(phi, phi, m.lam),
         )
 
-    # --- the nonlinear problem (Eq. 21 in the MODEL.md form) ---------------------------
+    # --- the nonlinear problem (Eq. 21 in the form of docs/MODEL.md, Sec. 3.4) ---------
 
     def rhs_args(self, U: float) -> tuple:
         """The argument tuple of rhs.pipe_rhs for flow velocity U (fresh scratch arrays)."""
@@ -151,7 +152,8 @@ class PipeModel:
         return np.asarray(p) @ self.values.phi
 
     def mass_matrix(self, p) -> np.ndarray:
-        """M(p) = int mu (C_i C_j + S_i S_j) (MODEL.md), in numpy: a check on the kernel."""
+        """M(p) = int mu (C_i C_j + S_i S_j) (docs/MODEL.md, Sec. 3.4), in numpy: a check on
+        the kernel."""
         th = self.theta(p)
         C = self.grid.cumulative_integral(self.values.phi * np.cos(th))
         S = self.grid.cumulative_integral(self.values.phi * np.sin(th))
@@ -170,12 +172,14 @@ class PipeModel:
         return (self.values.phi * self.grid.w) @ dens
 
     def energy(self, y) -> float:
-        """E = 1/2 p'M p' + 1/2 p K p + gamma int T (1 - cos th) + P int lam (1 - cos th),
-        conserved for U = 0, alpha = 0 and a parallel field (MODEL.md)."""
+        """E = 1/2 p'M p' + 1/2 p K p + gamma int T (1 - cos th) + P int lam (1 - cos(th - a)),
+        a the field's inclination: conserved for U = 0 and alpha = 0 (docs/MODEL.md, Sec. 6.3;
+        the torque P lam sin(th - a) is the gradient of the last term)."""
         n = self.modes
         p, pd = np.asarray(y[:n]), np.asarray(y[n:])
         th = self.theta(p)
         pot = self.grid.integrate(
-            (self.pipe.gamma * self.mat.T + self.field.P * self.mat.lam) * (1.0 - np.cos(th))
+            self.pipe.gamma * self.mat.T * (1.0 - np.cos(th))
+            + self.field.P * self.mat.lam * (1.0 - np.cos(th - self.field.angle))
         )
         return float(0.5 * pd @ self.mass_matrix(p) @ pd + 0.5 * p @ self.linear.K @ p + pot)

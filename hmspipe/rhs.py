@@ -1,13 +1,15 @@
-"""The nonlinear right-hand side of the Galerkin equations in numba (MODEL.md forms of Eq. 21).
+"""The nonlinear right-hand side of the Galerkin equations in numba (Eq. 21 in the form of
+docs/MODEL.md, Sec. 3.4).
 
     M(p) p'' + q(p, p') + g(p, p') + D p' + K p + f(p) = 0
 
 is evaluated in O(Q N^2) per call (O(Q^2 N) for the dense cumulative product of small grids):
 every nested integral of Eq. (17) is a cumulative integral on the quadrature grid (C_j, S_j,
-a, b of MODEL.md) with the spectral integration matrix of basis.QuadratureGrid, and all the
-projections come out of one matrix product. The force density of f is folded into two
-precomputed coefficient arrays, so gravity, the field and its inclination cost nothing beyond
-one multiply-add per node; uniform magnetization or P = 0 add no work at all.
+a, b of docs/MODEL.md, Sec. 2.4) with the spectral integration matrix of
+basis.QuadratureGrid, and all the projections come out of one matrix product. The force
+density of f is folded into two precomputed coefficient arrays, so gravity, the field and its
+inclination cost nothing beyond one multiply-add per node; uniform magnetization or P = 0 add
+no work at all.
 
 The kernel has the signature `pipe_rhs(t, y, args, dy)` used by hmspipe.integrate: it knows
 nothing of integrators, and they know nothing of pipes.
@@ -149,7 +151,7 @@ def _cholesky_solve(M, r, n):
 
 @njit(cache=True, fastmath=FASTMATH)
 def pipe_rhs(t, y, args, dy):
-    """dy = d/dtau [p, p'] of Eq. (21) (MODEL.md form); returns False if M(p) is not SPD.
+    """dy = d/dtau [p, p'] of Eq. (21) (docs/MODEL.md, Sec. 3.4); returns False if M(p) is not SPD.
 
     Two small matrix products do the O(Q N^2) work in BLAS: the cumulative integrals
     I = F L^T of the 2N + 2 integrands, and every projection at once, G = I R^T, from which

@@ -1,6 +1,6 @@
 """Independent numpy/scipy reference for the nonlinear steady states of hmspipe.
 
-The hanging, graded, hard-magnetic pipe of /work/shared/MODEL.md, written the plain way:
+The hanging, graded, hard-magnetic pipe of docs/MODEL.md, written the plain way:
 Galerkin coefficients p_j of theta(s, tau) = sum_j phi_j(s) p_j(tau) on the cantilever basis
 (Eq. 19, exact roots of 1 + cos l cosh l = 0), the equations of motion
 
@@ -25,7 +25,7 @@ sigma = J theta_s + alpha theta_st are taken by Fourier interpolation (x16).
 
 Self-checks (run with --checks): energy conservation at U = 0, alpha = 0 from a 60 degree
 first-mode start, and the complex-step Jacobian of the right-hand side at rest against the
-linear matrices of MODEL.md built from the closed-form Phi_i = int_0^s phi_i.
+linear matrices of docs/MODEL.md (Sec. 4.1) built from the closed-form Phi_i = int_0^s phi_i.
 
     python scripts/reference_numpy.py            # U = 12, P = 0 comparison with hmspipe
     python scripts/reference_numpy.py --checks   # the two self-checks as well
@@ -128,7 +128,8 @@ class Grid:
 
 
 class Model:
-    """Galerkin model of MODEL.md on a grid; rhs(t, y) for solve_ivp (real or complex y)."""
+    """Galerkin model of docs/MODEL.md (Sec. 3) on a grid; rhs(t, y) for solve_ivp (real or
+    complex y)."""
 
     def __init__(
         self, pipe: Pipe, field: Field, pattern: Pattern, U: float, modes=4, Q=32, panels=1
@@ -178,7 +179,8 @@ class Model:
         return np.concatenate([y[self.N :], np.linalg.solve(M, -r)])
 
     def energy(self, y) -> float:
-        """E of MODEL.md (conserved for U = 0, alpha = 0, field parallel to the axis)."""
+        """E of docs/MODEL.md, Sec. 6.3 (conserved for U = 0, alpha = 0, field parallel to the
+        axis)."""
         N = self.N
         p, pd = y[:N], y[N:]
         M, _ = self.parts(y)
@@ -189,7 +191,7 @@ class Model:
         return float(0.5 * pd @ M @ pd + 0.5 * p @ self.K @ p + pot)
 
     def linear_matrices(self):
-        """Mbar, Gbar + D, K + K_gamma + K_U + K_m of MODEL.md's linear section."""
+        """Mbar, Gbar + D, K + K_gamma + K_U + K_m of docs/MODEL.md, Sec. 4.1."""
         w, phi, Phi = self.grid.w, self.phi, self.Phi
 
         def gram(a, b, weight):

@@ -43,8 +43,9 @@ def test_mass_matrix_and_force_converge_to_round_off(modes, pattern):
 @pytest.mark.parametrize("points", [None, 160])
 def test_kernel_matches_the_numpy_forms(points):
     """The numba kernel's acceleration equals M^-1 (-(q + g + D p' + K p + f)) assembled in numpy
-    from MODEL.md's formulas on the same grid: the default one-panel grid (dense cumulative
-    product) and a 10-panel grid past FULL_CUMULATIVE_MAX (panel-by-panel integration)."""
+    from the formulas of docs/MODEL.md (Sec. 3.4) on the same grid: the default one-panel grid
+    (dense cumulative product) and a 10-panel grid past FULL_CUMULATIVE_MAX (panel-by-panel
+    integration)."""
     m = PipeModel(Pipe(), Field(P=40.0), Pattern(5.0), Numerics(modes=5, quadrature=points))
     U = 11.0
     rng = np.random.default_rng(3)
@@ -113,10 +114,11 @@ def test_jacobian_at_rest_equals_the_linear_matrices(P, n, U):
     np.testing.assert_allclose(J, A, rtol=1e-6, atol=1e-6 * np.abs(A).max())
 
 
-@pytest.mark.parametrize("P", [0.0, 40.0])
-def test_energy_is_conserved_without_flow_and_damping(P):
-    """U = 0, alpha = 0, 60 deg start: E of MODEL.md drifts < 1e-7 over tau = 50 at rtol 1e-10."""
-    m = PipeModel(Pipe(alpha=0.0), Field(P=P), Pattern(), Numerics(modes=4))
+@pytest.mark.parametrize(("P", "angle"), [(0.0, 0.0), (40.0, 0.0), (10.0, -np.pi / 6)])
+def test_energy_is_conserved_without_flow_and_damping(P, angle):
+    """U = 0, alpha = 0, 60 deg start: E of docs/MODEL.md (Sec. 6.3) drifts < 1e-7 over
+    tau = 50 at rtol 1e-10, for the parallel and for an inclined field."""
+    m = PipeModel(Pipe(alpha=0.0), Field(P=P, angle=angle), Pattern(), Numerics(modes=4))
     p0 = shape_with_tip_rotation(m, 60.0)
     y0 = np.concatenate([p0, np.zeros(4)])
     t = np.linspace(0.0, 50.0, 201)

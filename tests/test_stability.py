@@ -3,12 +3,13 @@
 Every test compares hmspipe against something that does not come from the code under test:
 
 * the independent w-form reference, tests/wform_reference.py (Chebyshev collocation of the
-  classical transverse-displacement equation of MODEL.md, sharing no code with hmspipe);
+  classical transverse-displacement equation, docs/MODEL.md Sec. 4.3, sharing no code with
+  hmspipe);
 * published values for the classical cantilevered pipe: M. P. Paidoussis, Fluid-Structure
   Interactions: Slender Structures and Axial Flow, vol. 1, Academic Press, 1998, Ch. 3
   (Sec. 3.5, cantilevered pipes; Table 3.4 for hanging pipes), after Gregory and Paidoussis
   (Proc. R. Soc. A 293, 1966);
-* the claims of the paper itself (shared/seed: Figs. 4 and 5, Sec. 5);
+* the claims of the paper itself (its Figs. 4 and 5, Sec. 5);
 * closed-form limits (the cantilever frequencies l_n^2, the static buckling criterion).
 
 "Converged" Galerkin values use N = 12 modes.
@@ -86,9 +87,9 @@ PAPER_CASES = [
 def test_galerkin_matches_wform(wform, gamma, P, n):
     """U_cr of the Galerkin theta-form (N = 12) equals the Chebyshev w-form to 0.1 %.
 
-    Reference: tests/wform_reference.py, the linear w-form of MODEL.md ("The linear theta-form
-    equals the classical w-form ... discretize that one independently and compare U_cr"). The
-    frequency is compared too (0.5 %): it is the same eigenvalue at the same crossing.
+    Reference: tests/wform_reference.py, an independent discretization of the linear w-form
+    (docs/MODEL.md, Sec. 4.3: the linear theta-form is equivalent to it). The frequency is
+    compared too (0.5 %): it is the same eigenvalue at the same crossing.
     """
     U_ref, f_ref = wform(gamma=gamma, P=P, n=n)
     r = solve(gamma=gamma, P=P, n=n)
@@ -113,8 +114,8 @@ def test_galerkin_matches_wform(wform, gamma, P, n):
 def test_modal_convergence(case):
     """U_cr at N = 10 and N = 12 agree to 0.05 %.
 
-    The paper (Sec. 5) settles on N = 4 for its nonlinear runs; MODEL.md warns that the
-    cantilever basis converges slowly where P lam(1) != 0 (every term has phi'' (1) = 0). A
+    The paper (Sec. 5) settles on N = 4 for its nonlinear runs; docs/MODEL.md (Sec. 3.1) notes
+    that the cantilever basis converges slowly where P lam(1) != 0 (every term has phi'' (1) = 0). A
     modal-truncation check: the change from N = 10 to 12 must be below 0.05 %.
     """
     U10 = solve(modes=10, **case).U_cr
@@ -251,7 +252,8 @@ def test_strongly_compressive_field_diverges():
 
 def test_mildly_compressive_field_still_flutters():
     """P = -5: the stiffness at U = 0 is positive definite, so no divergence; flutter as in
-    the w-form reference (to 0.5 %: convergence is slow where P lam(1) != 0, MODEL.md)."""
+    the w-form reference (to 0.5 %: convergence is slow where P lam(1) != 0, docs/MODEL.md
+    Sec. 2.3)."""
     P = -5.0
     ls = LinearStability(Pipe(), Field(P=P), Pattern(), Numerics(modes=CONVERGED))
     lin = ls.lin
@@ -300,7 +302,8 @@ def test_cantilever_frequencies():
     ],
 )
 def test_library_rejects_bad_pipe(kwargs, name):
-    """Out-of-range parameters (Eq. 16 ranges, MODEL.md table) raise ParameterError by name."""
+    """Out-of-range parameters (Eq. 16 ranges, docs/MODEL.md Sec. 1.2) raise ParameterError by
+    name."""
     with pytest.raises(hmspipe.ParameterError) as exc:
         Pipe(**kwargs)
     assert isinstance(exc.value, ValueError)
@@ -370,7 +373,7 @@ def test_map_store_roundtrip(tmp_path):
 
 
 def test_map_n_inf_is_uniform():
-    """n = inf on a map axis is the uniform pattern (1 - s^n -> 1, MODEL.md)."""
+    """n = inf on a map axis is the uniform pattern (1 - s^n -> 1, docs/MODEL.md Sec. 1.4)."""
     ds = stability_map({"n": [5.0, math.inf]}, Pipe(), Field(P=40.0), Pattern(), Numerics())
     assert ds.U_cr.sel(n=math.inf).item() == pytest.approx(solve(P=40.0, modes=4).U_cr)
     assert ds.U_cr.sel(n=5.0).item() == pytest.approx(solve(P=40.0, n=5, modes=4).U_cr)

@@ -11,7 +11,7 @@ This module is deliberately self-contained (numpy and scipy only) and shares no 
 on s in [0, 1], with (J w'')'' = J w'''' + 2 J' w''' + J'' w'', (T w')' = -mu w' + T w'' and
 (lam w')' = lam' w' + lam w''.
 
-Material laws (MODEL.md): phi = phi0 lam(s), E(phi) = exp(2.5 phi / (1 - 1.35 phi)),
+Material laws (docs/MODEL.md, Sec. 1.3): phi = phi0 lam(s), E(phi) = exp(2.5 phi / (1 - 1.35 phi)),
 rho(phi) = r (1 - phi) + phi with r = rho_m / rho_e, J = E(phi) / E(phi0),
 Gam = rho(phi) / rho(phi0), mu = beta + (1 - beta) Gam, T(s) = int_s^1 mu. J', J'' and T are
 evaluated in closed form (T is exact because rho is linear in phi and int_s^1 t^n dt is known).
