@@ -231,22 +231,9 @@ def simulate(as_json, output, **kwargs):
 
 
 def _check_writable(path) -> None:
-    """Refuse an output that cannot be written before anything is computed."""
-    from pathlib import Path
+    from .store import check_writable
 
-    from .errors import StoreError
-
-    target = Path(path)
-    folder = target.parent if str(target.parent) else Path(".")
-    if target.is_dir():
-        raise StoreError(f"{path}: is a folder")
-    probe = folder
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise StoreError(f"{path}: cannot write there ({probe} is not a writable folder)")
-    if target.exists() and not os.access(target, os.W_OK):
-        raise StoreError(f"{path}: the file is not writable")
+    check_writable(path)
 
 
 @cli.command()
@@ -274,7 +261,13 @@ def _check_writable(path) -> None:
     help="override a scene value, e.g. --set numerics.rtol=1e-9",
 )
 @click.option("--quiet", is_flag=True, help="no progress output")
-def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet):  # fmt: skip
+@click.option(
+    "--max-cases",
+    type=click.IntRange(min=1),
+    default=None,
+    help="refuse a scene with more cases than this [default: 2,000,000]",
+)
+def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet, max_cases):
     """Run a YAML scene's cases over a process pool into one HDF5 store."""
     from pathlib import Path
 
@@ -289,14 +282,18 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet):  
     store = Path(output) if output else Path(Path(scene).stem + ".h5")
     try:
         summary = run_sweep(sc, store, workers=workers, scheduler=scheduler, resume=resume,
-                            force=force, quiet=quiet)  # fmt: skip
-    except KeyboardInterrupt as exc:
+                            force=force, quiet=quiet, max_cases=max_cases)  # fmt: skip
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the finished cases are kept
+        from .runner import Terminated
+
         summary = exc.args[0] if exc.args and isinstance(exc.args[0], dict) else None
         if summary:
             click.echo(_sweep_summary(summary), err=True)
-        raise
+        terminated = isinstance(exc, Terminated)
+        click.echo("Terminated." if terminated else "Interrupted.", err=True)
+        raise SystemExit(143 if terminated else 130) from None
     click.echo(_sweep_summary(summary))
-    if summary["counts"].get("failed"):
+    if summary["counts"].get("failed") or summary.get("lost"):
         raise SystemExit(3)
 
 
@@ -307,6 +304,11 @@ def _sweep_summary(summary: dict) -> str:
         f"{summary['cases']} cases ({summary['computed']} computed now): {counts}; "
         f"{summary['wall_s']:.1f} s; store {summary['store']} {state}"
     )
+    if summary.get("lost"):
+        from .runner import MAX_ATTEMPTS
+
+        text += (f"\n{summary['lost']} tasks lost their worker {MAX_ATTEMPTS} times and were "
+                 "not recorded; --resume runs them again")  # fmt: skip
     if summary.get("truncation_max") is not None:
         text += "\nlargest modal truncation estimate of the figures (N vs N + 2): "
         text += f"{summary['truncation_max']:.2e}"
@@ -461,9 +463,12 @@ def main(argv: list[str] | None = None) -> int:
     except HmspipeError as exc:
         click.echo(f"Error: {exc}", err=True)
         return exc.exit_code
-    except KeyboardInterrupt:
-        click.echo("Interrupted.", err=True)
-        return 130
+    except KeyboardInterrupt as exc:
+        from .runner import Terminated
+
+        terminated = isinstance(exc, Terminated)
+        click.echo("Terminated." if terminated else "Interrupted.", err=True)
+        return 143 if terminated else 130
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0

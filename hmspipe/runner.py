@@ -19,8 +19,11 @@ import itertools
 import math
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -51,32 +54,48 @@ class Case:
         return ", ".join(parts)
 
 
-def cases(scene: Scene) -> list[Case]:
-    """Every case of the scene, in C order of its dimensions (axes, then direction)."""
+def case_at(scene: Scene, flat: int) -> Case:
+    """The case of a flat index (C order of the dimensions: axes, then direction)."""
+    shape = scene.shape
+    idx = np.unravel_index(flat, shape) if shape else ()
     names = list(scene.axes)
-    dirs = scene.directions or ("",)
-    out = []
-    ranges = [range(len(scene.axes[k])) for k in names] + [range(len(dirs))]
-    for flat, idx in enumerate(itertools.product(*ranges)):
-        values = {k: scene.axes[k][i] for k, i in zip(names, idx[:-1], strict=True)}
-        out.append(Case(flat, idx if scene.directions else idx[:-1], values, dirs[idx[-1]]))
-    return out
+    values = {k: scene.axes[k][int(i)] for k, i in zip(names, idx[: len(names)], strict=True)}
+    direction = scene.directions[int(idx[-1])] if scene.directions else ""
+    return Case(flat, tuple(int(i) for i in idx), values, direction)
 
 
-def tasks(scene: Scene, todo: list[Case]) -> list[list[Case]]:
-    """Group cases into tasks: single cases, or lines along U for continuation."""
+def cases(scene: Scene):
+    """Every case of the scene, in C order of its dimensions (made as they are needed)."""
+    return (case_at(scene, flat) for flat in range(scene.n_cases))
+
+
+def tasks(scene: Scene, todo):
+    """Group cases into tasks: single cases (a few together where each is cheap: a scene
+    without U), or lines along U for continuation (each line one task, run in order)."""
     direction = scene.config["continuation"]["direction"]
-    if direction == "none" or scene.stability_only:
-        return [[c] for c in todo]
+    if scene.stability_only:
+        batch: list[Case] = []
+        for c in todo:
+            batch.append(c)
+            if len(batch) == LINEAR_BATCH:
+                yield batch
+                batch = []
+        if batch:
+            yield batch
+        return
+    if direction == "none":
+        yield from ([c] for c in todo)
+        return
     lines: dict = {}
     for c in todo:
         key = tuple((k, v) for k, v in c.values.items() if k != "U") + (c.direction,)
         lines.setdefault(key, []).append(c)
-    out = []
     for line in lines.values():
         down = (line[0].direction or direction) == "down"
-        out.append(sorted(line, key=lambda c: c.values["U"], reverse=down))
-    return out
+        yield sorted(line, key=lambda c: c.values["U"], reverse=down)
+
+
+LINEAR_BATCH = 16  # U_cr searches per task (each takes milliseconds)
 
 
 # ------------------------------------------------------------------ one case, as a record
@@ -178,10 +197,36 @@ def line_stability(scene: Scene) -> dict:
 # ------------------------------------------------------------------------ executors
 
 
+def _die_with_parent() -> None:
+    """Ask the kernel to kill this process when its parent dies (Linux), and watch for it
+    elsewhere, so that a killed sweep leaves no worker running (or holding its stdout)."""
+    parent = os.getppid()
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:  # the parent died before the request took
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def _init_worker():
-    """One thread of everything per worker process: a forked worker inherits the parent's
-    BLAS thread pool, and two workers each running two BLAS threads on two cores spin
-    against each other (threadpoolctl sets the limit in the running process)."""
+    """A pool worker: one thread of everything (a forked worker inherits the parent's BLAS
+    pool, and two workers with two BLAS threads each on two cores spin against each other),
+    Ctrl-C left to the parent (which stops the pool), and dead with its parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
     os.environ["NUMBA_NUM_THREADS"] = "1"
     from threadpoolctl import threadpool_limits
 
@@ -195,6 +240,92 @@ def _init_steady_worker():
     kernels.warm_up()
 
 
+def _lost_work_errors() -> tuple[type[BaseException], ...]:
+    """Exceptions that mean a worker died under a task (not that the task failed)."""
+    out: list[type[BaseException]] = [BrokenProcessPool]
+    if "distributed" in sys.modules:
+        from distributed import KilledWorker
+        from distributed.comm.core import CommClosedError
+
+        out += [KilledWorker, CommClosedError]
+    return tuple(out)
+
+
+class Pool:
+    """Where tasks run: the calling process (one worker), a local process pool, or a Dask
+    cluster. A local pool broken by a lost worker is replaced by a new one (`renew`)."""
+
+    def __init__(self, workers: int = 1, scheduler: str | None = None, steady: bool = True):
+        self.workers, self.scheduler, self.steady = workers, scheduler, steady
+        self.serial = workers <= 1 and not scheduler
+        self.executor = None
+        self._client = None
+        if scheduler:
+            self._connect(scheduler)
+
+    def _connect(self, address: str) -> None:
+        from .errors import StoreError
+
+        try:
+            from distributed import Client
+        except ImportError:
+            raise StoreError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
+        try:
+            self._client = Client(address, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise StoreError(f"--scheduler {address}: no Dask scheduler answers "
+                             f"({type(exc).__name__})") from None  # fmt: skip
+        self.executor = self._client.get_executor()
+        self.slots = max(1, sum(self._client.nthreads().values()))
+
+    def start(self):
+        if self.executor is None and not self.serial:
+            for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                        "MKL_NUM_THREADS"):  # fmt: skip
+                os.environ[var] = "1"  # for spawned workers, read before they import numpy
+            method = START_METHOD if START_METHOD in multiprocessing.get_all_start_methods() \
+                else "spawn"  # fmt: skip
+            self.executor = cf.ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context(method),
+                initializer=_init_steady_worker if self.steady else _init_worker,
+            )
+            self.slots = self.workers
+        return self.executor
+
+    def renew(self) -> None:
+        """Replace a local pool that a lost worker broke (Dask replaces its own workers)."""
+        if self._client is None:
+            self.stop(kill=True)
+            self.start()
+
+    def stop(self, kill: bool = False) -> None:
+        ex, self.executor = self.executor, None
+        if ex is None or self._client is not None:
+            self.executor = ex
+            return
+        processes = list(getattr(ex, "_processes", {}).values()) if kill else []
+        ex.shutdown(wait=not kill, cancel_futures=True)
+        for p in processes:
+            if p.is_alive():
+                p.kill()
+
+    def close(self, kill: bool = False) -> None:
+        self.stop(kill=kill)
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+            self.executor = None
+
+
+def make_executor(workers: int, scheduler: str | None, steady: bool = True):
+    """(executor, closer) for callers that want a plain concurrent.futures.Executor."""
+    pool = Pool(workers, scheduler, steady)
+    if pool.serial:
+        return _Serial(), lambda: None
+    return pool.start(), pool.close
+
+
 class _Serial(cf.Executor):
     """Runs each task in the calling process when submitted (one worker, no pool)."""
 
@@ -205,30 +336,6 @@ class _Serial(cf.Executor):
         except BaseException as exc:  # noqa: BLE001  (handed to the caller through the future)
             fut.set_exception(exc)
         return fut
-
-
-def make_executor(workers: int, scheduler: str | None, steady: bool = True):
-    """(executor, closer): serial for one worker, a local process pool, or Dask."""
-    from .errors import StoreError
-
-    if scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise StoreError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
-        client = Client(scheduler)
-        return client.get_executor(), client.close
-    if workers <= 1:
-        return _Serial(), lambda: None
-    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"  # for spawned workers, read before they import numpy
-    method = START_METHOD if START_METHOD in multiprocessing.get_all_start_methods() else "spawn"
-    pool = cf.ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=multiprocessing.get_context(method),
-        initializer=_init_steady_worker if steady else _init_worker,
-    )
-    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
 
 
 class Progress:
@@ -283,11 +390,30 @@ class Sink(Protocol):
 
     def done(self, flat: int) -> bool: ...
 
+    def n_done(self) -> int: ...
+
     def add(self, record: dict) -> None: ...
 
     def flush(self) -> None: ...
 
     def finish(self) -> dict: ...
+
+
+MAX_ATTEMPTS = 4  # a task whose worker dies is run again, up to this many times in all
+
+
+def _failed(task, exc) -> list[dict]:
+    reason = f"worker error: {exc!r}"[:300]
+    return [{"flat": c.flat, "series": {}, "summary": {"status": "failed", "reason": reason}}
+            for c in task]  # fmt: skip
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C: stop, keep what is finished, say so."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def run(
@@ -297,55 +423,101 @@ def run(
     scheduler: str | None = None,
     quiet: bool = False,
     stream=None,
-    write_every: float = 10.0,
+    write_every: float = 2.0,
+    pool: Pool | None = None,
 ) -> dict:
     """Run the cases of a scene the sink does not hold yet; returns a summary (the sink's
-    counts, wall time, how many were computed now). KeyboardInterrupt carries the summary."""
+    counts, wall time, how many were computed now, how many were lost). KeyboardInterrupt
+    (Ctrl-C or SIGTERM) carries the summary; the finished cases are in the sink.
+
+    A task whose worker died (a killed pool process, a lost Dask worker) is run again, up
+    to MAX_ATTEMPTS times; it is never recorded as failed for that. At most a few tasks per
+    worker are in flight, so that memory does not grow with the scene."""
     t0 = time.perf_counter()
-    all_cases = cases(scene)
-    todo = [c for c in all_cases if not sink.done(c.flat)]
     steady = not scene.stability_only
-    if steady and todo:
+    pool = pool or Pool(workers, scheduler, steady=steady)
+    total = scene.n_cases
+    n_todo = total - sink.n_done()
+    todo = (c for c in cases(scene) if not sink.done(c.flat))
+    if steady and n_todo:
         from .kernels import warm_up
 
         warm_up()  # compile or load the numba cache here, once, before any worker starts
-    progress = Progress(len(all_cases), len(all_cases) - len(todo), stream=stream, quiet=quiet)
-    last_write = time.perf_counter() if scene.stability_only else -math.inf
-    write_cost = 0.0
-    by_flat = {c.flat: c for c in all_cases}
-    executor, close = make_executor(workers, scheduler, steady=steady)
-    interrupted = False
+    progress = Progress(total, total - n_todo, stream=stream, quiet=quiet)
+    state = {"last": -math.inf, "cost": 0.0}  # the first case is in the file at once
+
+    def take(records):
+        for rec in records:
+            sink.add(rec)
+            progress.case(case_at(scene, rec["flat"]).label(), rec["summary"])
+        now = time.perf_counter()
+        if now - state["last"] > max(write_every, 10 * state["cost"]):
+            sink.flush()
+            state["cost"] = time.perf_counter() - now
+            state["last"] = time.perf_counter()
+
+    interrupted, terminated, lost = False, False, []
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
     try:
-        futures = {
-            executor.submit(run_task, scene.config, task, scene.outputs, scene.stability_only): task
-            for task in tasks(scene, todo)
-        }
-        for fut in cf.as_completed(futures):
-            try:
-                records = fut.result()
-            except Exception as exc:  # noqa: BLE001  (a worker died: record, go on)
-                records = [
-                    {"flat": c.flat, "series": {},
-                     "summary": {"status": "failed", "reason": f"worker error: {exc!r}"[:300]}}
-                    for c in futures[fut]
-                ]  # fmt: skip
-            for rec in records:
-                sink.add(rec)
-                progress.case(by_flat[rec["flat"]].label(), rec["summary"])
-            now = time.perf_counter()
-            if now - last_write > max(write_every, 10 * write_cost):
-                sink.flush()
-                write_cost = time.perf_counter() - now
-                last_write = time.perf_counter()
-    except KeyboardInterrupt:
-        interrupted = True
+        queue = iter(tasks(scene, todo))
+        if pool.serial:
+            for task in queue:
+                take(run_task(scene.config, task, scene.outputs, scene.stability_only))
+        else:
+            lost = _run_pooled(scene, pool, queue, take)
+    except KeyboardInterrupt as exc:
+        interrupted, terminated = True, isinstance(exc, Terminated)
     finally:
-        close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        pool.close(kill=interrupted)
     sink.flush()
     progress.show(final=True)
     summary = sink.finish()
-    summary.update(cases=len(all_cases), computed=len(todo), interrupted=interrupted,
+    summary.update(cases=total, computed=n_todo, interrupted=interrupted, lost=len(lost),
                    wall_s=time.perf_counter() - t0)  # fmt: skip
     if interrupted:
-        raise KeyboardInterrupt(summary)
+        raise (Terminated if terminated else KeyboardInterrupt)(summary)
     return summary
+
+
+def _run_pooled(scene: Scene, pool: Pool, queue, take) -> list:
+    """Keep a few tasks per worker in flight; rerun those whose worker died."""
+    lost_errors = _lost_work_errors()
+    attempts: dict[int, int] = {}
+    retry: list = []
+    lost: list = []
+    running: dict = {}
+    executor = pool.start()
+    window = 3 * pool.slots
+    exhausted = broken = False
+    while True:
+        while not broken and len(running) < window and (retry or not exhausted):
+            task = retry.pop() if retry else next(queue, None)
+            if task is None:
+                exhausted = True
+                break
+            fut = executor.submit(run_task, scene.config, task, scene.outputs,
+                                  scene.stability_only)  # fmt: skip
+            running[fut] = task
+        if not running:
+            if broken:  # every task of the broken pool has come back: start a new one
+                pool.renew()
+                executor, broken = pool.start(), False
+                continue
+            return lost
+        done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+        for fut in done:
+            task = running.pop(fut)
+            try:
+                records = fut.result()
+            except lost_errors as exc:
+                broken |= isinstance(exc, BrokenProcessPool)
+                key = task[0].flat
+                attempts[key] = attempts.get(key, 1) + 1
+                (retry if attempts[key] <= MAX_ATTEMPTS else lost).append(task)
+                continue
+            except Exception as exc:  # noqa: BLE001  (the task raised: record it, go on)
+                records = _failed(task, exc)
+            take(records)

@@ -14,7 +14,7 @@ import xarray as xr
 
 from hmspipe.cli import main
 from hmspipe.config import ConfigError, load_scene, parse_scene
-from hmspipe.store import open_store, parts_dir, run_sweep
+from hmspipe.store import journal_path, open_store, read_journal, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -110,10 +110,10 @@ def test_sigkill_keeps_whole_cases_and_resume_completes(tmp_path):
     cmd = [sys.executable, "-m", "hmspipe.cli", "sweep", str(scene_path), "-o", str(store),
            "--workers", "2", "--quiet"]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=tmp_path, start_new_session=True)
-    parts = parts_dir(store)
+    journal = journal_path(store)
     deadline = time.time() + 120
     while time.time() < deadline:
-        if store.exists() and parts.is_dir() and len(list(parts.glob("case-*.npz"))) >= 6:
+        if store.exists() and journal.exists() and len(read_journal(store, None)) >= 6:
             break
         if proc.poll() is not None:
             break
@@ -129,13 +129,13 @@ def test_sigkill_keeps_whole_cases_and_resume_completes(tmp_path):
         assert np.all(np.isnan(raw[k].values[~done]))
     periodic = raw.status.values == "periodic"
     assert np.all(np.isfinite(raw.theta_tip_deg.values[periodic]))
-    merged = open_store(store)  # with the parts written after the last rewrite
+    merged = open_store(store)  # with the journal's cases written after the last flush
     assert (merged.status.values != "").sum() >= done.sum()
     # resume computes only the rest and gives exactly the uninterrupted result
     code = main(["sweep", str(scene_path), "-o", str(store), "--workers", "2", "--resume",
                  "--quiet"])  # fmt: skip
     assert code == 0
-    assert not parts.exists()
+    assert not journal.exists()
     full = tmp_path / "full.h5"
     assert main(["sweep", str(scene_path), "-o", str(full), "--workers", "1", "--quiet"]) == 0
     values_equal(open_store(full), open_store(store))

@@ -4,7 +4,6 @@ the figures of a store file."""
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 from ..errors import StoreError
@@ -39,18 +38,19 @@ def save(fig, path) -> Path:
         "pdf": {"Creator": f"hmspipe {__version__}", "Producer": None, "CreationDate": None},
         "svg": {"Creator": f"hmspipe {__version__}", "Date": None},
     }[fmt]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    from ..errors import StoreError
+    from ..store.files import publish, temporary_beside
+
+    tmp = temporary_beside(path)
     try:
         with mpl.rc_context(style()):
             if fmt == "png":
                 _save_png(fig, tmp, meta)
             else:
                 fig.savefig(tmp, format=fmt, dpi=DPI, metadata=meta)
-        from ..store import publish
-
         publish(tmp, path)
+    except OSError as exc:
+        raise StoreError(f"{path}: cannot write the figure ({exc.strerror or exc})") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -87,10 +87,11 @@ def plot_store(path, out, kind: str | None = None, select: str | None = None) ->
     """Draw the figures of a store file: the one kind asked for, or every kind it holds
     (one file each, see outputs_for). Returns the paths written; every figure is made
     before any file is written."""
-    from ..store import open_store
+    from ..store import check_writable, open_store
 
     path, out = Path(path), Path(out)
     output_format(out)
+    check_writable(out)
     if kind is not None and kind not in KINDS:
         raise PlotError(f"unknown kind {kind!r}; kinds are {', '.join(KINDS)}")
     ds = open_store(path)

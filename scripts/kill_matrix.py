@@ -1,0 +1,147 @@
+"""The kill matrix: every way a sweep can be cut, and that --resume always finishes it exactly.
+
+    python scripts/kill_matrix.py [--moments 10] [--seed 1]
+
+For `--workers 1`, `--workers 2`, a Dask LocalCluster (`--scheduler`) and a stability-only
+scene on 2 workers, the real command runs in a subprocess and is cut: the parent SIGKILLed at
+`--moments` random moments (a random number of finished cases), one worker SIGKILLed, SIGTERM
+and SIGINT. Then `--resume` runs it to the end, and the store must equal an uninterrupted run
+(numeric variables bit for bit, wall times excepted) with no case computed twice (the resume
+computes exactly the cases the cut run had not journaled). One line per run; exit 1 if any
+fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+SCENE = """\
+name: kill-matrix
+numerics: {modes: 3, rtol: 1.0e-7, truncation: false}
+sweep: {U: 5:13:16, P: [0, 40]}
+outputs: [envelope, traces]
+"""
+MAP = """\
+name: kill-matrix-map
+numerics: {modes: 4, truncation: false}
+sweep: {beta: 0.05:0.3:40, P: 0:40:12}
+outputs: [linear_ucr]
+"""
+
+
+def children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out += [int(x) for x in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+def equal(a, b) -> str:
+    if set(a.data_vars) != set(b.data_vars):
+        return "variables differ"
+    for k in a.data_vars:
+        if k == "wall_s":
+            continue
+        x, y = a[k].values, b[k].values
+        ok = (np.array_equal(x, y, equal_nan=True) if x.dtype.kind in "fc"
+              else np.array_equal(x.astype(str), y.astype(str)))  # fmt: skip
+        if not ok:
+            return f"{k} differs"
+    return ""
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--moments", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=1)
+    a = ap.parse_args()
+    rng = random.Random(a.seed)
+    from hmspipe.config import load_scene
+    from hmspipe.store import journal_path, open_store, read_journal, run_sweep
+
+    work = Path(tempfile.mkdtemp(prefix="kill-matrix-"))
+    scenes = {"sweep": work / "sweep.yaml", "map": work / "map.yaml"}
+    scenes["sweep"].write_text(SCENE)
+    scenes["map"].write_text(MAP)
+    refs = {}
+    for name, path in scenes.items():
+        run_sweep(load_scene(path), work / f"ref-{name}.h5", workers=1, quiet=True)
+        refs[name] = open_store(work / f"ref-{name}.h5")
+    cluster = None
+    try:
+        import distributed
+
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1,
+                                           host="127.0.0.1", dashboard_address=None)  # fmt: skip
+        client = distributed.Client(cluster)
+    except ImportError:
+        print("dask: not installed, its rows are skipped")
+    setups = [("workers 1", "sweep", ["--workers", "1"]), ("workers 2", "sweep",
+              ["--workers", "2"]), ("map, workers 2", "map", ["--workers", "2"])]  # fmt: skip
+    if cluster is not None:
+        setups.append(("dask", "sweep", ["--scheduler", cluster.scheduler_address]))
+    failures = n = 0
+    for label, kind, extra in setups:
+        total = int(np.prod([len(v) for v in load_scene(scenes[kind]).axes.values()]))
+        cuts = [("parent SIGKILL", rng.randint(1, total - 2)) for _ in range(a.moments)]
+        cuts += [("worker SIGKILL", 3), ("SIGTERM", 3), ("SIGINT", 3)]
+        for cut, after in cuts:
+            n += 1
+            store = work / f"{kind}-{n}.h5"
+            cmd = [sys.executable, "-m", "hmspipe.cli", "sweep", str(scenes[kind]), "-o",
+                   str(store), "--quiet", *extra]  # fmt: skip
+            proc = subprocess.Popen(cmd, cwd=work, start_new_session=True,
+                                    stderr=subprocess.DEVNULL)  # fmt: skip
+            t0 = time.time()
+            while time.time() - t0 < 300 and proc.poll() is None:
+                if journal_path(store).exists() and len(read_journal(store, None)) >= after:
+                    break
+                time.sleep(0.01)
+            if proc.poll() is not None:
+                print(f"{label:16s} {cut:15s} after {after:3d}: finished before the cut (skip)")
+                continue
+            if cut == "parent SIGKILL":
+                os.kill(proc.pid, signal.SIGKILL)
+            elif cut == "worker SIGKILL":
+                victims = children(proc.pid)
+                if label == "dask":
+                    victims = list(client.run(os.getpid).values())
+                if victims:
+                    os.kill(victims[-1], signal.SIGKILL)
+            else:
+                proc.send_signal(signal.SIGTERM if cut == "SIGTERM" else signal.SIGINT)
+            code = proc.wait(timeout=600)
+            kept = len(read_journal(store, None)) if journal_path(store).exists() else total
+            resumed = run_sweep(load_scene(scenes[kind]), store, resume=True, quiet=True,
+                                workers=1 if label == "workers 1" else 2,
+                                scheduler=cluster.scheduler_address if label == "dask"
+                                else None)  # fmt: skip
+            bad = equal(refs[kind], open_store(store))
+            twice = resumed["computed"] != total - kept
+            ok = not bad and not twice
+            failures += not ok
+            print(f"{label:16s} {cut:15s} after {after:3d}: exit {code:4d}, kept {kept:3d}/"
+                  f"{total}, resume computed {resumed['computed']:3d}: "
+                  f"{'ok' if ok else 'FAIL ' + (bad or 'a case computed twice')}")  # fmt: skip
+    if cluster is not None:
+        client.close()
+        cluster.close()
+    print(f"{n} runs, {failures} failed")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
