@@ -38,6 +38,7 @@ CASES = [
     ("n = 50, P = 40", P0, Field(P=40.0), Pattern(50.0), Numerics(), 14.0, "paths"),
     ("U = 25", P0, Field(), Pattern(), Numerics(), 25.0, "self"),
     ("tau = 5000 (U = 25)", P0, Field(), Pattern(), Numerics(t_max=5000.0), 25.0, "self"),
+    ("U = 0, P = -40, N = 6", P0, Field(P=-40.0), Pattern(), Numerics(modes=6), 0.0, "rest"),
 ]  # fmt: skip
 FIGURES = ("period", "theta_tip_max_deg", "eta_tip_max", "zeta_tip_min", "sigma_max")
 
@@ -58,6 +59,9 @@ def check(case, res, wall_limit) -> str:
                    f"tip {res.theta_tip_max_deg:.2f} deg"  # fmt: skip
         expect = "stable" if (lin.kind == "stable" or U < lin.U_cr) else "periodic"
         return f"linear U_cr = {lin.U_cr:.4g}: expect {expect}, got {res.status}"
+    if how == "rest":  # no flow and positive damping: nothing can keep moving
+        ok = res.status in ("stable", "static")
+        return f"no flow, damped: {'decays' if ok else 'WRONG: ' + res.status}"
     if how == "paths" and res.status == "periodic":
         other_int = "radau" if res.integrator in ("dopri5", "dop853") else "dop853"
         other = simulate(pipe, field, pattern, replace(num, integrator=other_int), U=U,

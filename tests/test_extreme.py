@@ -88,3 +88,13 @@ def test_impossible_case_fails_with_a_reason_within_its_limit():
     assert res.status == "failed" and res.reason
     assert res.wall_s < 60.0
     finite_or_none(res)
+
+
+@pytest.mark.parametrize(("P", "modes"), [(-40.0, 6), (-40.0, 4), (40.0, 6), (0.0, 5)])
+def test_without_flow_a_damped_pipe_comes_to_rest(P, modes):
+    """U = 0 and alpha > 0: the energy of docs/MODEL.md (Sec. 6.3) only decreases, so no
+    motion is sustained; a small oscillation about a buckled state (178 deg at P = -40) must
+    not pass for a cycle because it is small next to its offset."""
+    res = simulate(Pipe(), Field(P=P), Pattern(), Numerics(modes=modes), U=0.0, settle=LIMIT)
+    assert res.status in ("stable", "static"), (res.status, res.reason, res.closure_error)
+    assert res.period is None

@@ -22,8 +22,10 @@ RUNNING, PERIODIC, DECAYED, TIME_UP = 10, 11, 12, 13
 @njit(cache=True)
 def cycle_change(ev, k, m):
     """Relative change of (max, min, period) between the cycle ending at event k and the one
-    before it, for multiplicity m; needs k >= 2m."""
-    amp = max(abs(ev[k, EV_MAX]), abs(ev[k, EV_MIN]), 1e-300)
+    before it, for multiplicity m; needs k >= 2m. Max and min are measured against the
+    half-amplitude of the oscillation, not against their distance from zero: a small motion
+    about a deflected state (an offset of 178 deg) must repeat to tol of its own size."""
+    amp = max(0.5 * (ev[k, EV_MAX] - ev[k, EV_MIN]), 1e-300)
     da = max(abs(ev[k, EV_MAX] - ev[k - m, EV_MAX]), abs(ev[k, EV_MIN] - ev[k - m, EV_MIN]))
     T1 = ev[k, EV_T] - ev[k - m, EV_T]
     T0 = ev[k - m, EV_T] - ev[k - 2 * m, EV_T]
