@@ -217,12 +217,16 @@ def simulate(as_json, output, **kwargs):
     if output:
         from .store import case_dataset, case_inputs, write_dataset
 
-        inputs = case_inputs(scene.config, case.values) | {"modes": res.modes}
+        inputs = case_inputs(scene.config, case.values) | {
+            "modes": res.modes,
+            "basis": res.basis_used,
+        }
         write_dataset(case_dataset(res, inputs), output)
     if as_json:
         click.echo(json.dumps(res.summary()))
     else:
-        click.echo(_describe(scene.config, modes=res.modes) + f", U {case.values['U']:g}")
+        header = _describe(scene.config, modes=res.modes, basis=res.basis_used)
+        click.echo(header + f", U {case.values['U']:g}")
         click.echo(_describe_steady(res))
     if output:
         click.echo(f"wrote {output}", err=as_json)
@@ -334,8 +338,8 @@ def _describe_steady(res) -> str:
         ]  # fmt: skip
     if res.truncation_error is not None:
         lines.append(
-            f"  modal truncation       {res.truncation_error:.2e} (figures, N = {res.modes} "
-            f"vs {res.modes + 2})"
+            f"  modal truncation       {res.truncation_error:.2e} (figures at N = {res.modes}, "
+            f"estimated from three or more N)"
         )
     if res.error_estimate is not None:
         lines.append(f"  error estimate         {res.error_estimate:.2e} (relative)")
@@ -365,14 +369,14 @@ def _strict_json(obj) -> str:
     return json.dumps(clean(obj), default=str, allow_nan=False)
 
 
-def _describe(config: dict, modes: int | None = None) -> str:
+def _describe(config: dict, modes: int | None = None, basis: str | None = None) -> str:
     p, f, num = config["pipe"], config["field"], config["numerics"]
     n = config["pattern"]["n"]
     lam = "uniform" if n == schema.UNIFORM else f"1 - s^{float(n):g}"
     return (
         f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 {p['phi0']:g}, "
         f"P {f['P']:g}, lam = {lam}, N = {modes or num['modes']} "
-        f"({num['basis']}, {num['roots']} roots)"
+        f"({basis or num['basis']}, {num['roots']} roots)"
     )
 
 

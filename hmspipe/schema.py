@@ -327,10 +327,13 @@ OUTPUTS: tuple[Output, ...] = (
     # what the figures carry
     Output("settle_error", "1", "estimated relative distance to the limit cycle at settling"),
     Output("closure_error", "1", "relative mismatch of the state after one resolved period"),
-    Output("truncation_error", "1", "relative change of the figures from N to N + 2 modes"),
+    Output("truncation_error", "1", "estimated relative modal truncation error of the figures "
+           "(from N, N + 2, N + 4)"),
     Output("error_estimate", "1", "relative error estimate: settling + closure + truncation"),
     Output("modes_used", "1", "Galerkin modes of the stored result (raised to meet a target)",
            dtype="i"),
+    Output("basis_used", "", "trial functions of the stored result (chosen for a target)",
+           dtype="s"),
     # the run
     Output("t_end", "1", "dimensionless time integrated", default=0.0),
     Output("steps", "1", "accepted integration steps", dtype="i"),

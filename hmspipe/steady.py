@@ -252,8 +252,10 @@ def simulate(
 ) -> SteadyState:
     """Integrate one case to its steady state (never raises for a case that fails).
 
-    truncation: also run N + 2 modes and record the change of the figures
-    (result.truncation_error); target: raise N by 2 until that change is below target.
+    truncation: also run N + 2 and N + 4 modes and estimate the modal truncation error of
+    the figures (result.truncation_error, see _with_truncation); target: converge instead,
+    raising N until the estimate is below target, on the Legendre basis where the field
+    acts at the tip (field_at_tip); result.modes_used and result.basis_used say what ran.
     """
     t_start = time.perf_counter()
     pipe, field = pipe or Pipe(), field or Field()
@@ -263,6 +265,10 @@ def simulate(
     if bad:
         raise ValueError(f"unknown outputs {bad}; choose from {', '.join(OUTPUTS)}")
     U = schema.FLOW.check(U, "U")
+    if target is not None and field_at_tip(field, pattern) and numerics.basis == "cantilever":
+        from dataclasses import replace
+
+        numerics = replace(numerics, basis="legendre")
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
     if truncation or target is not None:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target)
@@ -286,6 +292,7 @@ def _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts) -> Stea
     try:
         model = _model(pipe, field, pattern, numerics)
         res.tip_phi = model.tip.phi[:, 0]
+        res.basis_used = numerics.basis
         _simulate(res, model, numerics, U, initial, outputs, opts)
     except Exception as exc:  # a case must never bring the batch down
         res.status, res.reason = "failed", f"{type(exc).__name__}: {exc}"
@@ -311,30 +318,80 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
     return worst
 
 
-def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target):
-    """Modal truncation estimate: the change of the figures from N to N + 2 modes (the finer
-    run starts from the coarse cycle). With a target, the modes are raised by 2 until the
-    estimate meets it (or N = MAX_MODES); the result is the coarsest N that meets it."""
+def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> float:
+    """What the changes still to come add up to, from the last two changes of the figures
+    (d_prev from n_prev - 2 to n_prev modes, d_last from n_last - 2 to n_last), under both
+    models of convergence and taking the larger: geometric (d_last rho / (1 - rho), rho =
+    d_last / d_prev) and algebraic (d ~ N^-p: the tail of steps of 2 is about
+    d_last n_last / (2 (p - 1))). inf when the changes do not shrink."""
+    if not (math.isfinite(d_prev) and math.isfinite(d_last)):
+        return math.inf
+    if d_last == 0.0:
+        return 0.0
+    if d_prev <= d_last:
+        return math.inf
+    rho = d_last / d_prev
+    geometric = d_last * rho / (1.0 - rho)
+    p = math.log(d_prev / d_last) / math.log(n_last / n_prev)
+    algebraic = d_last * n_last / (2.0 * (p - 1.0)) if p > 1.0 else math.inf
+    return max(geometric, algebraic)
+
+
+def field_at_tip(field: Field, pattern: Pattern) -> bool:
+    """The magnetic torque acts at the tip (P lam(1) != 0): the exact solution then has
+    J theta_ss(1) = P lam(1) sin theta(1), which no cantilever function (phi'' (1) = 0) has,
+    and the paper's basis converges slowly (docs/MODEL.md, Sec. 2.3)."""
+    return field.P != 0.0 and pattern.uniform
+
+
+def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
+    """The same case with N + 2 modes, started from res's cycle (zeros for the new modes)."""
     from dataclasses import replace
 
+    finer = replace(numerics, modes=res.modes + 2, quadrature=None)
+    start = None
+    if res.state is not None and res.status == "periodic":
+        start = np.zeros(2 * finer.modes)
+        n = res.modes
+        start[:n], start[finer.modes : finer.modes + n] = res.state[:n], res.state[n:]
+    return finer, _run_once(pipe, field, pattern, finer, U, start, outputs, opts)
+
+
+def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target):
+    """Modal truncation estimate from three or more N (N, N + 2, N + 4, ...; each finer run
+    starts from the coarser cycle), never from one step: one change understates the error
+    where the series converges slowly (algebraically: the uniform pipe under the field).
+
+    Without a target the result is that of the N asked for, and its truncation_error is the
+    two changes seen plus the tail estimated from them (tail_estimate). With a target the
+    modes are raised by 2 until the estimate of the finest result meets it (or N =
+    MAX_MODES), and the finest result is returned."""
+    seq, changes = [res], []
     while True:
-        if res.status == "failed" or res.modes + 2 > schema.MAX_MODES:
-            res.truncation_error = None if res.status == "failed" else res.truncation_error
-            return res
-        finer = replace(numerics, modes=res.modes + 2, quadrature=None)
-        start = None
-        if res.state is not None and res.status == "periodic":
-            start = np.zeros(2 * finer.modes)
-            n = res.modes
-            start[:n], start[finer.modes : finer.modes + n] = res.state[:n], res.state[n:]
-        other = _run_once(pipe, field, pattern, finer, U, start, outputs, opts)
-        res.truncation_error = figure_change(res, other)
-        res.steps += other.steps
-        res.evaluations += other.evaluations
-        if target is None or res.truncation_error <= target or other.status == "failed":
-            return res
-        numerics = finer
-        res = other
+        last = seq[-1]
+        if last.status == "failed" or last.modes + 2 > schema.MAX_MODES:
+            break
+        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, opts)
+        changes.append(figure_change(last, finer))
+        seq.append(finer)
+        if finer.status == "failed":
+            break
+        if len(changes) >= 2:
+            tail = tail_estimate(changes[-2], changes[-1], seq[-2].modes, seq[-1].modes)
+            if target is None or tail <= target:
+                break
+    out = seq[0] if target is None else next((r for r in reversed(seq) if r.status !=
+                                              "failed"), seq[0])  # fmt: skip
+    for r in seq:
+        if r is not out:
+            out.steps += r.steps
+            out.evaluations += r.evaluations
+    if out.status == "failed" or len(changes) < 2 or seq[-1].status == "failed":
+        out.truncation_error = math.inf if out.status != "failed" and changes else None
+        return out
+    tail = tail_estimate(changes[-2], changes[-1], seq[-2].modes, seq[-1].modes)
+    out.truncation_error = (sum(changes) + tail) if target is None else tail
+    return out
 
 
 _FAILURES = (base.STEP_UNDERFLOW, base.NONFINITE, base.RHS_FAILED, base.MAX_STEPS)

@@ -70,8 +70,8 @@ def test_both_bases_give_the_same_converged_steady_state():
 
 @pytest.mark.slow
 def test_truncation_estimate_and_target():
-    """The estimate is the change from N to N + 2; asking for a target raises N until the
-    change meets it, and the result then agrees with a much finer run to about the target."""
+    """The estimate comes from N, N + 2 and N + 4; asking for a target raises N until the
+    estimate meets it, and the result then agrees with a much finer run to about the target."""
     common = dict(pipe=Pipe(), field=Field(P=40.0), pattern=Pattern(5.0), U=14.0)
     coarse = simulate(numerics=Numerics(modes=4, basis="legendre"), truncation=True, **common)
     assert coarse.truncation_error is not None and coarse.truncation_error > 1e-2

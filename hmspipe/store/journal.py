@@ -8,7 +8,7 @@ at any moment (SIGKILL included) keeps every case the journal holds; a frame tor
 fails its length or checksum and is cut off when the journal is opened again. Appending costs
 O(one case), whatever the size of the sweep.
 
-The lock `<store>.lock` is an exclusive `flock` held while a sweep writes the store (the
+The lock `.<store>.lock` is an exclusive `flock` held while a sweep writes the store (the
 kernel drops it when the process dies, however it dies); the file says who holds it.
 """
 
@@ -145,7 +145,8 @@ class StoreLock:
     """An exclusive lock on a store for the life of one writer."""
 
     def __init__(self, store: Path):
-        self.path = store.with_name(store.name + ".lock")
+        self.store = store
+        self.path = store.with_name(f".{store.name}.lock")  # hidden: it stays, empty
         self._fd: int | None = None
 
     def acquire(self) -> None:
@@ -158,8 +159,7 @@ class StoreLock:
         except OSError:
             holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
             os.close(fd)
-            store = self.path.with_name(self.path.name.removesuffix(".lock"))
-            msg = f"{store}: is being written by {holder}; wait for it or stop it"
+            msg = f"{self.store}: is being written by {holder}; wait for it or stop it"
             raise StoreError(msg) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"process {os.getpid()} on {socket.gethostname()}".encode(), 0)
