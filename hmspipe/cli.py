@@ -105,6 +105,7 @@ def cli():
 
 @cli.command()
 @_schema_options(PIPE_KEYS, ranged=True)
+@_schema_options(("numerics.target",), ranged=False)
 @click.option("--U-max", "U_max", default=None, help="scan limit", show_default="30.0")
 @click.option("--dU", "dU", default=None, help="scan step in U", show_default="0.05")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
@@ -124,7 +125,7 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, **kwargs)
     """
     from . import runner
 
-    sections, sweep = _split(_values(kwargs, PIPE_KEYS), one_value=False)
+    sections, sweep = _split(_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=False)
     u_max = _number(U_max if U_max is not None else 30.0, "--U-max", lambda v: v > 0, "> 0")
     du = _number(dU if dU is not None else 0.05, "--dU", lambda v: 0 < v <= u_max,
                  "0 < dU <= U-max")  # fmt: skip
@@ -145,7 +146,8 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, **kwargs)
         if as_json:
             click.echo(json.dumps(result.to_dict()))
         else:
-            click.echo(_describe(scene.config))
+            inp = result.inputs if result is not None else {}
+            click.echo(_describe(scene.config, modes=inp.get("modes"), basis=inp.get("basis")))
             click.echo(result.summary())
         if output:
             from .store import Table, write_dataset
@@ -232,6 +234,61 @@ def simulate(as_json, output, **kwargs):
         click.echo(f"wrote {output}", err=as_json)
     if res.status == "failed":
         raise SystemExit(3)
+
+
+@cli.command("continue")
+@_schema_options(PIPE_KEYS, ranged=False)
+@click.option("--U", "U_range", required=True, help="the U range to continue over, a:b")
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a branches store")
+def continue_(U_range, as_json, output, **kwargs):
+    """Branches of cycles and equilibria over U by continuation: the Hopf point and its
+    criticality, cycles by shooting with their Floquet multipliers, folds, period doublings
+    and torus bifurcations located along them."""
+    from . import runner
+
+    parts = [p for p in str(U_range).split(":") if p.strip()]
+    try:
+        lo, hi = (float(p) for p in parts[:2])
+    except ValueError:
+        raise ConfigError(f"--U: {U_range!r}: give the range as a:b") from None
+    if len(parts) not in (2, 3) or not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+        raise ConfigError(f"--U: {U_range!r}: give the range as a:b with 0 <= a < b")
+    sections, _ = _split(_values(kwargs, PIPE_KEYS), one_value=True)
+    scene = scene_from_flags(sections, {"U": [lo, hi]}, ())
+    if output:
+        _check_writable(output)
+    br = runner.continuation_result(scene.config, {}, (lo, hi))
+    if output:
+        from .store import branches_dataset, case_inputs, write_dataset
+
+        inputs = case_inputs(scene.config, {"U": lo}) | {"U_range": [lo, hi]}
+        write_dataset(branches_dataset({(): br}, {}, inputs, runner.n_multipliers(scene)),
+                      output)  # fmt: skip
+    if as_json:
+        from .store import branches_json
+
+        click.echo(_strict_json(branches_json(br)))
+    else:
+        click.echo(_describe(scene.config) + f", U {lo:g} to {hi:g}")
+        click.echo(_describe_branches(br))
+    if output:
+        click.echo(f"wrote {output}", err=as_json)
+
+
+def _describe_branches(br) -> str:
+    lines = []
+    h = br.hopf
+    if h:
+        l1 = h.get("l1", float("nan"))
+        lines.append(f"Hopf point at U = {h['U']:.7f}, frequency {h['frequency']:.6f}, "
+                     f"{h.get('criticality', '')} (l1 = {l1:.3g})")  # fmt: skip
+    for b in br.bifurcations:
+        lines.append(f"{b['kind']:>16s} at U = {b['U']:.6f} (branch {b.get('branch', 0)})")
+    n_st = sum(bool(p.get("stable")) for p in br.points)
+    lines.append(f"{len(br.points)} points on {len(br.branches)} branches ({n_st} stable), "
+                 f"{br.wall_s:.2f} s")  # fmt: skip
+    return "\n".join(lines)
 
 
 def _check_writable(path) -> None:

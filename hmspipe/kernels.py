@@ -14,59 +14,45 @@ Callers use `settle` and `sample` and never touch a method's state arrays.
 
 from __future__ import annotations
 
-import ast
-import hashlib
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-from .integrate import base, dop853, dopri5, sections
+from .integrate import base, dop853, dopri5, explicit, radau5, sections
 from .rhs import pipe_rhs
-
-_PACKAGE = Path(__file__).resolve().parent
-
-
-def compiled_sources(module_file: str | Path = __file__) -> list[Path]:
-    """This module and every module of the package it imports at its top level, followed
-    transitively (read from the sources, so that no list is kept by hand)."""
-    seen: dict[Path, None] = {}
-    todo = [Path(module_file).resolve()]
-    while todo:
-        path = todo.pop()
-        if path in seen or not path.is_file():
-            continue
-        seen[path] = None
-        tree = ast.parse(path.read_text())
-        for node in tree.body:
-            if isinstance(node, ast.ImportFrom) and node.level > 0:
-                base_dir = path.parent
-                for _ in range(node.level - 1):
-                    base_dir = base_dir.parent
-                parts = node.module.split(".") if node.module else []
-                target = base_dir.joinpath(*parts)
-                names = [a.name for a in node.names] if not parts or target.is_dir() else []
-                todo.append(target.with_suffix(".py") if parts else path)
-                todo.extend(target / f"{n}.py" for n in names)
-                if target.is_dir():
-                    todo.append(target / "__init__.py")
-    return sorted(p for p in seen if _PACKAGE in p.parents or p.parent == _PACKAGE)
+from .sources import kernels_fingerprint
 
 
 def _fingerprint() -> int:
-    """Hash of the sources compiled into the entry points. numba keys a cached function by its
-    own bytecode and closure variables only, not by the functions it calls (it would load a
-    stale kernel after rhs.py or an integrator changed); the entry points close over this
-    number, so any change to those sources misses the cache and recompiles."""
-    h = hashlib.sha256()
-    for path in compiled_sources():
-        h.update(path.read_bytes())
-    return int(h.hexdigest()[:15], 16)
+    """Hash of the sources compiled into the entry points (sources.fingerprint): numba keys a
+    cached function by its own bytecode and closure variables only, not by the functions it
+    calls, so it would load a stale kernel after rhs.py or an integrator changed; the entry
+    points (and the workspaces, which read the methods' sizes) close over this number, so
+    any change to those sources misses the cache and recompiles."""
+    return kernels_fingerprint()
 
 
 def _bind(fingerprint: int):
+    @njit(cache=True)
+    def _workspace5(n):
+        _ = fingerprint
+        ws = np.zeros((dopri5.WS_ROWS, n))
+        rc = np.zeros((dopri5.RC_ROWS, n))
+        ctrl = np.zeros(dopri5.CTRL_SIZE)
+        ctrl[dopri5.S_FACOLD] = 1e-4
+        return ws, rc, ctrl
+
+    @njit(cache=True)
+    def _workspace853(n):
+        _ = fingerprint
+        ws = np.zeros((dop853.WS_ROWS, n))
+        rc = np.zeros((dop853.RC_ROWS, n))
+        ctrl = np.zeros(dop853.CTRL_SIZE)
+        ctrl[dop853.S_FACOLD] = 1e-4
+        return ws, rc, ctrl
+
     @njit(cache=True)
     def rhs_value(t, y, args):
         """f(t, y) as a new array (NaN where the kernel fails)."""
@@ -109,75 +95,98 @@ def _bind(fingerprint: int):
     @njit(cache=True)
     def run_sections(
         args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
-        decay_amp, still_tol, y_sec, out,
+        decay_amp, still_tol, y_sec, out, samples,
     ):  # fmt: skip
         """dopri5.run_sections for the pipe kernel."""
         _ = fingerprint
         coef = np.zeros(5)
         return dopri5.run_sections(
             pipe_rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
-            min_cycles, decay_amp, still_tol, y_sec, out, coef,
+            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
         )  # fmt: skip
 
     @njit(cache=True)
     def run_sections853(
         args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
-        decay_amp, still_tol, y_sec, out,
+        decay_amp, still_tol, y_sec, out, samples,
     ):  # fmt: skip
         """dop853.run_sections for the pipe kernel."""
         _ = fingerprint
         coef = np.zeros(dop853.COEF_SIZE)
         return dop853.run_sections(
             pipe_rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
-            min_cycles, decay_amp, still_tol, y_sec, out, coef,
+            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
         )  # fmt: skip
 
-    return rhs_value, rhs_jacobian, solve, solve853, run_sections, run_sections853
+    @njit(cache=True)
+    def solve_radau5(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
+        """radau5.solve for the pipe kernel: states at t_eval into Y."""
+        _ = fingerprint
+        ws, rc, ctrl = radau5.new_workspace(y0.size, y0.size // 2)  # see radau5_workspace
+        return radau5.solve(
+            pipe_rhs, args, t0, y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc,
+            ctrl,
+        )  # fmt: skip
+
+    @njit(cache=True)
+    def run_sections_radau5(
+        args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
+        decay_amp, still_tol, y_sec, out, samples,
+    ):  # fmt: skip
+        """radau5.run_sections for the pipe kernel."""
+        _ = fingerprint
+        coef = np.zeros(radau5.COEF_SIZE)
+        return radau5.run_sections(
+            pipe_rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
+            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
+        )  # fmt: skip
+
+    return (
+        rhs_value, rhs_jacobian, solve, solve853, run_sections, run_sections853, solve_radau5,
+        run_sections_radau5,
+    )  # fmt: skip
 
 
-@njit(cache=True)
-def _workspace5(n):
-    ws = np.zeros((10, n))
-    rc = np.zeros((5, n))
-    ctrl = np.zeros(7)
-    ctrl[dopri5.S_FACOLD] = 1e-4
-    return ws, rc, ctrl
+def radau5_workspace(n: int):
+    """radau5's workspace for the pipe kernel: f[:N] = y[N:] exactly (y = [p, p']), so the
+    top half of its Jacobian is [0, I]."""
+    return radau5.workspace(n, n // 2)
 
 
-@njit(cache=True)
-def _workspace853(n):
-    ws = np.zeros((dop853.WS_ROWS, n))
-    rc = np.zeros((dop853.RC_ROWS, n))
-    ctrl = np.zeros(dop853.CTRL_SIZE)
-    ctrl[dop853.S_FACOLD] = 1e-4
-    return ws, rc, ctrl
-
-
-rhs_value, rhs_jacobian, solve, solve853, run_sections, run_sections853 = _bind(_fingerprint())
+(
+    rhs_value, rhs_jacobian, solve, solve853, run_sections, run_sections853, solve_radau5,
+    run_sections_radau5,
+) = _bind(_fingerprint())  # fmt: skip
 
 
 @dataclass(frozen=True)
 class Method:
-    """An explicit method bound to the kernel: its module (tableau, workspace, slots) and its
-    two cached entry points."""
+    """A method bound to the kernel: its module (tableau, slots), its workspace for the
+    kernel (n -> (ws, rc, ctrl)) and its two cached entry points."""
 
     name: str
     module: object
     solve: object
     run_sections: object
+    workspace: object
+    implicit: bool = False
 
 
 METHODS = {
-    "dopri5": Method("dopri5", dopri5, solve, run_sections),
-    "dop853": Method("dop853", dop853, solve853, run_sections853),
+    "dopri5": Method("dopri5", dopri5, solve, run_sections, dopri5.workspace),
+    "dop853": Method("dop853", dop853, solve853, run_sections853, dop853.workspace),
+    "radau5": Method(
+        "radau5", radau5, solve_radau5, run_sections_radau5, radau5_workspace, implicit=True
+    ),
 }
+IMPLICIT = "radau5"  # the method of integrator 'radau' and of the stiffness hand-over of 'auto'
 
 
 def explicit_method(integrator: str, rtol: float) -> str:
-    """The explicit method of a run: the one named, or for 'auto' (and 'radau', for its
-    sampling) DOP853 at tolerances of 1e-7 and below, where its 8th order takes about half
-    the evaluations of DOPRI5, and DOPRI5 above (Hairer, Norsett, Wanner I, Sec. II.10)."""
-    if integrator in METHODS:
+    """The explicit method of a run: the one named, or for 'auto' DOP853 at tolerances of
+    1e-7 and below, where its 8th order takes about half the evaluations of DOPRI5, and
+    DOPRI5 above (Hairer, Norsett, Wanner I, Sec. II.10)."""
+    if integrator in METHODS and not METHODS[integrator].implicit:
         return integrator
     return "dop853" if rtol <= 1e-7 else "dopri5"
 
@@ -200,48 +209,102 @@ class SettleRun:
     evaluations: int = 0
     integrator: str = ""
     stiff_switch: bool = False
-    problem: object = None  # the implicit path's problem, for sampling on the same path
+    method: str = ""  # the METHODS entry that ended the run (sampling continues on it)
+    problem: object = None  # scipy's implicit path (integrator 'scipy_radau'), for sampling
 
 
-def settle(args, y0, c, integrator, rtol, atol, t_max, opts, h_max=0.5) -> SettleRun:
+SAMPLE_BLOCK = 512  # uniform samples of the section functional handed to a watch at once
+
+
+def _drive(m, args, y, ws, rc, ctrl, rs, c, run, t_max, rtol, atol, h_max, opts, deadline,
+           hand_over, watch=None):  # fmt: skip
+    """Call m.run_sections chunk by chunk until it stops; a stiffness flag ends the run only
+    when hand_over (else it is cleared and the method goes on). A watch (see settle) starts
+    the uniform sampling of c . y once the run passes watch.start, is handed each full block
+    of samples, and ends the run (sections.CLASSIFIED) when it has recognised the motion."""
+    status = sections.RUNNING
+    samples = np.zeros(SAMPLE_BLOCK)
+    chunk = opts.chunk if watch is None else min(opts.chunk, 2000)
+    R = explicit
+    while status == sections.RUNNING:
+        status = m.run_sections(
+            args, y, ws, rc, ctrl, rs, c, run.ev, t_max, rtol, atol, h_max, chunk,
+            opts.tol, opts.min_cycles, opts.decay_amp, opts.still_tol, run.y_sec, run.out,
+            samples,
+        )  # fmt: skip
+        if status == sections.RUNNING and watch is not None:
+            if rs[R.R_SDT] == 0.0 and rs[R.R_T] >= watch.start:
+                dt = watch.spacing(run.ev, int(rs[R.R_NEV]))
+                if dt > 0.0:
+                    rs[R.R_SDT], rs[R.R_SNEXT], rs[R.R_SCOUNT] = dt, rs[R.R_T], 0.0
+            elif rs[R.R_SDT] > 0.0 and rs[R.R_SCOUNT] >= samples.size:
+                t0 = rs[R.R_SNEXT] - samples.size * rs[R.R_SDT]
+                if watch.take(t0, rs[R.R_SDT], samples.copy(), run.ev, int(rs[R.R_NEV]), y):
+                    status = sections.CLASSIFIED
+                rs[R.R_SCOUNT] = 0.0
+        if status == sections.RUNNING and time.perf_counter() > deadline:
+            status = base.TIME_LIMIT
+        if status == base.STIFF and not hand_over:
+            ctrl[m.module.S_STIFF] = 0.0
+            ctrl[m.module.S_IASTI] = 0.0
+            status = sections.RUNNING
+    if watch is not None and rs[R.R_SDT] > 0.0 and status in (base.STIFF, sections.TIME_UP):
+        n = int(rs[R.R_SCOUNT])  # the samples of an unfinished block
+        t0 = rs[R.R_SNEXT] - n * rs[R.R_SDT]
+        watch.take(t0, rs[R.R_SDT], samples[:n].copy(), run.ev, int(rs[R.R_NEV]), y,
+                   final=status == sections.TIME_UP)  # fmt: skip
+        rs[R.R_SCOUNT] = 0.0
+    run.steps = int(rs[m.module.R_STEPS])
+    run.rejected += int(ctrl[m.module.S_NREJ])
+    run.evaluations += int(ctrl[m.module.S_NEVAL])
+    run.t = float(rs[m.module.R_T])
+    run.nev = int(rs[m.module.R_NEV])
+    run.method = m.name
+    return status
+
+
+def settle(args, y0, c, integrator, rtol, atol, t_max, opts, h_max=0.5, watch=None) -> SettleRun:
     """Integrate y' = f(y) from y0 until the Poincare section of c . y settles, the motion
-    decays, t_max passes or the wall limit of `opts` (SettleOptions) is reached. 'auto' hands
-    over to the implicit path when the explicit method detects stiffness."""
+    decays, t_max passes or the wall limit of `opts` (SettleOptions) is reached.
+
+    'radau' runs the implicit method (radau5) throughout; 'auto' hands over to it when the
+    explicit method detects stiffness, continuing from the explicit driver's state (time,
+    step, event table, running minimum); 'scipy_radau' is scipy's Radau driven from Python
+    (integrate.radau, kept as a cross-check).
+
+    watch (optional) recognises a motion that does not settle: it has `start` (the tau from
+    which to sample c . y uniformly), `spacing(ev, nev)` (the sample spacing, from the
+    events so far) and `take(t0, dt, samples, ev, nev, y, final=False)`, which returns True
+    to stop the run; the samples leave the steps, and so every settled result, unchanged."""
     n2 = y0.size
     y = y0.copy()
     deadline = time.perf_counter() + opts.wall_limit
     run = SettleRun(sections.RUNNING, 0.0, y, np.zeros(n2), np.zeros((4096, 3)), 0, np.zeros(5))
     name = explicit_method(integrator, rtol)
     status = sections.RUNNING
-    if integrator != "radau":
+    rs = explicit.driver_state()
+    if integrator not in ("radau", "scipy_radau"):
         m = METHODS[name]
-        ws, rc, ctrl = m.module.workspace(n2)
-        rs = m.module.driver_state()
+        ws, rc, ctrl = m.workspace(n2)
         run.integrator = name
-        while status == sections.RUNNING:
-            status = m.run_sections(
-                args, y, ws, rc, ctrl, rs, c, run.ev, t_max, rtol, atol, h_max, opts.chunk,
-                opts.tol, opts.min_cycles, opts.decay_amp, opts.still_tol, run.y_sec, run.out,
-            )  # fmt: skip
-            if status == sections.RUNNING and time.perf_counter() > deadline:
-                status = base.TIME_LIMIT
-            if status == base.STIFF and integrator != "auto":
-                ctrl[m.module.S_STIFF] = 0.0
-                ctrl[m.module.S_IASTI] = 0.0
-                status = sections.RUNNING
-        run.steps = int(rs[m.module.R_STEPS])
-        run.rejected = int(ctrl[m.module.S_NREJ])
-        run.evaluations = int(ctrl[m.module.S_NEVAL])
-        run.t = float(rs[m.module.R_T])
-        run.nev = int(rs[m.module.R_NEV])
+        status = _drive(m, args, y, ws, rc, ctrl, rs, c, run, t_max, rtol, atol, h_max, opts,
+                        deadline, integrator == "auto", watch)  # fmt: skip
         if status == base.STIFF:
             run.stiff_switch = True
     if integrator == "radau" or run.stiff_switch:
+        m = METHODS[IMPLICIT]
+        ws_i, rc_i, ctrl_i = m.workspace(n2)
+        if run.stiff_switch:  # rs goes on as it is; f(t, y) is the explicit method's K1
+            ws_i[m.module.K1] = ws[METHODS[name].module.K1]
+        run.integrator = f"{name}+radau" if run.stiff_switch else "radau"
+        status = _drive(m, args, y, ws_i, rc_i, ctrl_i, rs, c, run, t_max, rtol, atol, h_max,
+                        opts, deadline, False, watch)  # fmt: skip
+    if integrator == "scipy_radau":
         from .integrate import radau
 
         problem = radau.KernelProblem(rhs_value, rhs_jacobian, args)
         run.problem = problem
-        run.integrator = f"{name}+radau" if run.stiff_switch else "radau"
+        run.integrator = "scipy_radau"
         status, t, y, run.nev, ye, steps = radau.run_sections(
             problem, run.t, y, c, run.ev, run.nev, t_max, rtol, atol, opts.tol, opts.min_cycles,
             opts.decay_amp, opts.still_tol, deadline, run.out,
@@ -256,13 +319,14 @@ def settle(args, y0, c, integrator, rtol, atol, t_max, opts, h_max=0.5) -> Settl
 
 
 def sample(run: SettleRun, args, y0, times, integrator, rtol, atol):
-    """States at `times` (the first is y0's) on the path the run took; None if it fails."""
+    """States at `times` (the first is y0's) on the path the run took (the method that ended
+    it); None if it fails."""
     if run.problem is not None:
         from .integrate import radau
 
         return radau.sample(run.problem, y0, times, rtol, atol)
     Y = np.zeros((times.size, y0.size))
-    solve_fn = METHODS[explicit_method(integrator, rtol)].solve
+    solve_fn = METHODS[run.method or explicit_method(integrator, rtol)].solve
     st = solve_fn(args, times[0], y0, times, rtol, atol, 0.5, 10**7, Y, np.zeros(5))
     return Y if st == base.OK else None
 
@@ -280,8 +344,9 @@ def warm_up() -> None:
     Y = np.zeros((2, 2))
     for m in METHODS.values():
         m.solve(args, 0.0, y, np.array([0.0, 1e-3]), 1e-6, 1e-9, 0.1, 10, Y, np.zeros(5))
-        ws, rc, ctrl = m.module.workspace(2)
+        ws, rc, ctrl = m.workspace(2)
         m.run_sections(
             args, y.copy(), ws, rc, ctrl, m.module.driver_state(), np.zeros(2), np.zeros((8, 3)),
             1e-3, 1e-6, 1e-9, 0.1, 1, 1e-6, 6, 1e-4, 1e-10, np.zeros(2), np.zeros(5),
+            np.zeros(1),
         )  # fmt: skip

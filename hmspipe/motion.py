@@ -231,6 +231,7 @@ def _frequencies(t, x, max_lines, window_order, min_amplitude, refine_passes) ->
         for _ in range(max_lines):
             spec = np.abs(np.fft.rfft(w * r))
             spec[0] = 0.0
+            spec[-2:] = 0.0  # no line at the Nyquist frequency: its sine column vanishes
             for om in omegas:  # a peak within a bin of a found line is its leakage
                 kk = om / bin_w
                 spec[max(int(math.ceil(kk - 1.0)), 0) : int(math.floor(kk + 1.0)) + 1] = 0.0
@@ -280,7 +281,10 @@ def _frequencies(t, x, max_lines, window_order, min_amplitude, refine_passes) ->
         try:
             sol = np.linalg.solve(G, rhs)
         except np.linalg.LinAlgError:
-            sol = np.linalg.lstsq(G, rhs, rcond=None)[0]
+            sol = None
+        ceiling = 10.0 * math.sqrt(2.0 * total) + abs(mean)  # no line outweighs the series
+        if sol is None or not np.all(np.abs(sol[1:]) < ceiling):
+            sol = np.linalg.lstsq(Aw, x * sw, rcond=1e-10)[0]
         r = x - A @ sol
         mean_fit = float(sol[0])
         a_c, b_s = sol[1::2], sol[2::2]
@@ -1229,7 +1233,8 @@ def classify(
        lyapunov_floor * f_dom) or (without a Lyapunov exponent) the section's neighbour
        divergence > divergence_chaos (and > 3 standard errors). Confident only with a
        Lyapunov exponent that passes (the divergence of a few hundred section points is a
-       cruder estimate).
+       cruder estimate). Weak chaos near a torus, with broadband only above broadband_torus,
+       is chaotic and confident when the exponent passes and the section diverges too.
     5. quasi_periodic: >= 2 independent base frequencies, broadband <= broadband_torus, the
        section points on a curve (no repeat, prediction error <= prediction_torus,
        divergence <= max(divergence_torus, 2 standard errors)) and, if given, lyapunov -
@@ -1405,6 +1410,10 @@ def classify(
     if bb_known and broadband > tol.broadband_chaos:
         if lyap_pos or (lyap is None and diverging):
             return motion("chaotic", bool(lyap_pos), frequencies=base_f, n_frequencies=n_f)
+    # weak chaos near a torus: little broadband power, but a positive exponent and a section
+    # whose neighbours separate are the definition itself
+    if bb_known and broadband > tol.broadband_torus and lyap_pos and diverging:
+        return motion("chaotic", True, frequencies=base_f, n_frequencies=n_f)
 
     # 5. quasi-periodic
     torus_tests = [

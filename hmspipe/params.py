@@ -148,6 +148,7 @@ class SettleOptions:
         decayed (the linear range, where shrinking means stable).
     wall_limit: seconds of wall time a case may take before it is recorded as failed.
     perturbation_deg: tip rotation of the first-mode start when no initial state is given.
+    classify_after: tau from which a motion that has not settled is watched (steady.Watch).
     still_tol: |y'| below still_tol (1 + |y|) counts as at rest.
     chunk: steps per call of the compiled driver (between wall-time checks).
     """
@@ -158,6 +159,7 @@ class SettleOptions:
     decay_amp: float = _d("settle.decay_amp")
     wall_limit: float = _d("settle.wall_limit")
     perturbation_deg: float = _d("settle.perturbation_deg")
+    classify_after: float = _d("settle.classify_after")
     still_tol: float = 1e-10
     chunk: int = 20000
 

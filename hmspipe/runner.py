@@ -125,11 +125,12 @@ def linear_result(config: dict, values: dict, U_max: float | None = None, trunca
     if field.angle != 0.0:
         return None
     u_max, dU = linear_search(config)
+    ls = LinearStability(pipe, field, pattern, numerics)
+    if config["numerics"]["target"] is not None:
+        return ls.converged(config["numerics"]["target"], U_max=U_max or u_max, dU=dU)
     if truncation is None:
         truncation = config["numerics"]["truncation"]
-    return LinearStability(pipe, field, pattern, numerics).critical_flow_velocity(
-        U_max=U_max or u_max, dU=dU, truncation=truncation
-    )
+    return ls.critical_flow_velocity(U_max=U_max or u_max, dU=dU, truncation=truncation)
 
 
 def linear_record(flat: int, r) -> dict:
@@ -159,6 +160,19 @@ def steady_result(config: dict, values: dict, groups=(), initial=None):
     return simulate(pipe, field, pattern, numerics, U=values["U"], initial=initial,
                     outputs=wanted, settle=settle, truncation=config["numerics"]["truncation"],
                     target=config["numerics"]["target"])  # fmt: skip
+
+
+def continuation_result(config: dict, values: dict, U_range: tuple[float, float]):
+    """The branches of one pipe over U_range by continuation (orbits.Branches)."""
+    from .orbits import continue_branch
+
+    pipe, field, pattern, numerics, _ = case_objects(config, values)
+    return continue_branch(pipe, field, pattern, numerics, U_range=U_range)
+
+
+def n_multipliers(scene: Scene) -> int:
+    """Floquet multipliers per point of a branch: 2N for the largest N of the scene."""
+    return 2 * max(int(m) for m in scene.axes.get("modes", [scene.config["numerics"]["modes"]]))
 
 
 def run_task(config: dict, task: list[Case], groups: tuple, stability_only: bool) -> list[dict]:

@@ -171,8 +171,9 @@ PARAMS: tuple[Param, ...] = (
     Param("numerics.t_max", 2000.0, ok=lambda v: v > 0.0, allowed="t_max > 0",
           help="longest dimensionless time to wait for settling", flag="--t-max"),
     Param("numerics.integrator", "auto", kind=CHOICE,
-          choices=("auto", "dopri5", "dop853", "radau"),
-          help="auto: DOP853 (DOPRI5 above rtol 1e-7), Radau once stiffness is detected",
+          choices=("auto", "dopri5", "dop853", "radau", "scipy_radau"),
+          help="auto: DOP853 (DOPRI5 above rtol 1e-7), then Radau IIA (numba) once stiffness "
+          "is detected; radau: Radau IIA throughout; scipy_radau: scipy's, as a cross-check",
           flag="--integrator"),
     Param("numerics.truncation", True, kind=BOOL,
           help="also run N + 2 modes: the modal truncation estimate of the figures",
@@ -195,6 +196,9 @@ PARAMS: tuple[Param, ...] = (
     Param("settle.wall_limit", 300.0, ok=lambda v: v > 0.0, allowed="wall_limit > 0 (s)",
           units="s", help="seconds before the case is recorded as failed",
           flag="--wall-limit"),
+    Param("settle.classify_after", 100.0, ok=lambda v: v >= 0.0, allowed="classify_after >= 0",
+          help="tau after which a motion that has not settled is sampled and classified "
+          "(torus, chaos, slow transient), and stopped once recognised"),
     Param("settle.perturbation_deg", 1.0, ok=lambda v: 0.0 < abs(v) <= 90.0,
           allowed="0 < |perturbation_deg| <= 90", units="degree",
           help="tip rotation of the first-mode start"),
@@ -300,8 +304,8 @@ class Output:
 # fmt: off
 OUTPUTS: tuple[Output, ...] = (
     # the steady state (Sec. 5): status, then its figures over one period
-    Output("status", "", "steady state: stable, static, periodic, not_settled or failed",
-           dtype="s"),
+    Output("status", "", "steady state: stable, static, periodic, quasi_periodic, chaotic, "
+           "transient, not_settled or failed", dtype="s"),
     Output("reason", "", "why a case has its status", dtype="s"),
     Output("period", "1", "period of the steady oscillation (dimensionless time tau)",
            figure=True),
@@ -324,6 +328,17 @@ OUTPUTS: tuple[Output, ...] = (
            figure=True, scale=("sigma_min",)),
     Output("sigma_min", "1", "minimum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
            figure=True, scale=("sigma_max",)),
+    # the motion, told apart where it does not settle (hmspipe.motion)
+    Output("motion", "", "kind of motion: static, periodic, quasi_periodic, chaotic, transient",
+           dtype="s"),
+    Output("motion_confident", "1", "1 if the motion's evidence met its tolerances", dtype="b"),
+    Output("motion_f1", "1", "first base frequency of the tip rotation (cycles per tau)"),
+    Output("motion_f2", "1", "second, incommensurate base frequency (cycles per tau)"),
+    Output("motion_n_frequencies", "1", "number of incommensurate base frequencies", dtype="i"),
+    Output("motion_lyapunov", "1", "largest Lyapunov exponent (1 / tau)"),
+    Output("motion_lyapunov_error", "1", "95 % half-width of the largest Lyapunov exponent"),
+    Output("motion_decay_rate", "1", "rate of the drift of the section maxima (1 / tau)"),
+    Output("motion_broadband", "1", "share of the spectrum's power outside its lines"),
     # what the figures carry
     Output("settle_error", "1", "estimated relative distance to the limit cycle at settling"),
     Output("closure_error", "1", "relative mismatch of the state after one resolved period"),
@@ -360,6 +375,8 @@ OUTPUTS: tuple[Output, ...] = (
            dims=("phase", "s")),
     Output("sigma", "1", "dimensionless stress sigma(s, phase) over one period",
            groups=("stress_field",), dims=("phase", "s")),
+    Output("section_theta_deg", "degree", "Poincare section: successive maxima of the tip "
+           "rotation (the last ones seen)", groups=("poincare",), dims=("section",)),
     # linear stability (Sec. 3.2, Eq. 27)
     Output("U_cr", "1", "critical flow velocity U_cr", groups=("linear",)),
     Output("frequency", "1", "flutter frequency Im(Omega) at U_cr", groups=("linear",)),
@@ -377,7 +394,7 @@ OUTPUT: dict[str, Output] = {o.name: o for o in OUTPUTS}
 
 # the opt-in groups a scene may name in `outputs:` (linear_ucr: U_cr of each line along U)
 SCENE_OUTPUTS: tuple[str, ...] = ("envelope", "traces", "trajectory", "shapes", "stress_field",
-                                  "linear_ucr")  # fmt: skip
+                                  "poincare", "linear_ucr")  # fmt: skip
 SERIES_GROUPS = SCENE_OUTPUTS[:-1]
 
 
@@ -398,7 +415,9 @@ def linear_outputs() -> tuple[Output, ...]:
 
 # extents of the series dimensions and the coordinates that are not parameters
 S_POINTS = 201
+SECTION_POINTS = 256
 COORDS: dict[str, tuple[str, str]] = {
+    "section": ("1", "index of a point of the Poincare section (the last one is newest)"),
     "s": ("1", "arc length from the clamp s"),
     "phase": ("1", "phase within one period (0 to 1)"),
     "mode": ("1", "mode number (by |Omega| at U = 0)"),

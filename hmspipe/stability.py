@@ -65,6 +65,7 @@ class StabilityResult:
     inputs: dict = field(default_factory=dict)
     truncation: float = float("nan")
     truncation_modes: int = 0  # the finer N the truncation estimate compared with
+    converged: bool = False  # raised N to a target: truncation is the estimated tail
 
     def to_dict(self) -> dict:
         out = asdict(self)
@@ -84,7 +85,12 @@ class StabilityResult:
                 f"flutter at U_cr = {self.U_cr:.6f}, frequency Im(Omega) = {self.frequency:.6f}, "
                 f"branch of mode {self.mode}"
             )
-        if not np.isnan(self.truncation):
+        if self.converged:
+            n = self.inputs.get("modes", 0)
+            basis = self.inputs.get("basis")
+            text += (f"\nconverged on the {basis} basis at N = {n}: estimated error of U_cr "
+                     f"{self.truncation:.2e} (from N = {n - 4}, {n - 2}, {n})")  # fmt: skip
+        elif not np.isnan(self.truncation):
             n = self.inputs.get("modes", "N")
             n2 = self.truncation_modes
             text += f"\nmodal truncation |U_cr({n2}) - U_cr({n})| = {self.truncation:.2e}"
@@ -135,6 +141,41 @@ class LinearStability:
             n2 = min(2 * self.model.modes, schema.MAX_MODES)
             result.truncation_modes = n2 if n2 > self.model.modes else -1
         return result
+
+    def converged(
+        self, target: float, U_max: float = 30.0, dU: float = 0.05, xtol: float = 1e-9
+    ) -> StabilityResult:
+        """U_cr to a relative target: N raised by 2 from this N (on the Legendre basis where
+        the field acts at the tip) until the tail estimated from the last two changes
+        (convergence.tail_estimate) is below target |U_cr|; result.truncation is that
+        estimate (absolute) and result.inputs the basis and N of the result."""
+        from .convergence import field_at_tip, tail_estimate
+
+        num = self.model.numerics
+        if field_at_tip(self.model.field, self.model.pattern) and num.basis == "cantilever":
+            num = replace(num, basis="legendre", quadrature=None)
+        seq: list[StabilityResult] = []
+        changes: list[float] = []
+        while True:
+            ls = LinearStability(self.model.pipe, self.model.field, self.model.pattern, num)
+            r = ls._critical(U_max, dU, xtol)
+            if seq:
+                same = r.kind == seq[-1].kind
+                changes.append(abs(r.U_cr - seq[-1].U_cr) if same and r.kind != STABLE
+                               else (0.0 if same else float("inf")))  # fmt: skip
+            seq.append(r)
+            if len(changes) >= 2:
+                tail = tail_estimate(changes[-2], changes[-1], num.modes - 2, num.modes)
+                if r.kind == STABLE or tail <= target * abs(r.U_cr):
+                    break
+            if num.modes + 2 > schema.MAX_MODES:
+                tail = float("inf")
+                break
+            num = replace(num, modes=num.modes + 2, quadrature=None)
+        r.truncation = tail
+        r.truncation_modes = num.modes
+        r.converged = True
+        return r
 
     def truncation_estimate(self, result, U_max=30.0, dU=0.05, xtol=1e-9) -> float:
         """|U_cr(2N) - U_cr(N)| with the same basis: the change that doubling the modes makes

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from . import kernels, schema
+from .convergence import field_at_tip, tail_estimate
 from .galerkin import PipeModel
 from .integrate import base, sections
 from .params import Field, Numerics, Pattern, Pipe, SettleOptions
@@ -318,32 +319,6 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
     return worst
 
 
-def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> float:
-    """What the changes still to come add up to, from the last two changes of the figures
-    (d_prev from n_prev - 2 to n_prev modes, d_last from n_last - 2 to n_last), under both
-    models of convergence and taking the larger: geometric (d_last rho / (1 - rho), rho =
-    d_last / d_prev) and algebraic (d ~ N^-p: the tail of steps of 2 is about
-    d_last n_last / (2 (p - 1))). inf when the changes do not shrink."""
-    if not (math.isfinite(d_prev) and math.isfinite(d_last)):
-        return math.inf
-    if d_last == 0.0:
-        return 0.0
-    if d_prev <= d_last:
-        return math.inf
-    rho = d_last / d_prev
-    geometric = d_last * rho / (1.0 - rho)
-    p = math.log(d_prev / d_last) / math.log(n_last / n_prev)
-    algebraic = d_last * n_last / (2.0 * (p - 1.0)) if p > 1.0 else math.inf
-    return max(geometric, algebraic)
-
-
-def field_at_tip(field: Field, pattern: Pattern) -> bool:
-    """The magnetic torque acts at the tip (P lam(1) != 0): the exact solution then has
-    J theta_ss(1) = P lam(1) sin theta(1), which no cantilever function (phi'' (1) = 0) has,
-    and the paper's basis converges slowly (docs/MODEL.md, Sec. 2.3)."""
-    return field.P != 0.0 and pattern.uniform
-
-
 def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
     """The same case with N + 2 modes, started from res's cycle (zeros for the new modes)."""
     from dataclasses import replace
@@ -411,7 +386,9 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         res.reason = f"initial state must be {2 * n} finite numbers"
         return
     num = numerics
-    run = kernels.settle(args, y, c, num.integrator, num.rtol, num.atol, num.t_max, opts)
+    watch = Watch(args, num, opts) if opts.classify_after < num.t_max else None
+    run = kernels.settle(args, y, c, num.integrator, num.rtol, num.atol, num.t_max, opts,
+                         watch=watch)  # fmt: skip
     res.integrator, res.stiff_switch = run.integrator, run.stiff_switch
     res.steps, res.rejected, res.evaluations = run.steps, run.rejected, run.evaluations
     res.t_end = run.t
@@ -424,10 +401,17 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         res.reason = f"wall-time limit {opts.wall_limit:g} s reached at tau = {t:.4g}"
         return
     obs = _Observer.of(model)
+    ev, nev = run.ev, run.nev
+    if "poincare" in outputs:
+        res.series["section_theta_deg"] = _section_series(ev, nev)
     if status == sections.DECAYED:
         _equilibrium_figures(res, model, obs, args, run.y[:n], outputs)
+        res.motion, res.motion_confident = "static", True
         return
-    ev, nev = run.ev, run.nev
+    if status in (sections.CLASSIFIED, sections.TIME_UP) and watch is not None \
+            and watch.motion is not None:  # fmt: skip
+        if _motion_figures(res, run, watch, obs, args, num, outputs):
+            return
     if status == sections.TIME_UP:
         res.status = "not_settled"
         res.reason = f"no settled cycle by tau = {numerics.t_max:g}"
@@ -460,9 +444,156 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         res.status = "periodic"
         m = res.multiplicity
         res.reason = f"{m} local maxima of the tip rotation per period" if m > 1 else ""
+        res.motion, res.motion_confident = "periodic", True
+        res.motion_f1, res.motion_n_frequencies = 1.0 / T, 1
     res.state = y_sec.copy()
     res.s = obs.s
     res.phase = phase[:-1]
+
+
+def _section_series(ev, nev) -> np.ndarray:
+    """The last SECTION_POINTS maxima of the tip rotation (deg), NaN before the first."""
+    out = np.full(schema.SECTION_POINTS, np.nan)
+    k = min(nev, out.size)
+    if k:
+        out[out.size - k :] = np.rad2deg(ev[nev - k : nev, sections.EV_MAX])
+    return out
+
+
+class Watch:
+    """Recognises a motion that does not settle (issue of motion that never settles): from
+    `classify_after` on, the tip rotation is sampled uniformly (16 samples per period of the
+    last cycle seen, from the dense output: the steps are unchanged) and, every block of
+    samples, hmspipe.motion.classify looks at the last WINDOW periods with the Poincare
+    section of the events. The run stops as soon as the evidence is confident for a torus,
+    for chaos (with the largest Lyapunov exponent by Benettin's method, computed only when
+    the spectrum is broadband), or for a transient too slow to settle before t_max."""
+
+    SAMPLES_PER_PERIOD = 16
+    WINDOW = 80  # periods of the dominant line classified at once
+    MIN_PERIODS = 60
+
+    def __init__(self, args, numerics, opts):
+        self.args, self.num, self.opts = args, numerics, opts
+        self.start = opts.classify_after
+        self.t_max = numerics.t_max
+        self.t0 = None
+        self.dt = 0.0
+        self.x = np.empty(0)
+        self.motion = None
+        self.lyapunov = None
+        self.t_last = 0.0
+        self.seen = 0  # samples taken in all
+        self.next = 0  # classify again once this many are seen
+
+    def spacing(self, ev, nev) -> float:
+        if nev < 4:
+            return 0.0
+        T = float(np.median(np.diff(ev[nev - 4 : nev, sections.EV_T])))
+        return T / self.SAMPLES_PER_PERIOD if T > 0 else 0.0
+
+    def take(self, t0, dt, samples, ev, nev, y, final=False) -> bool:
+        from . import motion
+
+        if self.t0 is None:
+            self.t0, self.dt = t0, dt
+        self.x = np.concatenate([self.x, samples])
+        keep = self.WINDOW * self.SAMPLES_PER_PERIOD * 2
+        if self.x.size > keep:
+            self.t0 += (self.x.size - keep) * self.dt
+            self.x = self.x[-keep:]
+        self.seen += samples.size
+        periods = self.x.size / self.SAMPLES_PER_PERIOD
+        if periods < 8 or (not final and (periods < self.MIN_PERIODS or self.seen < self.next)):
+            return False
+        self.next = 1.5 * self.seen  # classify at geometrically spaced lengths: cost O(log t)
+        t = self.t0 + self.dt * np.arange(self.x.size)
+        self.t_last = float(t[-1])
+        inside = ev[:nev, sections.EV_T] >= t[0]
+        sec = ev[:nev][inside]
+        try:
+            m = motion.classify(t, self.x, section_times=sec[:, sections.EV_T],
+                                section_values=sec[:, sections.EV_MAX],
+                                section_minima=sec[:, sections.EV_MIN],
+                                lyapunov=self.lyapunov)  # fmt: skip
+            undecided = m.kind in ("chaotic", "quasi_periodic") and not m.confident
+            if undecided and self.lyapunov is None:  # the exponent decides: chaos or a torus
+                self.lyapunov = self._lyapunov(y, 1.0 / max(m.details.get("f_dom", 1.0), 1e-9))
+                m = motion.classify(t, self.x, section_times=sec[:, sections.EV_T],
+                                    section_values=sec[:, sections.EV_MAX],
+                                    section_minima=sec[:, sections.EV_MIN],
+                                    lyapunov=self.lyapunov)  # fmt: skip
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+            return False
+        self.motion = m
+        if not m.confident:
+            return False
+        if m.kind in ("quasi_periodic", "chaotic"):
+            return True
+        if m.kind == "transient" and m.envelope is not None:
+            return self.t_last + m.envelope.time_to_settle > self.t_max
+        return False
+
+    def _lyapunov(self, y, period):
+        """Benettin's exponent on the pipe's flow (DOP853 over each renormalisation)."""
+        from . import motion
+
+        num = self.num
+        rtol = min(num.rtol, 1e-10)
+
+        def advance(state, dt):
+            Y = np.zeros((2, state.size))
+            kernels.solve853(self.args, 0.0, state, np.array([0.0, dt]), rtol, rtol * 1e-2,
+                             0.5, 10**6, Y, np.zeros(5))  # fmt: skip
+            return Y[1]
+
+        n_steps = int(self.WINDOW * 2)
+        return motion.largest_lyapunov(advance, np.array(y, dtype=float), 0.5 * period, n_steps,
+                                       d0=1e-7 * max(1.0, float(np.max(np.abs(y)))))  # fmt: skip
+
+
+def _motion_figures(res, run, watch, obs, args, num, outputs) -> bool:
+    """A motion that does not settle, recognised: its kind and evidence, and its envelope
+    (max and min of the tip figures and of the stress) over the time observed; no period.
+    False where the watch saw a cycle (the settling rule decides those)."""
+    m = watch.motion
+    fields = m.as_dict()
+    kinds = ("quasi_periodic", "chaotic", "transient")
+    if m.kind not in kinds and run.status == sections.CLASSIFIED:
+        return False
+    for k in ("motion", "motion_confident", "motion_f1", "motion_f2", "motion_n_frequencies",
+              "motion_lyapunov", "motion_lyapunov_error", "motion_decay_rate",
+              "motion_broadband"):  # fmt: skip
+        v = fields[k]
+        setattr(res, k, None if isinstance(v, float) and math.isnan(v) else v)
+    if m.kind not in kinds:
+        return False
+    res.status = m.kind
+    sure = "" if m.confident else " (not confirmed)"
+    res.reason = f"{m.evidence}{sure}; stopped at tau = {run.t:.4g}"[:250]
+    # envelope: the tip rotation over the window watched, and full states over a stretch
+    T = 1.0 / max(float(m.details.get("f_dom", 0.0)) or 1.0 / (16 * watch.dt), 1e-12)
+    times = run.t + np.arange(0.0, min(30.0 * T, 20.0), T / 16)
+    Y = kernels.sample(run, args, run.y.copy(), times, num.integrator, num.rtol, num.atol)
+    if Y is None:
+        res.status, res.reason = "failed", "could not sample the motion's envelope"
+        return True
+    th, eta, zeta = obs.tip(Y)
+    sig = obs.stress(Y)
+    th_all = np.concatenate([watch.x, th])
+    res.theta_tip_max_deg = float(np.rad2deg(th_all.max()))
+    res.theta_tip_min_deg = float(np.rad2deg(th_all.min()))
+    res.theta_tip_mean_deg = float(np.rad2deg(th_all.mean()))
+    res.eta_tip_max, res.eta_tip_min = float(eta.max()), float(eta.min())
+    res.zeta_tip_max, res.zeta_tip_min = float(zeta.max()), float(zeta.min())
+    res.sigma_max, res.sigma_min = float(sig.max()), float(sig.min())
+    res.period = None
+    res.state = run.y.copy()
+    res.s = obs.s
+    if "envelope" in outputs:
+        res.series["sigma_env_max"] = sig.max(axis=0)
+        res.series["sigma_env_min"] = sig.min(axis=0)
+    return True
 
 
 def _equilibrium_figures(res, model, obs, args, p_end, outputs):
@@ -486,6 +617,7 @@ def _equilibrium_figures(res, model, obs, args, p_end, outputs):
     res.sigma_max, res.sigma_min = float(sig.max()), float(sig.min())
     res.state = Y[0]
     res.settle_error = 0.0
+    res.motion, res.motion_confident = "static", True
     if "envelope" in outputs:
         res.s = obs.s
         res.series["sigma_env_max"] = sig

@@ -506,6 +506,6 @@ def functional_value(coef, theta):
 
 locate_extremum = explicit.make_locate_extremum(functional_value)
 solve, run_sections = explicit.make_drivers(
-    step, prepare_dense, dense, dense_functional, locate_extremum, 8, (K1, Y1, K2),
+    step, prepare_dense, dense, dense_functional, functional_value, 8, (K1, Y1, K2),
     (S_NEVAL, S_NREJ, S_STIFF),
 )  # fmt: skip

@@ -57,13 +57,15 @@ STIFF_LIMIT = 3.25  # counts in base.stiffness_test
 K1, K2, K3, K4, K5, K6, K7, Y1, YSTI, ERR = range(10)
 # entries of the controller state
 S_FACOLD, S_REJECTED, S_NEVAL, S_NREJ, S_IASTI, S_NONSTI, S_STIFF = range(7)
+WS_ROWS, RC_ROWS, CTRL_SIZE = 10, 5, 7
 
 
 def workspace(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Stage storage (10, n), dense-output coefficients (5, n) and controller state (7,)."""
-    ctrl = np.zeros(7)
+    """Stage storage (WS_ROWS, n), dense-output coefficients (RC_ROWS, n) and controller
+    state (CTRL_SIZE,)."""
+    ctrl = np.zeros(CTRL_SIZE)
     ctrl[S_FACOLD] = 1e-4
-    return np.zeros((10, n)), np.zeros((5, n)), ctrl
+    return np.zeros((WS_ROWS, n)), np.zeros((RC_ROWS, n)), ctrl
 
 
 @njit(inline="always")  # takes a kernel argument (see integrate.base)
@@ -175,6 +177,6 @@ def prepare_dense(rhs, args, t_old, h, y_new, ws, rc, ctrl):
 
 locate_extremum = explicit.make_locate_extremum(functional_value)
 solve, run_sections = explicit.make_drivers(
-    step, prepare_dense, dense, dense_functional, locate_extremum, 5, (K1, Y1, K2),
+    step, prepare_dense, dense, dense_functional, functional_value, 5, (K1, Y1, K2),
     (S_NEVAL, S_NREJ, S_STIFF),
 )  # fmt: skip

@@ -18,10 +18,13 @@ from .base import MAX_STEPS, OK, RHS_FAILED, STIFF, initial_step
 
 # slots of the resumable driver state of run_sections
 R_T, R_H, R_NEV, R_RUNMIN, R_DE0, R_STEPS, R_STARTED = range(7)
+# the uniform samples of e = c . y that run_sections takes while R_SDT > 0: their spacing,
+# the time of the next one and how many the buffer holds
+R_SDT, R_SNEXT, R_SCOUNT = 7, 8, 9
 
 
 def driver_state() -> np.ndarray:
-    return np.zeros(8)
+    return np.zeros(10)
 
 
 def make_locate_extremum(functional_value):
@@ -48,9 +51,11 @@ def make_locate_extremum(functional_value):
     return locate_extremum
 
 
-def make_drivers(step, prepare_dense, dense, dense_functional, locate_extremum, order, rows, slots):
+def make_drivers(step, prepare_dense, dense, dense_functional, functional_value, order, rows,
+                 slots):  # fmt: skip
     """(solve, run_sections) for a method. rows = (K1, Y1, K2): the workspace rows of f(t, y)
     and two scratch vectors; slots = (S_NEVAL, S_NREJ, S_STIFF) of its controller state."""
+    locate_extremum = make_locate_extremum(functional_value)
     K1, Y1, K2 = rows
     S_NEVAL, S_NREJ, S_STIFF = slots
 
@@ -109,14 +114,17 @@ def make_drivers(step, prepare_dense, dense, dense_functional, locate_extremum, 
     @njit(inline="always")  # takes a kernel argument (see integrate.base)
     def run_sections(
         rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
-        min_cycles, decay_amp, still_tol, y_sec, out, coef,
+        min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
     ):  # fmt: skip
         """Integrate, recording the extrema of e = c . y in ev, until the settling rule of
         sections.check_events is met (PERIODIC, y_sec = state at the last maximum), the
         motion has died out (DECAYED), t_max is passed, `chunk` steps were taken (RUNNING:
         call again), or the solver stops (its status). Resumable: everything lives in y, ws,
         rc, ctrl, rs and ev; coef is scratch for dense_functional. The dense output is made
-        only on the steps where de/dt = c . f changes sign."""
+        only on the steps where de/dt = c . f changes sign, and, while rs[R_SDT] > 0, on the
+        steps that hold a sample time: e is then sampled every rs[R_SDT] into `samples`, and
+        the call returns RUNNING when that buffer is full (the caller empties it by setting
+        rs[R_SCOUNT] = 0). Sampling reads the dense output only: the steps are the same."""
         n = y.size
         if rs[R_STARTED] == 0.0:
             if not rhs(rs[R_T], y, args, ws[K1]):
@@ -183,8 +191,22 @@ def make_drivers(step, prepare_dense, dense, dense_functional, locate_extremum, 
                     dense(rc, th, y_sec)
                     out[4] = t + th * hu
             rs[R_DE0] = de1
+            if rs[R_SDT] > 0.0 and rs[R_SNEXT] <= t + hu:
+                # uniform samples of e from the dense output: the steps are not touched
+                if not prepare_dense(rhs, args, t, hu, y, ws, rc, ctrl):
+                    rs[R_T], rs[R_H], rs[R_NEV] = t + hu, hn, nev
+                    return RHS_FAILED
+                dense_functional(rc, c, coef)
+                while rs[R_SNEXT] <= t + hu and rs[R_SCOUNT] < samples.size:
+                    v, _ = functional_value(coef, (rs[R_SNEXT] - t) / hu)
+                    samples[int(rs[R_SCOUNT])] = v
+                    rs[R_SCOUNT] += 1.0
+                    rs[R_SNEXT] += rs[R_SDT]
             t += hu
             h = hn
+            if rs[R_SDT] > 0.0 and rs[R_SCOUNT] >= samples.size and status == sections.RUNNING:
+                rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
+                return sections.RUNNING  # the buffer is full: the caller reads it
             if status == sections.RUNNING and vmax < still_tol * (1.0 + ymax):
                 status = sections.DECAYED
             if status != sections.RUNNING:

@@ -1,7 +1,6 @@
-"""The implicit path: scipy's Radau IIA (order 5) driven by a numba kernel and its Jacobian.
-
-Used for stiff cases (many modes with strong Kelvin-Voigt damping, where the explicit method's
-stability bound and not its accuracy would set the step). The same Poincare-section rule as
+"""scipy's Radau IIA (order 5) driven by a numba kernel and its Jacobian: the cross-check of
+the numba implicit path (integrate.radau5), selected as integrator 'scipy_radau'. The same
+Poincare-section rule as
 the explicit path (sections.check_events) decides when a cycle has settled. The drivers take
 any of scipy's OdeSolver methods by name (`method`, Radau by default), so that benchmarks can
 run scipy's other methods under exactly the same rule.

@@ -14,9 +14,10 @@ from numba import njit
 
 # columns of the event table
 EV_T, EV_MAX, EV_MIN = 0, 1, 2
-MAX_MULTIPLICITY = 4
+MAX_MULTIPLICITY = 32  # cycles with up to this many maxima of the tip rotation per period
 
 RUNNING, PERIODIC, DECAYED, TIME_UP = 10, 11, 12, 13
+CLASSIFIED = 14  # a motion that does not settle, recognised by the caller's watch
 
 
 @njit(cache=True)

@@ -7,6 +7,7 @@ checksums and provenance (docs/STORE.md).
 - library: `stability_map` and `eigenvalue_loci` as Datasets.
 """
 
+from .branches import branches_dataset, branches_json
 from .files import (
     ENGINE,
     KINDS,
@@ -33,6 +34,8 @@ from .scenes import (
 )
 
 __all__ = [
+    "branches_dataset",
+    "branches_json",
     "ENGINE",
     "KINDS",
     "SERIES_DIMS",

@@ -27,7 +27,7 @@ from ..errors import StoreError
 
 ENGINE = "h5netcdf"
 SERIES_DIMS = {o.name: o.dims for o in schema.OUTPUTS if o.dims}
-KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state")
+KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches")
 
 
 def package_version() -> str:
@@ -231,6 +231,8 @@ def case_dataset(result, inputs: dict | None = None) -> xr.Dataset:
         data[k] = (dims, np.asarray(arr))
         if "phase" in dims:
             coords["phase"] = result.phase
+        if "section" in dims:
+            coords["section"] = np.arange(np.shape(arr)[0])
         if "s" in dims:
             coords["s"] = result.s
     return labelled(xr.Dataset(data, coords=coords), kind="steady_state", inputs=inputs)

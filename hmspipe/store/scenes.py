@@ -33,7 +33,14 @@ from .files import (
 )
 from .journal import Journal, StoreLock, clean_temporaries, journal_path
 
-TEXT_WIDTH = {"status": 16, "kind": 32, "integrator": 32, "reason": 256, "direction": 8}
+TEXT_WIDTH = {
+    "status": 16,
+    "kind": 32,
+    "integrator": 32,
+    "reason": 256,
+    "direction": 8,
+    "motion": 16,
+}
 CHUNK_CASES = 1024  # cases per chunk of a scalar variable
 CHUNK_SERIES_BYTES = 1 << 18  # bytes per chunk of a series variable
 
@@ -62,7 +69,7 @@ class Layout:
         self.numbers = [o.name for o in outs if o.dtype != "s"]
         self.texts = [o.name for o in outs if o.dtype == "s"]
         n_phase = scene.config["settle"]["n_phase"]
-        self.extent = {"phase": n_phase, "s": schema.S_POINTS}
+        self.extent = {"phase": n_phase, "s": schema.S_POINTS, "section": schema.SECTION_POINTS}
         self.series = {o.name: o.dims for o in schema.series_of(scene.outputs)}
         self.count_var = "status" if "status" in self.texts else "kind"
 
@@ -75,6 +82,8 @@ class Layout:
             out["phase"] = np.arange(self.extent["phase"]) / self.extent["phase"]
         if any("s" in d for d in self.series.values()):
             out["s"] = np.linspace(0.0, 1.0, schema.S_POINTS)
+        if any("section" in d for d in self.series.values()):
+            out["section"] = np.arange(schema.SECTION_POINTS)
         return out
 
     def inputs(self) -> dict:

@@ -1,0 +1,40 @@
+"""Convergence in the number of Galerkin modes: the tail of a sequence of changes, and
+where the paper's basis converges slowly.
+
+Used by steady (the figures of a steady state) and stability (U_cr) alike: a result at N
+modes is followed by N + 2, N + 4, ..., and its distance from the converged answer is
+estimated from the last two changes, never from one (docs/MODEL.md, Sec. 3.1; README,
+"Accuracy").
+"""
+
+from __future__ import annotations
+
+import math
+
+from .params import Field, Pattern
+
+
+def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> float:
+    """What the changes still to come add up to, from the last two changes of the figures
+    (d_prev from n_prev - 2 to n_prev modes, d_last from n_last - 2 to n_last), under both
+    models of convergence and taking the larger: geometric (d_last rho / (1 - rho), rho =
+    d_last / d_prev) and algebraic (d ~ N^-p: the tail of steps of 2 is about
+    d_last n_last / (2 (p - 1))). inf when the changes do not shrink."""
+    if not (math.isfinite(d_prev) and math.isfinite(d_last)):
+        return math.inf
+    if d_last == 0.0:
+        return 0.0
+    if d_prev <= d_last:
+        return math.inf
+    rho = d_last / d_prev
+    geometric = d_last * rho / (1.0 - rho)
+    p = math.log(d_prev / d_last) / math.log(n_last / n_prev)
+    algebraic = d_last * n_last / (2.0 * (p - 1.0)) if p > 1.0 else math.inf
+    return max(geometric, algebraic)
+
+
+def field_at_tip(field: Field, pattern: Pattern) -> bool:
+    """The magnetic torque acts at the tip (P lam(1) != 0): the exact solution then has
+    J theta_ss(1) = P lam(1) sin theta(1), which no cantilever function (phi'' (1) = 0) has,
+    and the paper's basis converges slowly (docs/MODEL.md, Sec. 2.3)."""
+    return field.P != 0.0 and pattern.uniform
