@@ -661,3 +661,232 @@ def test_cli_main(tmp_path, stores, capsys):
     bad.write_text("text")
     assert cli.main(["plot", str(bad)]) == 2
     assert "not a readable HDF5/netCDF file" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- motions
+
+# the cases of the line (P = 40, uniform) that do not settle but are recognised: no period,
+# extrema the envelope over the time observed, and their Poincare section
+MOTIONS = {12.0: "quasi_periodic", 13.0: "chaotic", 14.0: "transient"}
+MOTION_LINE = {"P": 40.0, "n": np.inf}
+MOTION_TEXTS = {
+    "quasi_periodic": ("quasi-periodic (envelope)", "^", "none"),
+    "chaotic": ("chaotic (envelope)", "*", "filled"),
+    "transient": ("transient (envelope)", "d", "none"),
+}
+DOUBLED = {"U": 11.0, **MOTION_LINE}  # a periodic case with two maxima per period
+SECTION_FINITE = {"periodic": 24, "quasi_periodic": 256, "chaotic": 200, "transient": 40}
+
+
+def section_maxima(status: str, amp: float, size: int = schema.SECTION_POINTS) -> np.ndarray:
+    """The last maxima of the tip rotation (deg), NaN-padded at the start: a cycle (constant,
+    or alternating for DOUBLED), a torus (an irrational rotation: a closed curve), chaos (the
+    Henon map: a scattered set), a transient (an alternation decaying to a fixed point)."""
+    m = SECTION_FINITE[status]
+    k = np.arange(m)
+    if status == "periodic":
+        v = np.full(m, amp)
+    elif status == "quasi_periodic":
+        v = amp + 0.2 * amp * np.cos(2 * np.pi * 0.5 * (math.sqrt(5.0) - 1.0) * k)
+    elif status == "chaotic":
+        x, y, v = 0.1, 0.0, np.empty(m)
+        for j in range(m + 100):
+            x, y = 1.0 - 1.4 * x * x + y, 0.3 * x
+            if j >= 100:
+                v[j - 100] = amp + 0.15 * amp * x
+    else:
+        v = amp + 0.3 * amp * np.exp(-0.08 * k) * (-1.0) ** k
+    out = np.full(size, np.nan)
+    out[size - m :] = v
+    return out
+
+
+def motion_dataset() -> xr.Dataset:
+    """The sweep with the cases MOTIONS of the line MOTION_LINE recognised as such (status,
+    envelope, no period, no series over one period) and a Poincare section for every
+    oscillating case (outputs: poincare)."""
+    ds = sweep_dataset().copy(deep=True)
+    ds["status"] = ds["status"].astype("<U16")  # room for the longer statuses
+    sec = np.full((U.size, P.size, N.size, schema.SECTION_POINTS), np.nan)
+    for i, u in enumerate(U):
+        for j, p in enumerate(P):
+            for k, n in enumerate(N):
+                case = {"U": u, "P": p, "n": n}
+                st = str(ds["status"].values[i, j, k])
+                amp = float(ds["theta_tip_max_deg"].values[i, j, k])
+                if case["P"] == MOTION_LINE["P"] and n == MOTION_LINE["n"] and u in MOTIONS:
+                    st = MOTIONS[u]
+                    v = section_maxima(st, amp)
+                    env = float(np.nanmax(v))
+                    ds["status"][i, j, k] = st
+                    ds["period"][i, j, k] = np.nan
+                    for name in SWEEP_FIGURES[1:]:
+                        ds[name][i, j, k] = ds[name].values[i, j, k] * env / amp
+                    ds["theta_tip_min_deg"][i, j, k] = -1.1 * env
+                    for name in ("theta_tip_deg", "eta_tip", "zeta_tip"):
+                        ds[name][i, j, k] = np.nan
+                    for name in ("shape_x", "shape_y", "sigma"):
+                        ds[name][i, j, k] = np.nan
+                    sec[i, j, k] = v
+                elif st in ("periodic", "not_settled"):
+                    v = section_maxima("periodic", amp)
+                    if case == DOUBLED:
+                        v[v.size - SECTION_FINITE["periodic"] + 1 :: 2] = 0.8 * amp
+                    sec[i, j, k] = v
+    ds["section_theta_deg"] = (("U", "P", "n", "section"), sec)
+    ds = ds.assign_coords(section=np.arange(schema.SECTION_POINTS))
+    return labelled(ds, kind="sweep", inputs={"beta": 0.142, "gamma": 18.9, "modes": 4})
+
+
+def steady_motion_dataset(status: str = "chaotic", points: int | None = None) -> xr.Dataset:
+    """One case as hmspipe simulate -o writes it with outputs: poincare, a motion that does
+    not settle: no period, its envelope, its section (points: how many maxima it holds)."""
+    from hmspipe.steady import SteadyState
+    from hmspipe.store import case_dataset
+
+    res = SteadyState(
+        status=status, U=13.0, theta_tip_max_deg=36.0, theta_tip_min_deg=-40.0, motion=status
+    )
+    v = section_maxima(status, 30.0)
+    if points is not None:
+        v[: v.size - points] = np.nan
+    res.series = {"section_theta_deg": v}
+    return case_dataset(res, {"P": 40.0, "n": "uniform", "U": 13.0, "modes": 4})
+
+
+@pytest.fixture(scope="module")
+def motion_stores(tmp_path_factory):
+    d = tmp_path_factory.mktemp("motions")
+    out = {
+        "sweep": motion_dataset(),
+        "steady": steady_motion_dataset(),
+        "steady_few": steady_motion_dataset(points=7),
+    }
+    return {k: write_dataset(ds, d / f"{k}.h5") for k, ds in out.items()}
+
+
+@pytest.fixture(scope="module")
+def motions(motion_stores):
+    from hmspipe.store import open_store
+
+    return open_store(motion_stores["sweep"])
+
+
+def test_bifurcation_of_motions(motions):
+    """A torus, chaos and a slow transient are marked by their envelope (max and min), a
+    marker and a legend entry each, never on the periodic line; a torus and chaos also as
+    the cloud of their section maxima in the tip-rotation panel."""
+    fig = plot.figure(motions, "bifurcation")
+    assert_no_empty_panel(fig)
+    texts = legend_texts(fig)
+    assert texts[:4] == list(SERIES_NAMES)
+    assert {t for t, *_ in MOTION_TEXTS.values()} | {"section maxima"} <= set(texts)
+    colour = to_rgba(plot.OKABE_ITO[2])  # the 3rd line: uniform, P = 40
+    line = motions.sel(MOTION_LINE)
+    from hmspipe.plot.bifurcation import BIFURCATION_PANELS
+
+    held = [(vmax, vmin) for _, vmax, vmin in BIFURCATION_PANELS if vmax in motions]
+    assert len(held) == len(fig.axes) == 4
+    for ax, (vmax, vmin) in zip(fig.axes, held, strict=True):
+        for u, st in MOTIONS.items():
+            text, marker, fill = MOTION_TEXTS[st]
+            (mk,) = lines(ax, f"status:{st}")
+            assert set(mk.get_xdata()) == {u} and mk.get_marker() == marker
+            assert (mk.get_markerfacecolor() == "none") == (fill == "none")
+            assert mk.get_linestyle() == "None" and to_rgba(mk.get_color()) == colour
+            want = [line[vmax].sel(U=u).item(), line[vmin].sel(U=u).item()]
+            assert sorted(mk.get_ydata()) == sorted(want)  # the envelope
+        for ln in lines(ax, "series") + lines(ax, "series_min"):  # the periodic line
+            x, _ = finite_points(ln)
+            if to_rgba(ln.get_color()) == colour:
+                assert list(x) == [11.0]  # periodic there only
+        cloud = lines(ax, "section")
+        if vmax != "theta_tip_max_deg":
+            assert not cloud
+            continue
+        (cloud,) = cloud
+        x, y = finite_points(cloud)
+        assert to_rgba(cloud.get_color()) == colour and cloud.get_linestyle() == "None"
+        counts = {u: int((x == u).sum()) for u in set(x)}
+        assert counts == {12.0: SECTION_FINITE["quasi_periodic"], 13.0: SECTION_FINITE["chaotic"]}
+        want = line["section_theta_deg"].sel(U=13.0).values
+        assert sorted(y[x == 13.0]) == sorted(want[np.isfinite(want)])
+
+    # the figures kind: the same marks, and no period for these cases (a mark at the foot
+    # of the period panel, in axes coordinates, as for the other cases without one)
+    stale = motions.copy(deep=True)
+    stale["period"].loc[{"U": 13.0, **MOTION_LINE}] = 0.3  # never drawn, even when held
+    fig = plot.figure(stale, "figures")
+    assert {t for t, *_ in MOTION_TEXTS.values()} <= set(legend_texts(fig))
+    assert "section maxima" not in legend_texts(fig)
+    (period_ax,) = [ax for ax in fig.axes if ax.get_ylabel().startswith("period")]
+    for st in MOTIONS.values():
+        for ln in lines(period_ax, f"status:{st}"):
+            assert ln.get_transform() is period_ax.get_xaxis_transform()
+            assert list(ln.get_ydata()) == [0.03]
+    for ln in lines(period_ax, "series"):
+        x, y = finite_points(ln)
+        assert not set(x) & set(MOTIONS) or to_rgba(ln.get_color()) != colour
+        assert 0.3 not in y
+    theta_ax = fig.axes[1]
+    (mk,) = lines(theta_ax, "status:chaotic")
+    assert list(mk.get_xdata()) == [13.0]
+
+
+def test_poincare(motions, motion_stores):
+    """A panel per chosen case: its return map (the pairs of consecutive finite maxima),
+    titled by the case and its status, and its maxima against k below."""
+    from hmspipe.store import open_store
+
+    assert "poincare" in plot.KINDS
+    assert "poincare" in plot.available_kinds(motions)
+    assert plot.available_kinds(open_store(motion_stores["steady"])) == ["poincare"]
+    assert plot.available_kinds(open_store(motion_stores["steady_few"])) == []
+
+    fig = plot.figure(motions, "poincare", select="U=11,U=12,U=13,U=14,P=40,n=uniform")
+    maps = [ax for ax in fig.axes if ax.get_label() == "return_map"]
+    strips = [ax for ax in fig.axes if ax.get_label() == "section_series"]
+    assert len(maps) == len(strips) == 4
+    status = {11.0: "periodic", 12.0: "quasi-periodic", 13.0: "chaotic", 14.0: "transient"}
+    names = [panel_name(ax) for ax in maps]
+    assert names == [f"U = {u:g}, {st}" for u, st in status.items()]
+    for ax, strip, u in zip(maps, strips, status, strict=True):
+        st = str(motions["status"].sel(U=u, **MOTION_LINE).item())
+        want = motions["section_theta_deg"].sel(U=u, **MOTION_LINE).values
+        finite = want[np.isfinite(want)]
+        (pts,) = lines(ax, "return_map")
+        x, y = pts.get_data()
+        assert len(x) == SECTION_FINITE[st] - 1  # NaNs dropped: consecutive pairs
+        assert list(x) == list(finite[:-1]) and list(y) == list(finite[1:])
+        assert pts.get_linestyle() == "None"
+        assert (ax.get_xlabel(), ax.get_ylabel()) == (
+            r"$\theta_k$ (deg)",
+            r"$\theta_{k+1}$ (deg)",
+        )
+        (ser,) = lines(strip, "section")
+        assert len(ser.get_xdata()) == SECTION_FINITE[st]
+        assert ser.get_xdata()[-1] == schema.SECTION_POINTS - 1  # the newest last
+    # the cycle with two maxima per period: two dots
+    (pts,) = lines(maps[0], "return_map")
+    assert len(set(map(tuple, pts.get_xydata()))) == 2
+
+    # a one-case store as hmspipe simulate -o writes it
+    fig = plot.figure(open_store(motion_stores["steady"]), "poincare")
+    (ax,) = [a for a in fig.axes if a.get_label() == "return_map"]
+    assert panel_name(ax) == "uniform, P = 40, U = 13, chaotic"
+    assert len(lines(ax, "return_map")[0].get_xdata()) == SECTION_FINITE["chaotic"] - 1
+    with pytest.raises(StoreError, match="no poincare plot: this 'steady_state' store lacks"):
+        plot.figure(open_store(motion_stores["steady_few"]), "poincare")
+    with pytest.raises(StoreError, match="no poincare plot for the selected cases"):
+        plot.figure(motions, "poincare", select="U=8")  # stable: no section
+
+
+def test_motion_files(tmp_path, motion_stores):
+    written = plot.plot_store(motion_stores["sweep"], tmp_path / "m.png", kind="poincare",
+                              select="U=12,U=13,U=14,P=40,n=uniform")  # fmt: skip
+    assert written == [tmp_path / "m.png"] and written[0].read_bytes()[:4] == b"\x89PNG"
+    res = CliRunner().invoke(
+        cli.cli,
+        ["plot", str(motion_stores["steady"]), "--kind", "poincare", "-o", str(tmp_path / "s.svg")],
+    )
+    assert res.exit_code == 0, res.output

@@ -5,7 +5,8 @@ holds: ``bifurcation`` (Figs. 2 and 6, module bifurcation); ``figures``, every f
 the steady state that hmspipe.schema declares (figure=True) against U, a panel each (module
 scalars); ``stability_map``, ``ucr_beta`` and ``argand`` (Figs. 4 and 5, module linear);
 ``traces``, ``phase_planes``, ``trajectory``, ``shapes`` and ``stress_field``, one period of
-steady oscillation of chosen cases (Figs. 7-11, module period). The outputs drawn are named
+steady oscillation of chosen cases (Figs. 7-11, module period); ``poincare``, the return
+map of the Poincare section of chosen cases (module poincare). The outputs drawn are named
 as the schema declares them (module quantities).
 
 `figure(ds, kind, select)` returns a matplotlib Figure made without pyplot, `save(fig,

@@ -38,7 +38,7 @@ PARAM_NAMES = {
     "modes": "N",
 }
 KEY_ALIASES = {"N": "modes"}  # --select keys that stand for others
-CASE_DIMS_EXCLUDED = ("phase", "s")  # dims within a case, never case parameters
+CASE_DIMS_EXCLUDED = ("phase", "s", "section")  # dims within a case, never case parameters
 MAX_CASES = 8  # series of one-period figures per figure
 
 
@@ -256,10 +256,10 @@ class DrawnCase:
     period: float
 
 
-def _cases(ds, names: tuple[str, ...], need_period: bool = False) -> list[DrawnCase]:
-    """Cases with finite data in any of names (all of names must be variables), thinned to
-    MAX_CASES: with more, only two U values are kept, the largest and the one nearest the
-    middle of the U values with data."""
+def _cases(ds, names: tuple[str, ...], need_period: bool = False, keep=None) -> list[DrawnCase]:
+    """Cases with finite data in any of names (all of names must be variables), and for
+    which keep(slice) holds when keep is given, thinned to MAX_CASES: with more, only two U
+    values are kept, the largest and the one nearest the middle of the U values with data."""
     present = [v for v in names if v in ds]
     if len(present) != len(names):
         return []
@@ -273,6 +273,8 @@ def _cases(ds, names: tuple[str, ...], need_period: bool = False) -> list[DrawnC
             continue
         period = _scalar(sub, "period")
         if need_period and not (math.isfinite(period) and period > 0):
+            continue
+        if keep is not None and not keep(sub):
             continue
         st = _status(sub, 1)[0] if "status" in sub and sub["status"].ndim == 0 else "periodic"
         out.append(DrawnCase(fixed if fixed is not None else _params(ds, idx), sub, st, period))

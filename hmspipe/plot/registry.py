@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ..errors import StoreError
-from . import bifurcation, linear, period, scalars
+from . import bifurcation, linear, period, poincare, scalars
 from .cases import select as _select
 from .errors import PlotError
 from .style import style
@@ -94,6 +94,13 @@ REGISTRY: dict[str, FigureKind] = {
             "the stress field sigma over phase and s (outputs: stress_field)",
             period.has_stress_field,
             period.stress_field,
+        ),
+        FigureKind(
+            "poincare",
+            f"the Poincare section section_theta_deg with {poincare.MIN_POINTS} or more "
+            "maxima for a case (outputs: poincare)",
+            poincare.has_poincare,
+            poincare.poincare,
         ),
     )
 }

@@ -47,6 +47,9 @@ LABELS = {
     "dzeta": r"$\mathrm{d}\zeta/\mathrm{d}\tau$",
     "X": r"$X$",
     "Y": r"$Y$",
+    "k": r"$k$",
+    "theta_k": r"$\theta_k$ (deg)",
+    "theta_k1": r"$\theta_{k+1}$ (deg)",
 }
 
 
