@@ -34,25 +34,23 @@ def _fingerprint() -> int:
     return kernels_fingerprint()
 
 
+# A cached entry point must not close over another dispatcher (it would miss numba's cache in
+# every new process): the entry points call module-level functions and close over an int.
+
+
+@njit(cache=True)
+def _workspace(n, ws_rows, rc_rows, ctrl_size, facold_slot):
+    """A method's stage storage, dense-output coefficients and controller state, its sizes
+    given by the caller (a cached function that read them from the method's module would not
+    see them change: numba does not follow its globals into the cache key)."""
+    ws = np.zeros((ws_rows, n))
+    rc = np.zeros((rc_rows, n))
+    ctrl = np.zeros(ctrl_size)
+    ctrl[facold_slot] = 1e-4
+    return ws, rc, ctrl
+
+
 def _bind(fingerprint: int):
-    @njit(cache=True)
-    def _workspace5(n):
-        _ = fingerprint
-        ws = np.zeros((dopri5.WS_ROWS, n))
-        rc = np.zeros((dopri5.RC_ROWS, n))
-        ctrl = np.zeros(dopri5.CTRL_SIZE)
-        ctrl[dopri5.S_FACOLD] = 1e-4
-        return ws, rc, ctrl
-
-    @njit(cache=True)
-    def _workspace853(n):
-        _ = fingerprint
-        ws = np.zeros((dop853.WS_ROWS, n))
-        rc = np.zeros((dop853.RC_ROWS, n))
-        ctrl = np.zeros(dop853.CTRL_SIZE)
-        ctrl[dop853.S_FACOLD] = 1e-4
-        return ws, rc, ctrl
-
     @njit(cache=True)
     def rhs_value(t, y, args):
         """f(t, y) as a new array (NaN where the kernel fails)."""
@@ -76,7 +74,8 @@ def _bind(fingerprint: int):
     def solve(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
         """dopri5.solve for the pipe kernel: states at t_eval into Y."""
         _ = fingerprint
-        ws, rc, ctrl = _workspace5(y0.size)
+        ws, rc, ctrl = _workspace(y0.size, dopri5.WS_ROWS, dopri5.RC_ROWS, dopri5.CTRL_SIZE,
+                                  dopri5.S_FACOLD)  # fmt: skip
         return dopri5.solve(
             pipe_rhs, args, t0, y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc,
             ctrl,
@@ -86,7 +85,8 @@ def _bind(fingerprint: int):
     def solve853(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
         """dop853.solve for the pipe kernel: states at t_eval into Y."""
         _ = fingerprint
-        ws, rc, ctrl = _workspace853(y0.size)
+        ws, rc, ctrl = _workspace(y0.size, dop853.WS_ROWS, dop853.RC_ROWS, dop853.CTRL_SIZE,
+                                  dop853.S_FACOLD)  # fmt: skip
         return dop853.solve(
             pipe_rhs, args, t0, y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc,
             ctrl,

@@ -108,3 +108,22 @@ def test_the_store_document_names_every_output_and_axis():
     missing = [o.name for o in schema.OUTPUTS if f"`{o.name}`" not in doc]
     missing += [a for a in schema.AXES if f"`{a}`" not in doc]
     assert not missing, missing
+
+
+def test_a_new_process_loads_every_entry_point_from_numba_s_cache():
+    """A cached entry point that closed over another dispatcher would compile again in every
+    process (5 s per CLI call, per pool worker): after one warm-up, a second process must
+    find all of them in the cache."""
+    import subprocess
+    import sys
+
+    code = ("from hmspipe import kernels as k; k.warm_up(); "
+            "fs = [k.rhs_value, k.rhs_jacobian, k.solve, k.solve853, k.run_sections, "
+            "k.run_sections853, k.solve_radau5, k.run_sections_radau5]; "
+            "print(sum(sum(f.stats.cache_misses.values()) for f in fs), "
+            "sum(sum(f.stats.cache_hits.values()) for f in fs))")  # fmt: skip
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True).stdout.split()  # fmt: skip
+    misses, hits = int(out[0]), int(out[1])
+    assert misses == 0 and hits >= 8, out
