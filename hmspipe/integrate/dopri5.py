@@ -9,6 +9,8 @@ between reset the count).
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 from numba import njit
 
@@ -33,20 +35,58 @@ from .explicit import (  # noqa: F401  (re-exported: the driver state of run_sec
     driver_state,
 )
 
-C2, C3, C4, C5 = 0.2, 0.3, 0.8, 8.0 / 9.0
-A21 = 0.2
-A31, A32 = 3.0 / 40.0, 9.0 / 40.0
-A41, A42, A43 = 44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0
-A51, A52, A53, A54 = 19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0
-A61, A62, A63 = 9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0
-A64, A65 = 49.0 / 176.0, -5103.0 / 18656.0
-A71, A73, A74 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0
-A75, A76 = -2187.0 / 6784.0, 11.0 / 84.0
-E1, E3, E4 = 71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0
-E5, E6, E7 = -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0
-D1, D3 = -12715105075.0 / 11282082432.0, 87487479700.0 / 32700410799.0
-D4, D5 = -10690763975.0 / 1880347072.0, 701980252875.0 / 199316789632.0
-D6, D7 = -1453857185.0 / 822651844.0, 69997945.0 / 29380423.0
+# The Butcher tableau of Dormand and Prince (1980) as data (exact fractions; 1-based stage
+# numbers as in Hairer's DOPRI5; stage 7 is y_new, FSAL), the error weights E = b - b_hat
+# and the dense-output weights D of `contd5`. The stage code below reads module-level floats
+# made from them, which numba freezes as constants: data at no run-time cost.
+TABLEAU = {
+    "C": {2: "1/5", 3: "3/10", 4: "4/5", 5: "8/9"},
+    "A": {
+        (2, 1): "1/5",
+        (3, 1): "3/40", (3, 2): "9/40",
+        (4, 1): "44/45", (4, 2): "-56/15", (4, 3): "32/9",
+        (5, 1): "19372/6561", (5, 2): "-25360/2187", (5, 3): "64448/6561", (5, 4): "-212/729",
+        (6, 1): "9017/3168", (6, 2): "-355/33", (6, 3): "46732/5247", (6, 4): "49/176",
+        (6, 5): "-5103/18656",
+        (7, 1): "35/384", (7, 3): "500/1113", (7, 4): "125/192", (7, 5): "-2187/6784",
+        (7, 6): "11/84",
+    },
+    "E": {1: "71/57600", 3: "-71/16695", 4: "71/1920", 5: "-17253/339200", 6: "22/525",
+          7: "-1/40"},
+    "D": {1: "-12715105075/11282082432", 3: "87487479700/32700410799",
+          4: "-10690763975/1880347072", 5: "701980252875/199316789632",
+          6: "-1453857185/822651844", 7: "69997945/29380423"},
+}  # fmt: skip
+
+
+def _q(text: str) -> float:
+    return float(Fraction(text))
+
+
+C2, C3, C4, C5 = (_q(TABLEAU["C"][i]) for i in (2, 3, 4, 5))
+A21 = _q(TABLEAU["A"][2, 1])
+A31, A32 = (_q(TABLEAU["A"][3, j]) for j in (1, 2))
+A41, A42, A43 = (_q(TABLEAU["A"][4, j]) for j in (1, 2, 3))
+A51, A52, A53, A54 = (_q(TABLEAU["A"][5, j]) for j in (1, 2, 3, 4))
+A61, A62, A63, A64, A65 = (_q(TABLEAU["A"][6, j]) for j in (1, 2, 3, 4, 5))
+A71, A73, A74, A75, A76 = (_q(TABLEAU["A"][7, j]) for j in (1, 3, 4, 5, 6))
+E1, E3, E4, E5, E6, E7 = (_q(TABLEAU["E"][j]) for j in (1, 3, 4, 5, 6, 7))
+D1, D3, D4, D5, D6, D7 = (_q(TABLEAU["D"][j]) for j in (1, 3, 4, 5, 6, 7))
+
+
+def _check_tableau() -> None:
+    """Order conditions the tableau must meet: row sums are the nodes, the weights of y_new
+    sum to 1, the error weights to 0 (an exact-arithmetic check of the data)."""
+    A, C = TABLEAU["A"], {1: "0", 6: "1", 7: "1"} | TABLEAU["C"]
+    for i in range(2, 8):
+        row = sum(Fraction(v) for (r, _), v in A.items() if r == i)
+        if row != Fraction(C[i]):
+            raise AssertionError(f"DOPRI5 row {i} does not sum to c_{i}")
+    if sum(Fraction(v) for v in TABLEAU["E"].values()) != 0:
+        raise AssertionError("DOPRI5 error weights do not sum to 0")
+
+
+_check_tableau()
 
 SAFE, FAC_MIN, FAC_MAX, BETA = 0.9, 0.2, 10.0, 0.04
 EXPO1 = 0.2 - BETA * 0.75
