@@ -39,6 +39,15 @@ ATTRS = {
 }
 
 
+def _spectrum(p: dict) -> list:
+    """A point's Floquet multipliers (a cycle) or eigenvalues (an equilibrium)."""
+    for key in ("multipliers", "eigenvalues"):
+        v = p.get(key)
+        if v is not None and np.size(v):
+            return list(np.ravel(v))
+    return []
+
+
 def _point_table(br, n_mult: int) -> dict:
     pts = br.points
     out = {k: np.full(len(pts), np.nan) for k in ("U_point", "branch", "stable", "trivial_error")}
@@ -53,7 +62,7 @@ def _point_table(br, n_mult: int) -> dict:
         for k in POINT_FIGURES:
             v = p.get(k)
             out[k][i] = np.nan if v is None else float(v)
-        m = np.asarray(p.get("multipliers", []), dtype=complex)[:n_mult]
+        m = np.atleast_1d(np.asarray(_spectrum(p), dtype=complex))[:n_mult]
         mult[i, : m.size] = m
     out["multiplier_real"], out["multiplier_imag"] = mult.real, mult.imag
     return out
@@ -147,9 +156,7 @@ def branches_json(br) -> dict:
                 "theta_tip_max_deg": num(p.get("theta_tip_max_deg")),
                 "sigma_max": num(p.get("sigma_max")),
                 "stable": bool(p.get("stable")),
-                "multipliers": [
-                    [float(np.real(m)), float(np.imag(m))] for m in p.get("multipliers", [])
-                ],
+                "multipliers": [[float(np.real(m)), float(np.imag(m))] for m in _spectrum(p)],
                 "branch": int(p.get("branch", 0)),
             }
             for p in br.points

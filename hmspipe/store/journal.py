@@ -141,6 +141,24 @@ def read_journal(store: Path, scene_hash: str | None) -> list[dict]:
     return Journal(path, head.get("scene_hash", "")).read()[0]
 
 
+HELD: set[int] = set()  # lock descriptors of this process (a forked worker closes its copies)
+
+
+def drop_inherited_locks() -> None:
+    """In a forked child: close the copies of the parent's lock descriptors, so that the lock
+    is the parent's alone and dies with it (flock belongs to the open file, which a fork
+    shares: a worker outliving a killed parent would hold the store locked)."""
+    for fd in list(HELD):
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    HELD.clear()
+
+
+os.register_at_fork(after_in_child=drop_inherited_locks)
+
+
 class StoreLock:
     """An exclusive lock on a store for the life of one writer."""
 
@@ -164,12 +182,14 @@ class StoreLock:
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"process {os.getpid()} on {socket.gethostname()}".encode(), 0)
         self._fd = fd
+        HELD.add(fd)
 
     def release(self) -> None:
         if self._fd is not None:
             os.ftruncate(self._fd, 0)
             fcntl.flock(self._fd, fcntl.LOCK_UN)
             os.close(self._fd)
+            HELD.discard(self._fd)
             self._fd = None  # the file stays: unlinking it would race with a new writer
 
     def __enter__(self):

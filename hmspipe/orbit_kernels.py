@@ -1,0 +1,255 @@
+"""numba entry points of hmspipe.orbits: the flow, its variational equations and the central-
+difference Jacobian of a kernel `rhs(t, y, args, dy) -> bool`, integrated by DOP853.
+
+The variational system integrates Y = [y, V_0, ..., V_{k-1}] (each block of the state size n)
+with
+
+    y'   = f(y)
+    V_j' = J(y) V_j                      (j < k - npar)
+    V_j' = J(y) V_j + df/dU(y)           (the last npar <= 1 blocks: the parameter sensitivity)
+
+so that with V(0) = [s I, 0] the blocks are s times the columns of the fundamental matrix
+Phi(t) and of psi(t) = d y(t) / dU (df/dU is scaled by `scale` = s in the control vector).
+J(y) V_j is applied by central differences of the kernel along V_j,
+(f(y + h V_j) - f(y - h V_j)) / 2h with h |w V_j|_inf = fd_step (1 + |w y|_inf) in the
+natural units 1 / w of the components (w = System.weights: for the pipe 1 for p and
+1 / omega for p', whose sizes differ by the frequency), and df/dU by
+central differences between the argument tuples of U + dU and U - dU. For a second-order
+system y = [q, q'] (f[:half] = y[half:2 half] exactly, the pipe's [p, p']) the top half of
+J V is V[half:2 half] exactly and is set so. The caller picks s = atol / rtol: the
+integrator's error test, atol + rtol |Y_i|, then holds the entries of Phi and psi to
+rtol max(|Phi_ij|, 1), relative on the state and absolute on the small entries of the
+fundamental matrix (which a relative test would resolve far beyond any use).
+
+Functions that take the kernel as an argument are inlined (see integrate.base). For the pipe
+the entry points name rhs.pipe_rhs as a global and are cached on disk; they close over the
+fingerprint of this module's sources (sources.fingerprint), so a change to rhs.py or the
+integrators misses the cache. The variational kernel of the pipe must itself be a module
+global (a dispatcher in a closure misses numba's cache in every new process), hence the
+`global` declaration in `_bind`. `make_kernels(rhs)` builds the same entry points for any
+other kernel, uncached (compiled once per process).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from . import sources
+from .integrate import dop853
+from .rhs import pipe_rhs
+
+# slots of the control vector `ctl` of the variational argument tuple
+C_HALF, C_STEP, C_DPAR, C_NPAR, C_SCALE = range(5)
+CTL_SIZE = 5
+
+
+@njit(inline="always")  # takes a kernel argument (see integrate.base)
+def _variational(rhs, t, Y, vargs, dY):
+    """dY of the variational system (module docstring); False if the kernel fails."""
+    args, args_p, args_m, ctl, w, y, f0, fp, fm, yp, ym = vargs
+    n = y.size
+    half = int(ctl[C_HALF])
+    step = ctl[C_STEP]
+    dpar = ctl[C_DPAR]
+    npar = int(ctl[C_NPAR])
+    scale = ctl[C_SCALE]
+    ymax = 0.0
+    for i in range(n):
+        y[i] = Y[i]
+        ymax = max(ymax, abs(Y[i]) * w[i])
+    if not rhs(t, y, args, f0):
+        return False
+    for i in range(n):
+        dY[i] = f0[i]
+    ncol = (Y.size - n) // n
+    delta = step * (1.0 + ymax)
+    for k in range(ncol):
+        o = n + k * n
+        vmax = 0.0
+        for i in range(n):
+            vmax = max(vmax, abs(Y[o + i]) * w[i])
+        if vmax == 0.0:
+            for i in range(n):
+                dY[o + i] = 0.0
+        else:
+            h = delta / vmax
+            for i in range(n):
+                yp[i] = y[i] + h * Y[o + i]
+                ym[i] = y[i] - h * Y[o + i]
+            if not rhs(t, yp, args, fp):
+                return False
+            if not rhs(t, ym, args, fm):
+                return False
+            inv = 0.5 / h
+            for i in range(n):
+                dY[o + i] = (fp[i] - fm[i]) * inv
+            for i in range(half):
+                dY[o + i] = Y[o + half + i]
+        if k >= ncol - npar:
+            if not rhs(t, y, args_p, fp):
+                return False
+            if not rhs(t, y, args_m, fm):
+                return False
+            inv = 0.5 * scale / dpar
+            for i in range(n):
+                dY[o + i] += (fp[i] - fm[i]) * inv
+    return True
+
+
+@njit(inline="always")  # takes a kernel argument (see integrate.base)
+def _jacobian(rhs, t, y, args, half, step, w, J, yp, fp, fm):
+    """J = df/dy by central differences along the unit vectors (h_j = step (1 + |w y|_inf) /
+    w_j, the actual difference of the perturbed arguments in the quotient); rows < half are
+    [0, I] exactly. False if the kernel fails."""
+    n = y.size
+    ymax = 0.0
+    for i in range(n):
+        yp[i] = y[i]
+        ymax = max(ymax, abs(y[i]) * w[i])
+    delta = step * (1.0 + ymax)
+    ok = True
+    for j in range(n):
+        h = delta / w[j]
+        a = y[j] + h
+        b = y[j] - h
+        yp[j] = a
+        ok = rhs(t, yp, args, fp) and ok
+        yp[j] = b
+        ok = rhs(t, yp, args, fm) and ok
+        yp[j] = y[j]
+        inv = 1.0 / (a - b)
+        for i in range(n):
+            J[i, j] = (fp[i] - fm[i]) * inv
+    for i in range(half):
+        for j in range(n):
+            J[i, j] = 1.0 if j == half + i else 0.0
+    return ok
+
+
+@njit(cache=True)
+def _workspace(n):
+    ws = np.zeros((dop853.WS_ROWS, n))
+    rc = np.zeros((dop853.RC_ROWS, n))
+    ctrl = np.zeros(dop853.CTRL_SIZE)
+    ctrl[dop853.S_FACOLD] = 1e-4
+    return ws, rc, ctrl
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The entry points for one kernel.
+
+    rhs_value(t, y, args) -> f (NaN where the kernel fails)
+    jacobian(t, y, args, half, step, w, J) -> bool           central differences into J
+    solve(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats) -> status
+    var_solve(vargs, t0, Y0, t_eval, rtol, atol, h_max, max_steps, Y, stats) -> status
+    var_rhs(t, Y, vargs, dY) -> bool                          the variational kernel
+
+    solve and var_solve are integrate.dop853.solve (states at t_eval into the rows of Y).
+    """
+
+    rhs: object
+    rhs_value: object
+    jacobian: object
+    solve: object
+    var_solve: object
+    var_rhs: object
+    cached: bool
+
+
+def _bind(fingerprint: int) -> Kernels:
+    global _pipe_variational  # a module global, so that var_solve stays cacheable
+
+    @njit(cache=True)
+    def _pipe_variational(t, Y, vargs, dY):
+        _ = fingerprint
+        return _variational(pipe_rhs, t, Y, vargs, dY)
+
+    @njit(cache=True)
+    def rhs_value(t, y, args):
+        _ = fingerprint
+        dy = np.empty_like(y)
+        if not pipe_rhs(t, y, args, dy):
+            dy[:] = np.nan
+        return dy
+
+    @njit(cache=True)
+    def jacobian(t, y, args, half, step, w, J):
+        _ = fingerprint
+        n = y.size
+        e = np.empty(n)
+        return _jacobian(pipe_rhs, t, y, args, half, step, w, J, e, np.empty(n), np.empty(n))
+
+    @njit(cache=True)
+    def solve(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
+        _ = fingerprint
+        ws, rc, ctrl = _workspace(y0.size)
+        return dop853.solve(
+            pipe_rhs, args, t0, y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc,
+            ctrl,
+        )  # fmt: skip
+
+    @njit(cache=True)
+    def var_solve(vargs, t0, Y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
+        _ = fingerprint
+        ws, rc, ctrl = _workspace(Y0.size)
+        return dop853.solve(
+            _pipe_variational, vargs, t0, Y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y,
+            stats, ws, rc, ctrl,
+        )  # fmt: skip
+
+    return Kernels(pipe_rhs, rhs_value, jacobian, solve, var_solve, _pipe_variational, True)
+
+
+PIPE = _bind(sources.fingerprint(__file__))
+
+_MADE: dict = {}
+
+
+def make_kernels(rhs) -> Kernels:
+    """The entry points for any numba kernel rhs(t, y, args, dy) -> bool (made once per
+    kernel and process; not cached on disk). The pipe's kernel gets the cached PIPE."""
+    if rhs is pipe_rhs:
+        return PIPE
+    made = _MADE.get(id(rhs))
+    if made is not None and made.rhs is rhs:
+        return made
+
+    @njit
+    def var_rhs(t, Y, vargs, dY):
+        return _variational(rhs, t, Y, vargs, dY)
+
+    @njit
+    def rhs_value(t, y, args):
+        dy = np.empty_like(y)
+        if not rhs(t, y, args, dy):
+            dy[:] = np.nan
+        return dy
+
+    @njit
+    def jacobian(t, y, args, half, step, w, J):
+        n = y.size
+        e = np.empty(n)
+        return _jacobian(rhs, t, y, args, half, step, w, J, e, np.empty(n), np.empty(n))
+
+    @njit
+    def solve(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
+        ws, rc, ctrl = _workspace(y0.size)
+        return dop853.solve(
+            rhs, args, t0, y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc, ctrl
+        )
+
+    @njit
+    def var_solve(vargs, t0, Y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
+        ws, rc, ctrl = _workspace(Y0.size)
+        return dop853.solve(
+            var_rhs, vargs, t0, Y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws,
+            rc, ctrl,
+        )  # fmt: skip
+
+    made = Kernels(rhs, rhs_value, jacobian, solve, var_solve, var_rhs, False)
+    _MADE[id(rhs)] = made
+    return made
