@@ -213,9 +213,11 @@ def _merge(config, key, value, fail):
                 fail(f"outputs[{i}]", f"unknown output {v!r}" + _suggest(v, OUTPUT_NAMES))
         config["outputs"] = list(dict.fromkeys(value))
     else:
-        if value is not None and not isinstance(value, str):
-            fail(key, "must be a string")
-        config[key] = value or ""
+        param = schema.BY_KEY[key]
+        try:
+            config[key] = param.check(param.default if value is None else value, key)
+        except ParameterError as exc:
+            fail(key, f"{exc.value!r} is out of range: {exc.allowed}")
 
 
 def _apply_override(config, item: str, name: str):
@@ -311,6 +313,8 @@ def _validate(config, fail, text, name, one_case: bool = False) -> Scene:
         except ValueError as exc:
             fail(f"sweep.{axis}", str(exc))
     stability_only = "U" not in axes
+    if config.get("method") == "continuation" and (stability_only or len(axes["U"]) < 2):
+        fail("method", "continuation needs a U axis of two or more values (its range)")
     if stability_only and config["outputs"] != ["linear_ucr"]:
         fail("sweep", "needs the flow velocities U (or outputs: [linear_ucr] alone for a map)")
     if stability_only and not axes and not one_case:

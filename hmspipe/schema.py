@@ -208,6 +208,9 @@ PARAMS: tuple[Param, ...] = (
     Param("continuation.direction", "none", kind=CHOICE, choices=("none", "up", "down", "both"),
           help="warm start along U: each U starts from the previous state"),
     Param("name", "", kind=TEXT, help="a label"),
+    Param("method", "integrate", kind=CHOICE, choices=("integrate", "continuation"),
+          help="integrate each case to its steady state, or continue each line along U "
+          "(hmspipe.orbits: branches, their stability and bifurcations)"),
 )
 # fmt: on
 
@@ -255,10 +258,12 @@ def default(key: str):
 
 def scene_defaults() -> dict:
     """The default scene (every section with every key), fresh each call."""
-    out: dict = {"name": ""}
+    out: dict = {}
     for p in PARAMS:
         if p.section:
             out.setdefault(p.section, {})[p.name] = p.default
+        else:
+            out[p.key] = p.default
     out["sweep"] = {}
     out["outputs"] = []
     return out

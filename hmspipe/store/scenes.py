@@ -536,6 +536,8 @@ def run_sweep(
     a one-line error)."""
     store = Path(store)
     check_writable(store)
+    if scene.config.get("method") == "continuation":
+        return run_continuation(scene, store, workers, scheduler, resume or force, quiet)
     check_size(scene, max_cases, where=store.parent if str(store.parent) else Path("."))
     pool = runner.Pool(workers, scheduler, steady=not scene.stability_only)
     try:
@@ -547,3 +549,47 @@ def run_sweep(
             sink.close()
     finally:
         pool.close()
+
+
+def run_continuation(scene: Scene, store: Path, workers: int = 1, scheduler: str | None = None,
+                     overwrite: bool = False, quiet: bool = False) -> dict:  # fmt: skip
+    """A scene with `method: continuation`: each line (a combination of the axes other than
+    U) continued over the U axis's range (hmspipe.orbits), the lines in parallel, into one
+    `branches` store. A line is one task: a killed run recomputes its lines (--force)."""
+    import itertools
+
+    from .branches import branches_dataset
+    from .files import write_dataset
+
+    t0 = time.perf_counter()
+    if store.exists() and not overwrite:
+        raise StoreError(f"{store}: exists; --force to compute the branches again")
+    U = scene.axes["U"]
+    axes = {k: v for k, v in scene.axes.items() if k != "U"}
+    names = list(axes)
+    jobs = {idx: {k: axes[k][i] for k, i in zip(names, idx, strict=True)}
+            for idx in itertools.product(*(range(len(v)) for v in axes.values()))}  # fmt: skip
+    pool = runner.Pool(workers, scheduler, steady=True)
+    lines = {}
+    with StoreLock(store):
+        try:
+            if pool.serial:
+                for idx, values in jobs.items():
+                    lines[idx] = runner.continuation_result(scene.config, values, (min(U), max(U)))
+            else:
+                ex = pool.start()
+                span = (min(U), max(U))
+                futures = {ex.submit(runner.continuation_result, scene.config, values, span): idx
+                           for idx, values in jobs.items()}  # fmt: skip
+                for fut, idx in futures.items():
+                    lines[idx] = fut.result()
+        finally:
+            pool.close()
+        inputs = Layout(scene).inputs() | {"U_range": [min(U), max(U)]}
+        ds = branches_dataset(lines, axes, inputs, runner.n_multipliers(scene))
+        ds.attrs.update(Layout(scene).attrs())
+        write_dataset(ds, store)
+    bifs = sum(len(b.bifurcations) for b in lines.values())
+    return {"store": str(store), "cases": len(lines), "computed": len(lines),
+            "counts": {"branch lines": len(lines), "bifurcations": bifs}, "complete": True,
+            "wall_s": time.perf_counter() - t0, "interrupted": False}  # fmt: skip

@@ -1,0 +1,58 @@
+"""hmspipe continue and scenes with method: continuation (issue 12's interfaces)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hmspipe import Field, LinearStability, Numerics, Pattern, Pipe
+from hmspipe.cli import main
+from hmspipe.store import open_store
+
+
+def test_continue_starts_at_the_linear_onset_and_prints_the_branch(capsys):
+    assert main(["continue", "--U", "6:8", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ucr = LinearStability(Pipe(), Field(), Pattern(), Numerics()).critical_flow_velocity()
+    assert out["hopf"]["U"] == pytest.approx(ucr.U_cr, abs=1e-7)
+    assert out["hopf"]["frequency"] == pytest.approx(ucr.frequency, rel=1e-6)
+    assert out["hopf"]["criticality"] == "supercritical"
+    cycles = [p for p in out["points"] if p["period"] is not None and p["U"] > ucr.U_cr + 1e-3]
+    assert cycles and all(p["stable"] for p in cycles)
+    U = [p["U"] for p in cycles]
+    assert U == sorted(U) and U[-1] == pytest.approx(8.0)
+    for p in cycles:  # the non-trivial multipliers of a stable cycle lie inside the circle
+        assert max(abs(complex(*m)) for m in p["multipliers"]) < 1.0
+
+
+def test_continue_writes_a_branches_store(tmp_path, capsys):
+    out = tmp_path / "br.h5"
+    assert main(["continue", "--U", "6:7", "-o", str(out)]) == 0
+    ds = open_store(out, kind="branches")
+    assert {"point", "multiplier"} <= set(ds.sizes)
+    assert float(ds.hopf_U) == pytest.approx(6.2049701, abs=1e-6)
+    assert np.isfinite(ds.theta_tip_max_deg.values).any()
+    assert "long_name" in ds.multiplier_real.attrs
+    cyc = ds.branch_kind.values == "cycle"
+    assert np.nanmax(ds.trivial_error.values[cyc]) < 1e-8  # the trivial multiplier is 1
+
+
+@pytest.mark.parametrize("bad", ["6", "8:6", "a:b", "-1:4"])
+def test_a_bad_range_is_one_line(capsys, bad):
+    code = main(["continue", "--U", bad])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "--U" in err
+
+
+def test_a_scene_continued_line_by_line(tmp_path):
+    scene = tmp_path / "c.yaml"
+    scene.write_text("method: continuation\nnumerics: {modes: 3}\nsweep: {U: [6, 7], P: [0, 10]}\n")
+    assert main(["sweep", str(scene), "-o", str(tmp_path / "c.h5"), "--workers", "1",
+                 "--quiet"]) == 0  # fmt: skip
+    ds = open_store(tmp_path / "c.h5", kind="branches")
+    assert ds.hopf_U.dims == ("P",)
+    for P in (0.0, 10.0):
+        ucr = LinearStability(Pipe(), Field(P=P), Pattern(), Numerics(modes=3))
+        assert float(ds.hopf_U.sel(P=P)) == pytest.approx(
+            ucr.critical_flow_velocity().U_cr, abs=1e-6
+        )
