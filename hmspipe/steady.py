@@ -319,11 +319,16 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
     return worst
 
 
+STIFF_LEGENDRE = 10  # from this N the Legendre space is stiff (damped outlier eigenvalues)
+
+
 def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
     """The same case with N + 2 modes, started from res's cycle (zeros for the new modes)."""
     from dataclasses import replace
 
     finer = replace(numerics, modes=res.modes + 2, quadrature=None)
+    if finer.basis == "legendre" and finer.modes >= STIFF_LEGENDRE and finer.integrator == "auto":
+        finer = replace(finer, integrator="radau")  # its outlier eigenvalues make it stiff
     start = None
     if res.state is not None and res.status == "periodic":
         start = np.zeros(2 * finer.modes)

@@ -8,8 +8,9 @@ the onset to 16, both bases, beta 0.142 and 0.25):
 
 - steady states: hmspipe.simulate(..., target=TOL) against a reference on the Legendre basis
   at N_REF modes, itself checked twice: against N_REF - 4 modes (the change must be far below
-  the target: the reference is converged) and against a second time integrator (the implicit
-  path instead of DOP853: the time integration is not what is being measured). The error is
+  the target: the reference is converged) and against a second, independent implementation
+  of the time integrator (scipy's Radau on the same kernel: the time integration is not
+  what is being measured). The error is
   the project's figure metric (largest relative change of period and extrema, each scaled
   by its oscillation), for the figures returned against the reference's.
 - U_cr: LinearStability with a target against the independent Chebyshev w-form collocation
@@ -65,10 +66,10 @@ def steady_row(case, target):
     t = time.perf_counter()
     res = simulate(pipe, field, pattern, Numerics(basis=basis), U=U, target=target)
     wall = time.perf_counter() - t
-    ref_num = Numerics(modes=N_REF, basis="legendre")
+    ref_num = Numerics(modes=N_REF, basis="legendre", integrator="radau")
     ref = simulate(pipe, field, pattern, ref_num, U=U)
     coarser = simulate(pipe, field, pattern, replace(ref_num, modes=N_REF - 4), U=U)
-    other = simulate(pipe, field, pattern, replace(ref_num, integrator="radau"), U=U)
+    other = simulate(pipe, field, pattern, replace(ref_num, integrator="scipy_radau"), U=U)
     true = figure_change(res, ref)
     est = res.error_estimate if res.error_estimate is not None else float("nan")
     ok = true < target and est >= true
@@ -102,9 +103,9 @@ def main() -> int:
     ap.add_argument("--out", default="docs/converged_accuracy.md")
     a = ap.parse_args()
     head = [f"Target {a.target:g}; steady references: Legendre N = {N_REF} (checked against "
-            f"N = {N_REF - 4} and against the implicit path), U_cr reference: the w-form.", "",
+            f"N = {N_REF - 4} and against scipy's Radau), U_cr reference: the w-form.", "",
             "| case | status | basis, N returned | estimate | true error | reference vs "
-            "N - 4 | reference vs implicit | wall s | |", "|---|---|---|---:|---:|---:|---:|"
+            "N - 4 | reference vs scipy Radau | wall s | |", "|---|---|---|---:|---:|---:|---:|"
             "---:|---|"]  # fmt: skip
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(steady_row, STEADY, [a.target] * len(STEADY)))
