@@ -178,12 +178,11 @@ def _generic_observe(system, Y, T, U) -> dict:
     return {"period": T, "max": float(hi), "min": float(lo), "amplitude": 0.5 * float(hi - lo)}
 
 
-def _periodic_extrema(x: np.ndarray, axis: int = -1, factor: int = 16):
-    """max and min of periodic samples by Fourier interpolation (as hmspipe.steady)."""
-    n = x.shape[axis]
-    X = np.fft.rfft(x, axis=axis)
-    fine = np.fft.irfft(X, n=n * factor, axis=axis) * factor
-    return fine.max(axis=axis), fine.min(axis=axis)
+def _periodic_extrema(x: np.ndarray):
+    """max and min of periodic samples by Fourier interpolation, as steady does."""
+    from .steady import _periodic_extrema as extrema
+
+    return extrema(x)
 
 
 class System:
