@@ -13,13 +13,18 @@ import math
 
 from .params import Field, Pattern
 
+SAFETY = 3.0  # Roache's factor of safety for an estimate from few grids (his GCI, Fs = 3)
+
 
 def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> float:
     """What the changes still to come add up to, from the last two changes of the figures
     (d_prev from n_prev - 2 to n_prev modes, d_last from n_last - 2 to n_last), under both
     models of convergence and taking the larger: geometric (d_last rho / (1 - rho), rho =
     d_last / d_prev) and algebraic (d ~ N^-p: the tail of steps of 2 is about
-    d_last n_last / (2 (p - 1))). inf when the changes do not shrink."""
+    d_last n_last / (2 (p - 1))); times SAFETY, and never below the last change itself (the
+    figures of a Galerkin series do not converge monotonically, and two changes can
+    undersell the next: checked against converged references in
+    scripts/converged_accuracy.py). inf when the changes do not shrink."""
     if not (math.isfinite(d_prev) and math.isfinite(d_last)):
         return math.inf
     if d_last == 0.0:
@@ -30,7 +35,7 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> flo
     geometric = d_last * rho / (1.0 - rho)
     p = math.log(d_prev / d_last) / math.log(n_last / n_prev)
     algebraic = d_last * n_last / (2.0 * (p - 1.0)) if p > 1.0 else math.inf
-    return max(geometric, algebraic)
+    return max(SAFETY * max(geometric, algebraic), d_last)
 
 
 def field_at_tip(field: Field, pattern: Pattern) -> bool:

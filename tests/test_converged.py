@@ -1,0 +1,51 @@
+"""--target keeps its word: the true error is below the target and the estimate is not below
+the true error, against references independent of the estimate (issue 11; the full matrix of
+17 cases is scripts/converged_accuracy.py, docs/converged_accuracy.md)."""
+
+import pytest
+import wform_reference
+
+from hmspipe import Field, LinearStability, Numerics, Pattern, Pipe, simulate
+from hmspipe.steady import figure_change
+
+TARGET = 1e-3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("P", "n", "U"), [(0.0, None, 16.0), (40.0, 5.0, 14.0)])
+def test_a_converged_steady_state_meets_its_target_and_its_estimate_covers_it(P, n, U):
+    """Reference: the Legendre basis at N = 24 on the implicit path (converged: it moves by
+    about 1e-5 from N = 20 to 24 in these cases, see docs/converged_accuracy.md)."""
+    pipe, field, pattern = Pipe(), Field(P=P), Pattern(n)
+    res = simulate(pipe, field, pattern, Numerics(), U=U, target=TARGET)
+    ref = simulate(pipe, field, pattern, Numerics(modes=24, basis="legendre",
+                                                  integrator="radau"), U=U)  # fmt: skip
+    true = figure_change(res, ref)
+    assert res.status == ref.status == "periodic"
+    assert true < TARGET
+    assert res.error_estimate >= true
+
+
+@pytest.mark.parametrize(("P", "n"), [(0.0, None), (40.0, None), (40.0, 5.0)])
+def test_a_converged_ucr_meets_its_target_against_the_wform(P, n):
+    r = LinearStability(Pipe(), Field(P=P), Pattern(n), Numerics()).converged(TARGET)
+    ref = wform_reference.critical_flow_velocity(0.142, P=P, n=n)[0]
+    true = abs(r.U_cr - ref) / ref
+    assert true < TARGET
+    assert r.truncation / r.U_cr >= true
+
+
+def test_one_step_is_not_the_estimate_where_the_series_converges_slowly():
+    """The uniform pipe under the field converges algebraically in the paper's basis: the
+    change N -> N + 2 alone undersells the error; the estimate from three N does not."""
+    pipe, field, pattern = Pipe(), Field(P=40.0), Pattern()
+    ls = LinearStability(pipe, field, pattern, Numerics(modes=8))
+    u = [LinearStability(pipe, field, pattern, Numerics(modes=m)).critical_flow_velocity().U_cr
+         for m in (8, 10, 12)]  # fmt: skip
+    ref = wform_reference.critical_flow_velocity(0.142, P=40.0)[0]
+    true = abs(u[2] - ref)
+    assert abs(u[2] - u[1]) < true  # one step undersells
+    from hmspipe.convergence import tail_estimate
+
+    assert tail_estimate(abs(u[1] - u[0]), abs(u[2] - u[1]), 10, 12) >= true
+    assert ls.model.modes == 8
