@@ -28,7 +28,7 @@ def main() -> int:
     a = ap.parse_args()
     from hmspipe import runner
     from hmspipe.config import parse_scene
-    from hmspipe.store import SweepSink, check_size, open_store
+    from hmspipe.store import SweepSink, check_size
 
     nu = 1000
     npv = max(1, math.ceil(a.cases / nu))
@@ -50,8 +50,10 @@ outputs: [envelope]
         finally:
             sink.close()
         wall = time.perf_counter() - t0
-        ds = open_store(store)
-        done = int((ds.status.values != "").sum())
+        import h5py
+
+        with h5py.File(store, "r") as f:  # not the whole store into this process's memory
+            done = int((f["status"][...] != b"").sum())
         size = store.stat().st_size
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     writes = sum(s for _, s in sink.write_log)

@@ -211,11 +211,8 @@ class SweepFile:
                                     dtype=f"S{width}")  # fmt: skip
                     _put(f[name], mask, vals)
                 for name in lay.series:
-                    dset = f[name]
-                    for r in records:
-                        if name in r["series"]:
-                            idx = np.unravel_index(r["flat"], lay.shape) if lay.shape else ()
-                            dset[idx] = r["series"][name]
+                    _put_series(f[name], lay.shape, [r for r in records if name in r["series"]],
+                                name)  # fmt: skip
         except OSError as exc:
             raise StoreError(f"{self.path}: cannot write ({exc})") from None
 
@@ -235,6 +232,27 @@ def _open_for_writing(path: Path):
 
     FILE_CACHE.clear()
     return h5py.File(path, "r+", locking=False)
+
+
+def _put_series(dset, shape, records, name) -> None:
+    """Series of records (sorted by flat index) into their slices, one write per run of
+    cases that differ in the last case index only (cases finish roughly in order, so a
+    flush is a few writes, not one per case)."""
+    if not records:
+        return
+    if not shape:
+        dset[()] = records[0]["series"][name]
+        return
+    idx = np.array(np.unravel_index([r["flat"] for r in records], shape)).T
+    start = 0
+    for k in range(1, len(records) + 1):
+        if k < len(records) and np.array_equal(idx[k, :-1], idx[start, :-1]):
+            continue
+        lead = tuple(int(i) for i in idx[start, :-1])
+        last = [int(i) for i in idx[start:k, -1]]
+        block = np.stack([records[j]["series"][name] for j in range(start, k)])
+        dset[lead + (last,)] = block
+        start = k
 
 
 def _put(dset, mask, vals) -> None:
@@ -305,6 +323,24 @@ class Table:
 
     def finish(self) -> dict:
         return _report(self.txt[self.layout.count_var], self.num, self.linear, self.done_mask)
+
+
+def verify(path: Path, block_bytes: int = 1 << 24) -> None:
+    """Read every dataset of a store in blocks (so memory stays O(block), not O(store)):
+    HDF5 checks each chunk's Fletcher-32 sum on reading. StoreError if one fails."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r", locking=False) as f:
+            for dset in f.values():
+                if not isinstance(dset, h5py.Dataset) or dset.shape == ():
+                    continue
+                row = max(1, int(np.prod(dset.shape[1:])) * dset.dtype.itemsize)
+                step = max(1, block_bytes // row)
+                for i in range(0, dset.shape[0], step):
+                    dset[i : i + step]
+    except OSError as exc:
+        raise StoreError(f"{path}: damaged (a checksum does not match: {exc})") from None
 
 
 def _report(texts, num: dict, linear: dict, done) -> dict:
@@ -448,7 +484,7 @@ class SweepSink:
         self.flush()
         out = _report(self.texts, self.num, self.linear, self.done_mask)
         if out["complete"]:
-            open_store(self.store, merge_parts=False)  # read back whole: checksums hold
+            verify(self.store)  # every chunk read back: its checksum holds
             self.journal.remove()
         self.close()
         return out | {"store": str(self.store)}
