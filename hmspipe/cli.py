@@ -483,14 +483,23 @@ def _print_loci(ds) -> None:
     default=None,
     help="cases to draw, e.g. U=14,P=40,n=5 (n=uniform; repeat a key for more values)",
 )
-def plot(store, output, kind, select_spec):
+@click.option(
+    "--overlay",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="a branches store (hmspipe continue -o) drawn over the bifurcation diagram: its "
+    "branches solid where stable, dashed where unstable, its bifurcations marked, each "
+    "line over the sweep's line of the same P, n; only that kind is drawn",
+)
+def plot(store, output, kind, select_spec, overlay):
     """The paper's figures from a store: bifurcation diagrams (Figs. 2, 6), stability
     maps (Figs. 4, 5), Argand diagrams, and one period of steady oscillation (Figs.
-    7-11). One-period figures draw at most 8 cases: with more, two U values are kept
-    unless --select says otherwise."""
+    7-11); from a branches store (hmspipe continue -o) the continued branches and their
+    Floquet multipliers. One-period figures draw at most 8 cases: with more, two U values
+    are kept unless --select says otherwise."""
     from pathlib import Path
 
-    from .plot import PlotError, SelectError, output_format, plot_store
+    from .plot import OverlayError, PlotError, SelectError, output_format, plot_store
 
     out = Path(output) if output else Path(store).with_suffix(".png")
     try:
@@ -498,9 +507,11 @@ def plot(store, output, kind, select_spec):
     except PlotError as exc:
         raise click.BadParameter(str(exc), param_hint="'-o' / '--output'") from None
     try:
-        paths = plot_store(store, out, kind=kind, select=select_spec)
+        paths = plot_store(store, out, kind=kind, select=select_spec, overlay=overlay)
     except SelectError as exc:
         raise click.BadParameter(str(exc), param_hint="'--select'") from None
+    except OverlayError as exc:
+        raise click.BadParameter(str(exc), param_hint="'--overlay'") from None
     for p in paths:
         click.echo(f"wrote {p}")
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from dataclasses import dataclass, field
 
 import h5py
 import numpy as np
@@ -16,6 +17,7 @@ from matplotlib.colors import to_rgba
 
 from hmspipe import cli, plot, schema
 from hmspipe.errors import StoreError
+from hmspipe.plot.style import MARK_GREY
 from hmspipe.store import labelled, write_dataset
 
 U = np.arange(8.0, 15.0)  # 8 .. 14
@@ -890,3 +892,366 @@ def test_motion_files(tmp_path, motion_stores):
         ["plot", str(motion_stores["steady"]), "--kind", "poincare", "-o", str(tmp_path / "s.svg")],
     )
     assert res.exit_code == 0, res.output
+
+
+# ----------------------------------------------------------------------------- branches
+
+
+@dataclass
+class FakeBranches:
+    """What hmspipe.store.branches_dataset reads of an orbits.Branches."""
+
+    hopf: dict | None
+    bifurcations: list
+    points: list
+    branches: list = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+N_MULT = 4  # 2N, N = 2: a cycle has 3 non-trivial multipliers
+HOPF_SUPER, TORUS = 10.0, 13.0  # the line P = 0: supercritical, a torus bifurcation
+HOPF_SUB, FOLD = 11.0, 10.0  # the line P = 40: subcritical, the fold of its cycles
+
+
+def branch_point(U, kind, branch, stable, amp, multipliers=None, eigenvalues=None) -> dict:
+    """A point of a continued branch, its figures from the amplitude amp (deg)."""
+    figs = {"theta_tip_max_deg": amp, "theta_tip_min_deg": -amp, "eta_tip_max": 0.005 * amp,
+            "eta_tip_min": -0.005 * amp, "zeta_tip_max": -1e-4 * amp, "zeta_tip_min": -1e-3 * amp,
+            "sigma_max": 0.05 * amp, "sigma_min": -0.05 * amp}  # fmt: skip
+    return {"U": U, "kind": kind, "branch": branch, "stable": stable, "trivial_error": 1e-10,
+            "period": None if kind == "equilibrium" else 0.3, "multipliers": multipliers,
+            "eigenvalues": eigenvalues, **figs}  # fmt: skip
+
+
+def equilibria(Us, U_hopf) -> list[dict]:
+    """The hanging state (branch 0, theta 0) up to the Hopf point, its eigenvalues."""
+    return [branch_point(u, "equilibrium", 0, True, 0.0,
+                         eigenvalues=[complex(0.1 * (u - U_hopf), 17.0),
+                                      complex(0.1 * (u - U_hopf), -17.0), -1.0, -2.0])
+            for u in Us]  # fmt: skip
+
+
+def torus_line() -> FakeBranches:
+    """A supercritical Hopf point at 10, its cycles stable up to a torus bifurcation at 13
+    (a complex pair of multipliers leaves the unit circle), unstable on to 16."""
+    pts = equilibria([6.0, 8.0, HOPF_SUPER], HOPF_SUPER)
+    for u in (10.0, 10.5, 11.5, 12.5, 13.0, 14.0, 15.0, 16.0):
+        r = 1.0 + 0.1 * (u - TORUS)
+        mult = [r * np.exp(1j), r * np.exp(-1j), 0.9 if u == 10.0 else 0.2]
+        if u == 10.0:
+            mult = [1.0, 0.3 * np.exp(1j), 0.3 * np.exp(-1j)]
+        kind = "hopf" if u == HOPF_SUPER else "cycle"
+        pts.append(branch_point(u, kind, 1, u <= TORUS, 40 * math.sqrt(u - HOPF_SUPER), mult))
+    return FakeBranches(
+        hopf={"U": HOPF_SUPER, "frequency": 17.0, "criticality": "supercritical", "l1": -0.01},
+        bifurcations=[{"kind": "torus", "U": TORUS, "branch": 1}],
+        points=pts,
+    )
+
+
+def fold_line() -> FakeBranches:
+    """A subcritical Hopf point at 11, its cycles unstable back to a fold at 10 (a real
+    multiplier through 1), stable from there on to 16."""
+    pts = equilibria([6.0, 8.0, HOPF_SUB], HOPF_SUB)
+    down = [(11.0, 0.0), (10.6, 10.0), (10.2, 20.0), (FOLD, 30.0)]
+    up = [(10.5, 45.0), (12.0, 60.0), (14.0, 75.0), (16.0, 85.0)]
+    for j, (u, amp) in enumerate(down + up):
+        lead = 1.0 + 0.02 * (u - FOLD) if j < len(down) else 1.0 - 0.01 * amp
+        kind = "hopf" if j == 0 else "cycle"
+        pts.append(branch_point(u, kind, 1, j >= len(down) - 1, amp, [lead, 0.1, -0.05]))
+    return FakeBranches(
+        hopf={"U": HOPF_SUB, "frequency": 18.0, "criticality": "subcritical", "l1": 0.01},
+        bifurcations=[
+            {"kind": "fold", "U": FOLD, "branch": 1},
+            {"kind": "hopf", "U": HOPF_SUB, "branch": 0},
+        ],  # listed again  # fmt: skip
+        points=pts,
+    )
+
+
+def branches_store(lines: dict, axes: dict, inputs: dict) -> xr.Dataset:
+    from hmspipe.store import branches_dataset
+
+    return branches_dataset(lines, axes, inputs, N_MULT)
+
+
+@pytest.fixture(scope="module")
+def branch_stores(tmp_path_factory):
+    """one: the torus line alone (P = 40, uniform, from its inputs); two: the torus line
+    (P = 0) and the fold line (P = 40), uniform; other: the fold line alone at P = 20."""
+    d = tmp_path_factory.mktemp("branches")
+    base = {"modes": 2, "beta": 0.142, "gamma": 18.9, "U_range": [6.0, 16.0]}
+    out = {
+        "one": branches_store({(): torus_line()}, {}, base | {"P": 40.0, "n": "uniform"}),
+        "two": branches_store(
+            {(0,): torus_line(), (1,): fold_line()}, {"P": [0.0, 40.0]}, base | {"n": "uniform"}
+        ),  # fmt: skip
+        "other": branches_store({(): fold_line()}, {}, base | {"P": 20.0, "n": "uniform"}),
+    }
+    return {k: write_dataset(ds, d / f"{k}.h5") for k, ds in out.items()}
+
+
+@pytest.fixture(scope="module")
+def two_lines(branch_stores):
+    from hmspipe.store import open_store
+
+    return open_store(branch_stores["two"])
+
+
+def xy(line):
+    """The finite vertices of a line, as (x, y) pairs."""
+    x, y = finite_points(line)
+    return list(zip(x.round(9), y.round(9), strict=True))
+
+
+def test_branch_kinds_available(branch_stores, stores):
+    from hmspipe.store import open_store
+
+    assert "branches" in plot.STORE_KINDS
+    assert {"branches", "multipliers"} <= set(plot.KINDS)
+    for k in ("one", "two", "other"):
+        assert plot.available_kinds(open_store(branch_stores[k])) == ["branches", "multipliers"]
+    for p in stores.values():  # nothing of a branches figure in the other stores
+        got = plot.available_kinds(open_store(p))
+        assert "branches" not in got and "multipliers" not in got
+    with pytest.raises(StoreError, match="no bifurcation plot: this 'branches' store lacks"):
+        plot.figure(open_store(branch_stores["one"]), "bifurcation")
+
+
+def test_branches(two_lines):
+    """The branches against U: the panels of the bifurcation kind, a colour per cycle
+    branch, the hanging state grey, solid where stable and dashed where not, the change at
+    the bifurcation, the bifurcations marked on their branch with a legend entry each."""
+    from hmspipe.plot.bifurcation import BIFURCATION_PANELS
+
+    fig = plot.figure(two_lines, "branches")
+    ref = plot.figure(sweep_dataset(), "bifurcation")
+    assert [ax.get_ylabel() for ax in fig.axes] == [ax.get_ylabel() for ax in ref.axes]
+    assert len(fig.axes) == len(BIFURCATION_PANELS)
+    assert all(ax.get_xlabel() == "$U$" for ax in fig.axes)
+    assert_no_empty_panel(fig)
+    texts = legend_texts(fig)
+    assert texts[:2] == ["P = 0", "P = 40"]
+    assert {"hanging state", "stable", "unstable", "Hopf (supercritical)",
+            "Hopf (subcritical)", "torus", "fold"} <= set(texts)  # fmt: skip
+    ax = fig.axes[0]  # the tip rotation
+    c0, c1 = to_rgba(plot.OKABE_ITO[0]), to_rgba(plot.OKABE_ITO[1])
+    stable, unstable = lines(ax, "branch:stable"), lines(ax, "branch:unstable")
+    assert all(ln.get_linestyle() == "-" for ln in stable)
+    assert unstable and all(ln.get_linestyle() == "--" for ln in unstable)
+    by = {(to_rgba(ln.get_color()), ln.get_linestyle()): ln for ln in stable + unstable}
+    # P = 0: stable from the Hopf point up to the torus at 13, unstable beyond
+    x, y = finite_points(by[(c0, "-")])
+    assert x.min() == HOPF_SUPER and x.max() == TORUS
+    assert y.max() == pytest.approx(40 * math.sqrt(TORUS - HOPF_SUPER))
+    x, _ = finite_points(by[(c0, "--")])
+    assert x.min() == TORUS and x.max() == 16.0
+    # P = 40: unstable from the subcritical Hopf point back to the fold, stable from it on
+    x, _ = finite_points(by[(c1, "--")])
+    assert x.min() == FOLD and x.max() == HOPF_SUB
+    x, _ = finite_points(by[(c1, "-")])
+    assert x.min() == FOLD and x.max() == 16.0
+    # the hanging state: grey, theta 0, solid
+    grey = [ln for ln in stable if to_rgba(ln.get_color()) == to_rgba(MARK_GREY)]
+    assert len(grey) == 2 and all(set(finite_points(ln)[1]) == {0.0} for ln in grey)
+    assert lines(ax, "branch_min:unstable")  # the minimum drawn alike
+    # the bifurcations: on their branch, max and min, a marker per kind
+    (torus,) = lines(ax, "bifurcation:torus")
+    amp = 40 * math.sqrt(TORUS - HOPF_SUPER)
+    assert xy(torus) == [(TORUS, round(amp, 9)), (TORUS, round(-amp, 9))]
+    assert torus.get_marker() == "X" and to_rgba(torus.get_color()) == c0
+    (fold,) = lines(ax, "bifurcation:fold")
+    assert xy(fold) == [(FOLD, 30.0), (FOLD, -30.0)] and fold.get_marker() == "v"
+    hopf = lines(ax, "bifurcation:hopf")  # once per line (listed twice on P = 40)
+    assert sorted(set(finite_points(ln)[0][0] for ln in hopf)) == [HOPF_SUPER, HOPF_SUB]
+    assert len(hopf) == 2 and all(set(finite_points(ln)[1]) == {0.0} for ln in hopf)
+    faces = {finite_points(ln)[0][0]: ln.get_markerfacecolor() for ln in hopf}
+    assert faces[HOPF_SUB] == "none" and faces[HOPF_SUPER] != "none"  # subcritical: open
+    # a line picked by --select: the one line, named by its P
+    one = plot.figure(two_lines, "branches", select="P=40")
+    assert legend_texts(one)[0] == "P = 40"
+    assert {"Hopf (subcritical)", "fold"} <= set(legend_texts(one))
+    assert "torus" not in legend_texts(one)
+
+
+def test_branches_all_stable_has_no_stability_entries(tmp_path):
+    from hmspipe.store import open_store
+
+    br = torus_line()
+    br.points = [p for p in br.points if p["U"] <= TORUS]
+    br.bifurcations = []
+    ds = open_store(write_dataset(branches_store({(): br}, {}, {"P": 0.0, "n": "uniform"}),
+                                  tmp_path / "s.h5"))  # fmt: skip
+    fig = plot.figure(ds, "branches")
+    texts = legend_texts(fig)
+    assert texts == ["uniform, P = 0", "hanging state", "Hopf (supercritical)"]
+    assert not any(lines(ax, "branch:unstable") for ax in fig.axes)
+
+
+def test_multipliers(two_lines):
+    """(a) the moduli against U with the unit line, the largest solid or dashed as the
+    point is stable, the bifurcations at modulus 1; (b) the complex plane, the unit
+    circle, the multipliers coloured by U, the critical ones marked."""
+    fig = plot.figure(two_lines, "multipliers")
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(panels) == 2
+    ax, cx = panels
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("$U$", r"$|\mu|$")
+    assert ax.get_yscale() == "log"
+    (unit,) = lines(ax, "unit")
+    assert set(unit.get_ydata()) == {1.0}
+    c0 = to_rgba(plot.OKABE_ITO[0])
+    (st,) = [ln for ln in lines(ax, "modulus:stable") if to_rgba(ln.get_color()) == c0]
+    (un,) = [ln for ln in lines(ax, "modulus:unstable") if to_rgba(ln.get_color()) == c0]
+    assert st.get_linestyle() == "-" and un.get_linestyle() == "--"
+    x, y = finite_points(st)
+    assert x.max() == TORUS and np.all(y <= 1.0 + 1e-12)
+    x, y = finite_points(un)
+    assert x.min() == TORUS and y.max() == pytest.approx(1.3)
+    assert lines(ax, "moduli")  # the others, thin
+    marks = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid().startswith("bif")}
+    assert {"bifurcation:torus", "bifurcation:fold", "bifurcation:hopf"} == set(marks)
+    assert all(set(ln.get_ydata()) == {1.0} for ln in marks.values())
+    # the complex plane: no eigenvalue of an equilibrium, the unit circle, colour by U
+    (circle,) = lines(cx, "unit_circle")
+    r = np.hypot(*circle.get_data())
+    assert np.allclose(r, 1.0)
+    assert (cx.get_xlabel(), cx.get_ylabel()) == (r"Re($\mu$)", r"Im($\mu$)")
+    dots = cx.collections
+    assert {c.get_gid() for c in dots} == {"multipliers", "multipliers_unstable"}
+    U_dots = np.concatenate([np.asarray(c.get_array()) for c in dots])
+    assert U_dots.min() == HOPF_SUPER and U_dots.max() == 16.0  # the cycles only
+    n_cycle = 8 * 3 + 8 * 3  # points x non-trivial multipliers, both lines
+    assert U_dots.size == n_cycle
+    (torus,) = lines(cx, "bifurcation:torus")
+    z = torus.get_xdata() + 1j * torus.get_ydata()
+    assert np.allclose(np.abs(z), 1.0) and sorted(np.angle(z)) == pytest.approx([-1.0, 1.0])
+    (fold,) = lines(cx, "bifurcation:fold")
+    assert list(fold.get_xdata()) == [1.0] and list(fold.get_ydata()) == [0.0]
+    bars = [a for a in fig.axes if a.get_label() == "<colorbar>"]
+    assert len(bars) == 1 and bars[0].get_ylabel() == "$U$"
+    assert {"Hopf (supercritical)", "torus", "fold", "stable", "unstable"} <= set(legend_texts(fig))
+
+
+def test_multipliers_need_a_cycle(tmp_path):
+    from hmspipe.store import open_store
+
+    br = torus_line()
+    br.points = [p for p in br.points if p["kind"] == "equilibrium"]
+    br.bifurcations = []
+    ds = open_store(write_dataset(branches_store({(): br}, {}, {"P": 0.0}), tmp_path / "e.h5"))
+    assert plot.available_kinds(ds) == ["branches"]
+    with pytest.raises(StoreError, match="no multipliers plot"):
+        plot.figure(ds, "multipliers")
+
+
+def overlay_lines(fig):
+    return {gid: [ln for ax in fig.axes for ln in lines(ax, gid)]
+            for gid in ("overlay:stable", "overlay:unstable")}  # fmt: skip
+
+
+def test_overlay(sweep, branch_stores, two_lines):
+    """The branches drawn over the sweep's bifurcation diagram, each line over the sweep's
+    line of the same P and n, in its colour; the sweep's own lines as without."""
+    from hmspipe.store import open_store
+
+    plain = plot.figure(sweep, "bifurcation")
+    fig = plot.figure(sweep, "bifurcation", overlay=two_lines)
+    assert len(fig.axes) == len(plain.axes)
+    for a, b in zip(plain.axes, fig.axes, strict=True):
+        for gid in ("series", "series_min", "U_cr", "status:failed"):
+            assert [xy(ln) for ln in lines(a, gid)] == [xy(ln) for ln in lines(b, gid)]
+        assert not [ln for ln in a.get_lines() if "overlay" in str(ln.get_gid())]
+    drawn = overlay_lines(fig)
+    assert drawn["overlay:stable"] and drawn["overlay:unstable"]
+    assert all(ln.get_linestyle() == "--" for ln in drawn["overlay:unstable"])
+    colours = {to_rgba(ln.get_color()) for v in drawn.values() for ln in v}
+    # matched: (P = 0, uniform) and (P = 40, uniform), the 1st and 3rd lines of the sweep
+    assert colours == {to_rgba(plot.OKABE_ITO[0]), to_rgba(plot.OKABE_ITO[2]),
+                       to_rgba(MARK_GREY)}  # fmt: skip
+    ax = fig.axes[0]
+    assert lines(ax, "overlay_min:stable")
+    assert [xy(ln)[0][0] for ln in lines(ax, "bifurcation:torus")] == [TORUS]
+    texts = legend_texts(fig)
+    assert texts[:4] == list(SERIES_NAMES)  # the sweep's legend first, as it was
+    assert {"continuation, stable", "continuation, unstable", "torus", "fold",
+            "Hopf (supercritical)", "Hopf (subcritical)"} <= set(texts)  # fmt: skip
+
+    # one line (P = 40 and uniform from its inputs) over the sweep's 3rd line only; a path
+    fig = plot.figure(sweep, "bifurcation", overlay=branch_stores["one"])
+    drawn = overlay_lines(fig)
+    cycle = {to_rgba(ln.get_color()) for v in drawn.values() for ln in v} - {to_rgba(MARK_GREY)}
+    assert cycle == {to_rgba(plot.OKABE_ITO[2])}
+
+    # unmatched: not drawn, unless there is one line of each (its legend says what differs)
+    other = open_store(branch_stores["other"])
+    with pytest.raises(plot.OverlayError, match="no line of the overlay .*P = 20.* matches"):
+        plot.figure(sweep, "bifurcation", overlay=other)
+    fig = plot.figure(sweep, "bifurcation", select="P=0,n=uniform", overlay=other)
+    assert overlay_lines(fig)["overlay:stable"]
+    assert "continuation (P = 20), stable" in legend_texts(fig)
+    # an overlay only over the bifurcation kind, and only of a branches store
+    with pytest.raises(plot.OverlayError, match="over the bifurcation kind, not figures"):
+        plot.figure(sweep, "figures", overlay=two_lines)
+    with pytest.raises(plot.OverlayError, match="holds no continued branches"):
+        plot.figure(sweep, "bifurcation", overlay=sweep)
+
+
+def test_no_overlay_is_unchanged(sweep, tmp_path):
+    """Without an overlay the bifurcation figure is the same file as before."""
+    a = plot.save(plot.figure(sweep, "bifurcation"), tmp_path / "a.svg").read_bytes()
+    b = plot.save(plot.figure(sweep, "bifurcation", overlay=None), tmp_path / "b.svg")
+    assert a == b.read_bytes()
+
+
+def test_overlay_files_and_cli(tmp_path, stores, branch_stores):
+    out = plot.plot_store(stores["sweep"], tmp_path / "o.png", overlay=branch_stores["two"])
+    assert out == [tmp_path / "o.png"] and out[0].read_bytes()[:4] == b"\x89PNG"
+    written = plot.plot_store(branch_stores["two"], tmp_path / "b.svg")
+    assert [p.name for p in written] == ["b_branches.svg", "b_multipliers.svg"]
+    with pytest.raises(plot.OverlayError, match="holds a 'sweep', not the branches"):
+        plot.plot_store(stores["sweep"], tmp_path / "x.png", overlay=stores["sweep"])
+    with pytest.raises(plot.OverlayError, match="not traces"):
+        plot.plot_store(stores["sweep"], tmp_path / "x.png", kind="traces",
+                        overlay=branch_stores["two"])  # fmt: skip
+
+    runner = CliRunner()
+    target = tmp_path / "cli.svg"
+    args = ["plot", str(stores["sweep"]), "--overlay", str(branch_stores["two"]), "-o", str(target)]
+    res = runner.invoke(cli.cli, args)
+    assert res.exit_code == 0, res.output
+    assert res.output == f"wrote {target}\n" and b"<svg" in target.read_bytes()[:400]
+    res = runner.invoke(cli.cli, ["plot", str(stores["sweep"]), "--overlay",
+                                  str(branch_stores["other"]), "-o", str(target)])  # fmt: skip
+    assert res.exit_code == 2 and "Invalid value for '--overlay'" in res.output
+    res = runner.invoke(cli.cli, ["plot", str(branch_stores["one"]), "--kind", "multipliers",
+                                  "-o", str(tmp_path / "m.png")])  # fmt: skip
+    assert res.exit_code == 0 and (tmp_path / "m.png").is_file()
+    (option,) = [p for p in cli.plot.params if p.name == "overlay"]
+    assert "branches store" in option.help
+
+
+def test_real_branches(tmp_path):
+    """A small continuation (N = 2, U 5 to 8) as hmspipe continue -o writes it: both kinds
+    drawn, the Hopf point marked at theta 0, and over a sweep as its overlay."""
+    from hmspipe.orbits import continue_branch
+    from hmspipe.params import Field, Numerics, Pattern, Pipe
+    from hmspipe.store import open_store
+
+    br = continue_branch(Pipe(), Field(), Pattern(), Numerics(modes=2), U_range=(5.0, 8.0))
+    ds = branches_store({(): br}, {}, {"P": 0.0, "n": "uniform", "modes": 2})
+    ds = open_store(write_dataset(ds, tmp_path / "br.h5"))
+    assert plot.available_kinds(ds) == ["branches", "multipliers"]
+    fig = plot.figure(ds, "branches")
+    assert_no_empty_panel(fig)
+    (hopf,) = lines(fig.axes[0], "bifurcation:hopf")
+    assert finite_points(hopf)[0][0] == pytest.approx(br.hopf["U"])
+    assert set(finite_points(hopf)[1]) == {0.0}
+    assert f"Hopf ({br.hopf['criticality']})" in legend_texts(fig)
+    assert lines(fig.axes[0], "branch:stable")
+    fig = plot.figure(ds, "multipliers")
+    assert_no_empty_panel(fig)
+    fig = plot.figure(sweep_dataset(), "bifurcation", select="P=0,n=uniform", overlay=ds)
+    assert overlay_lines(fig)["overlay:stable"]
+    written = plot.plot_store(tmp_path / "br.h5", tmp_path / "real.png")
+    assert [p.name for p in written] == ["real_branches.png", "real_multipliers.png"]

@@ -11,7 +11,8 @@ they are marked on their own (open triangles, stars, thin open diamonds), never 
 where the store holds its Poincare section (section_theta_deg) a torus or chaos is drawn in
 the tip-rotation panel as the cloud of its section maxima at its U, small dots, as in the
 classical brute-force diagram. The helpers draw the figures kind (module scalars) the same
-way (no cloud there).
+way (no cloud there). A branches store given as the overlay has its continued branches drawn
+over the lines they match (module branches), nothing else changed.
 """
 
 from __future__ import annotations
@@ -230,16 +231,23 @@ def _draw(ax, U_all, series, styles, present, names, gids, clouds=None) -> None:
             ax.axvline(u, color=colour, ls=UCR_DASH, lw=0.8, gid="U_cr", zorder=1)
 
 
-def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=None):
+def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=None,
+            overlay=None):  # fmt: skip
     """A figure of panels (label, variables) over U, a line per variable and series; cloud:
     the variable whose panel also draws the section maxima of a torus or chaos (None: no
-    panel does)."""
+    panel does); overlay: a branches store drawn over it (module branches)."""
     names = [v for _, vs in panels for v in vs]
     in_panels = cloud is not None and any(cloud in vs for _, vs in panels)
     U_all, series, clouds = _series(ds, names, kind, cloud=in_panels)
     labels = _labels([p for p, *_ in series], _fixed(ds))
     styles = _styles(series)
     handles, present = _handles(series, labels, styles, clouds)
+    over = None
+    if overlay is not None:
+        from .branches import overlay_plan
+
+        over = overlay_plan(overlay, ds, series, styles, names)
+        handles = handles + over.handles
     # one column of panels: the longer legend of the motions that do not settle in two
     # columns, so that it fits (the others as before)
     narrow = len(panels) == 1 and (
@@ -251,18 +259,21 @@ def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=N
     for ax, (label, vs) in zip(axes, panels, strict=True):
         gids = ("series", "series_min")[: len(vs)]
         _draw(ax, U_all, series, styles, present, vs, gids, clouds if cloud in vs else None)
+        if over is not None:
+            over.draw(ax, vs)
         ax.set_xlabel(LABELS["U"])
         ax.set_ylabel(label)
     _legend(fig, handles, ncols=ncols)
     return fig
 
 
-def bifurcation(ds):
+def bifurcation(ds, overlay=None):
     """A panel per quantity the store holds, a line (max and min) per combination of the
-    other sweep axes that has a computed case."""
+    other sweep axes that has a computed case; overlay: a branches store's Dataset whose
+    continued branches are drawn over the lines they match (module branches)."""
     panels = [
         (LABELS[name] if name in LABELS else axis_label(ds, vmax, strip="maximum "), (vmax, vmin))
         for name, vmax, vmin in BIFURCATION_PANELS
         if any(_has_u_axis(ds, v) for v in (vmax, vmin))
     ]
-    return _over_u(ds, panels, "bifurcation", cloud=CLOUD_PANEL)
+    return _over_u(ds, panels, "bifurcation", cloud=CLOUD_PANEL, overlay=overlay)

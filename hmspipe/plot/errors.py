@@ -13,3 +13,7 @@ class PlotError(HmspipeError, ValueError):
 
 class SelectError(PlotError):
     """A --select specification that does not parse or names no case of the store."""
+
+
+class OverlayError(PlotError):
+    """An --overlay that cannot be drawn: not a branches store, or no line of it matches."""

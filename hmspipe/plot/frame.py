@@ -20,8 +20,10 @@ def _frame(
     legend_rows: int = 0,
     width: float | None = None,
     tags: bool = True,
+    width_ratios=None,
 ):
-    """A constrained-layout Figure with n panels (extra grid cells removed), Agg canvas."""
+    """A constrained-layout Figure with n panels (extra grid cells removed), Agg canvas;
+    width_ratios: of the grid's columns (equal when None)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -30,7 +32,8 @@ def _frame(
     height = nrows * row_height + 0.18 * legend_rows
     fig = Figure(figsize=(width, height), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = list(fig.subplots(nrows, ncols, squeeze=False).ravel())
+    kw = {} if width_ratios is None else {"width_ratios": width_ratios}
+    axes = list(fig.subplots(nrows, ncols, squeeze=False, **kw).ravel())
     for ax in axes[n:]:
         ax.remove()
     axes = axes[:n]

@@ -8,13 +8,13 @@ from pathlib import Path
 
 from ..errors import StoreError
 from .cases import select as _select
-from .errors import PlotError
-from .registry import KINDS, available_kinds, figure
+from .errors import OverlayError, PlotError
+from .registry import KINDS, REGISTRY, available_kinds, figure
 from .style import DPI, style
 
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 # the stores (their hmspipe_kind attribute) that hmspipe plot draws
-STORE_KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state")
+STORE_KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches")
 
 
 def output_format(path) -> str:
@@ -83,10 +83,13 @@ def outputs_for(out, kinds) -> list[Path]:
     return [out.with_name(f"{out.stem}_{k}{out.suffix}") for k in kinds]
 
 
-def plot_store(path, out, kind: str | None = None, select: str | None = None) -> list[Path]:
+def plot_store(
+    path, out, kind: str | None = None, select: str | None = None, overlay=None
+) -> list[Path]:
     """Draw the figures of a store file: the one kind asked for, or every kind it holds
-    (one file each, see outputs_for). Returns the paths written; every figure is made
-    before any file is written."""
+    (one file each, see outputs_for); overlay: a branches store file (hmspipe continue -o)
+    drawn over the bifurcation diagram, the one kind drawn then. Returns the paths
+    written; every figure is made before any file is written."""
     from ..store import check_writable, open_store
 
     path, out = Path(path), Path(out)
@@ -94,20 +97,40 @@ def plot_store(path, out, kind: str | None = None, select: str | None = None) ->
     check_writable(out)
     if kind is not None and kind not in KINDS:
         raise PlotError(f"unknown kind {kind!r}; kinds are {', '.join(KINDS)}")
+    over = None
+    if overlay is not None:
+        fits = [k for k, e in REGISTRY.items() if e.overlays]
+        if kind is not None and kind not in fits:
+            raise OverlayError(f"an overlay is drawn over the {', '.join(fits)} kind, not {kind}")
+        kind = kind or fits[0]
+        over = Path(overlay)
     ds = open_store(path)
     held = ds.attrs.get("hmspipe_kind")
     if held not in STORE_KINDS:
         raise StoreError(f"{path}: holds a {held!r}, which hmspipe plot does not draw")
+    if over is not None:
+        from .branches import as_overlay
+
+        try:
+            over_ds = as_overlay(over)
+        except StoreError as exc:
+            raise OverlayError(str(exc)) from None
     ds = _select(ds, select)
     kinds = [kind] if kind else available_kinds(ds)
     if not kinds:
         where = " for the selected cases" if select else ""
         raise StoreError(f"{path}: nothing to plot{where} (no computed case or series)")
     try:
-        figs = [figure(ds, k) for k in kinds]
+        if over is None:
+            figs = [figure(ds, k) for k in kinds]
+        else:
+            figs = [figure(ds, k, overlay=over_ds) for k in kinds]
+    except OverlayError as exc:
+        raise OverlayError(f"{over}: {exc}") from None
     except StoreError as exc:
         raise StoreError(f"{path}: {exc}") from None
     targets = outputs_for(out, kinds)
-    if any(t.resolve() == path.resolve() for t in targets):
-        raise StoreError(f"{path}: the output would overwrite the store")
+    for store in [path] + ([over] if over is not None else []):
+        if any(t.resolve() == store.resolve() for t in targets):
+            raise StoreError(f"{store}: the output would overwrite the store")
     return [save(f, t) for f, t in zip(figs, targets, strict=True)]

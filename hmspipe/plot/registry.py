@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ..errors import StoreError
-from . import bifurcation, linear, period, poincare, scalars
+from . import bifurcation, branches, linear, period, poincare, scalars
 from .cases import select as _select
-from .errors import PlotError
+from .errors import OverlayError, PlotError
 from .style import style
 
 if TYPE_CHECKING:
@@ -22,12 +22,14 @@ if TYPE_CHECKING:
 class FigureKind:
     """One kind of figure: `needs` names the data it is drawn from (for the error when a store
     lacks it), `available(ds)` says whether ds holds that data, `draw(ds)` makes the Figure
-    (under the style's rcParams, see `figure`)."""
+    (under the style's rcParams, see `figure`); `overlays`: whether it draws a branches
+    store over itself (`draw(ds, overlay=...)`)."""
 
     name: str
     needs: str
     available: Callable[[Dataset], bool]
-    draw: Callable[[Dataset], Figure]
+    draw: Callable[..., Figure]
+    overlays: bool = False
 
 
 REGISTRY: dict[str, FigureKind] = {
@@ -38,6 +40,7 @@ REGISTRY: dict[str, FigureKind] = {
             "tip or stress extrema (theta_tip_max_deg, ...) over a U axis (a sweep)",
             bifurcation.has_bifurcation,
             bifurcation.bifurcation,
+            overlays=True,
         ),
         FigureKind(
             "figures",
@@ -102,6 +105,20 @@ REGISTRY: dict[str, FigureKind] = {
             poincare.has_poincare,
             poincare.poincare,
         ),
+        FigureKind(
+            "branches",
+            "continued branches: U_point and tip or stress extrema over points (hmspipe "
+            "continue -o)",
+            branches.has_branches,
+            branches.branches,
+        ),
+        FigureKind(
+            "multipliers",
+            "Floquet multipliers multiplier_real, multiplier_imag of continued cycles "
+            "(hmspipe continue -o)",
+            branches.has_multipliers,
+            branches.multipliers,
+        ),
     )
 }
 KINDS = tuple(REGISTRY)
@@ -112,19 +129,28 @@ def available_kinds(ds) -> list[str]:
     return [k for k, entry in REGISTRY.items() if entry.available(ds)]
 
 
-def figure(ds, kind: str, select: str | None = None):
+def figure(ds, kind: str, select: str | None = None, overlay=None):
     """The figure of one kind from a store's Dataset (optionally narrowed by a --select
-    spec), a matplotlib Figure made without pyplot. Raises StoreError, one line, when the
-    data lacks what the kind needs."""
+    spec), a matplotlib Figure made without pyplot; overlay: a branches store (its Dataset
+    or path) drawn over a kind that overlays (bifurcation). Raises StoreError, one line,
+    when the data lacks what the kind needs, OverlayError when the overlay cannot be
+    drawn."""
     import matplotlib as mpl
 
     if kind not in REGISTRY:
         raise PlotError(f"unknown kind {kind!r}; kinds are {', '.join(KINDS)}")
     entry = REGISTRY[kind]
+    if overlay is not None:
+        if not entry.overlays:
+            over = ", ".join(k for k, e in REGISTRY.items() if e.overlays)
+            raise OverlayError(f"an overlay is drawn over the {over} kind, not {kind}")
+        overlay = branches.as_overlay(overlay)
     picked = _select(ds, select)
     if not entry.available(picked):
         held = ds.attrs.get("hmspipe_kind", "unknown")
         where = " for the selected cases" if select else ""
         raise StoreError(f"no {kind} plot{where}: this {held!r} store lacks {entry.needs}")
     with mpl.rc_context(style()):
-        return entry.draw(picked)
+        if overlay is None:
+            return entry.draw(picked)
+        return entry.draw(picked, overlay=overlay)
