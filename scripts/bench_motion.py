@@ -4,9 +4,11 @@ or classified; <= 40 s on 2 cores; periodic figures unchanged by the classificat
     python scripts/bench_motion.py [--workers 2] [--compare]
 
 Runs configs/motion.yaml (uniform, P = 40, N = 4, U = 12 to 16 in 33 steps, up and down with
-warm starts) and prints the wall time and the statuses. With --compare it runs the scene a
-second time with the classification switched off (settle.classify_after beyond t_max) and
-checks that every case periodic in both has the same figures to the last digit.
+warm starts) and prints the wall time and the statuses. With --compare it runs the scene
+without warm starts (each case from the same start) with and without the classification
+(settle.classify_after beyond t_max) and checks that every case periodic in both has the
+same figures to the last digit. (With warm starts a case after one that was stopped early
+starts from another state, so its cycle may be resolved from another section point.)
 """
 
 from __future__ import annotations
@@ -52,9 +54,14 @@ def main() -> int:
         print(f"bare not_settled: {bare}")
         if not a.compare:
             return 0
-        wall2, summary2, ref = run(["settle.classify_after=1.0e+9"], a.workers,
+        cold = ["continuation.direction=none"]
+        _, summary1, ds = run(cold, a.workers, Path(d) / "cold.h5")
+        wall2, summary2, ref = run([*cold, "settle.classify_after=1.0e+9"], a.workers,
                                    Path(d) / "plain.h5")  # fmt: skip
-        print(f"unclassified: {wall2:.1f} s; {summary2['counts']}")
+        print(
+            f"without warm starts: classified {summary1['counts']}; unclassified "
+            f"{summary2['counts']} ({wall2:.1f} s)"
+        )
         both = (ds.status.values == "periodic") & (ref.status.values == "periodic")
         diff = [k for k in FIGURES if not np.array_equal(ds[k].values[both], ref[k].values[both])]
         print(f"{int(both.sum())} cases periodic in both; figures that differ: {diff or 'none'}")
