@@ -70,21 +70,19 @@ def cases(scene: Scene):
 
 
 def tasks(scene: Scene, todo):
-    """Group cases into tasks: single cases (a few together where each is cheap: a scene
+    """Group cases into tasks: a few cases together (more where each is cheap: a scene
     without U), or lines along U for continuation (each line one task, run in order)."""
     direction = scene.config["continuation"]["direction"]
-    if scene.stability_only:
+    if scene.stability_only or direction == "none":
+        size = LINEAR_BATCH if scene.stability_only else STEADY_BATCH
         batch: list[Case] = []
         for c in todo:
             batch.append(c)
-            if len(batch) == LINEAR_BATCH:
+            if len(batch) == size:
                 yield batch
                 batch = []
         if batch:
             yield batch
-        return
-    if direction == "none":
-        yield from ([c] for c in todo)
         return
     lines: dict = {}
     for c in todo:
@@ -96,6 +94,7 @@ def tasks(scene: Scene, todo):
 
 
 LINEAR_BATCH = 16  # U_cr searches per task (each takes milliseconds)
+STEADY_BATCH = 4  # steady states per task: a task costs about 2 ms of transfer in a pool
 
 
 # ------------------------------------------------------------------ one case, as a record

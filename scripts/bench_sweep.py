@@ -5,7 +5,7 @@
 (a) per-case overhead of the runner (scheduling, transfer, writing parts and the store):
     a scene of cases that stop at once (t_max tiny), total wall time less the cases' own;
 (b) parallel efficiency on 2 cores, T(1 worker) / (2 T(2 workers)), on configs/demo.yaml and
-    on a scene of 520 cases of 20 to 30 ms each (N = 4, rtol 1e-10);
+    on a scene of 520 cases of about 25 ms each (N = 5, rtol 1e-10);
 (c) the pool's fixed costs: a one-case scene on 2 workers, its wall time less the case's;
 (d) peak memory of the parent on a scene of --cases cases without traces.
 Targets: (a) < 50 ms, (b) >= 90 % for the 520-case scene, (d) < 1 GiB.
@@ -49,7 +49,7 @@ def overhead(tmp: Path, workers: int, n: int = 400) -> float:
 
 EFFICIENCY = """\
 name: efficiency
-numerics: {modes: 4, rtol: 1.0e-10, truncation: false}
+numerics: {modes: 5, rtol: 1.0e-10, truncation: false}
 sweep: {U: 6:14:130, P: [0, 40], n: [uniform, 5]}
 """
 
