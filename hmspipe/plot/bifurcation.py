@@ -24,12 +24,8 @@ import numpy as np
 from ..errors import StoreError
 from .cases import _as_number, _combos, _finite_any, _fixed, _fmt, _labels, _params, _status
 from .frame import _frame, _legend, _legend_rows, _proxy
-from .quantities import axis_label, extremum_pairs, symbol
+from .quantities import BIFURCATION_PANELS, axis_label
 from .style import LABELS, MARK_GREY, UCR_DASH, _style_of
-
-# panels: label key (style.LABELS, else the quantity), the variables of the max and the min
-# over one period; from the schema's figures, ((theta, theta_tip_max_deg, ...), ...)
-BIFURCATION_PANELS = tuple((symbol(q), vmax, vmin) for q, vmax, vmin in extremum_pairs())
 
 # marked statuses of a bifurcation diagram: legend text, marker, filled
 STATUS_MARKS = {

@@ -103,7 +103,7 @@ class Line:
 
 def _panels(ds):
     """(label, (max, min)) of the bifurcation kind's panels that ds holds over its points."""
-    from .bifurcation import BIFURCATION_PANELS
+    from .quantities import BIFURCATION_PANELS
 
     out = []
     for name, vmax, vmin in BIFURCATION_PANELS:

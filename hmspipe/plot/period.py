@@ -76,15 +76,20 @@ def _tip_cases(ds, need_period=False):
     return names, (_cases(ds, tuple(names), need_period) if names else [])
 
 
+# what the two kinds need (the registry's texts)
+NEEDS = {
+    "traces": "tip series theta_tip_deg, eta_tip or zeta_tip over phase (outputs: traces)",
+    "phase_planes": "tip series over phase with a period (outputs: traces)",
+}
+
+
 def traces(ds, phase_plane: bool = False):
     """A panel per tip series, a line per case over one period (over tau when every case has
     a period, else over tau/T); phase_plane: each series against its derivative in tau."""
     names, cases = _tip_cases(ds, need_period=phase_plane)
     kind = "phase_planes" if phase_plane else "traces"
     if not cases:
-        from .registry import REGISTRY  # here: the registry imports this module
-
-        raise StoreError(f"no {kind} plot: no case holds {REGISTRY[kind].needs.split(' (')[0]}")
+        raise StoreError(f"no {kind} plot: no case holds {NEEDS[kind].split(' (')[0]}")
     labels = _case_labels(cases, ds)
     panels = [(n, v) for n, v in TIP_SERIES if v in names]
     by_tau = all(math.isfinite(c.period) and c.period > 0 for c in cases)

@@ -67,3 +67,8 @@ def axis_label(ds, name: str, width: int | None = 30, strip: str = "") -> str:
         long_name = long_name[len(strip) :]
     text = long_name + ("" if units in DIMENSIONLESS else f" ({units})")
     return "\n".join(textwrap.wrap(text, width)) if width else text
+
+
+# panels of the bifurcation diagrams: label key (style.LABELS, else the quantity), the
+# variables of the max and the min over one period; from the schema's figures
+BIFURCATION_PANELS = tuple((symbol(q), vmax, vmin) for q, vmax, vmin in extremum_pairs())

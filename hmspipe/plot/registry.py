@@ -70,13 +70,13 @@ REGISTRY: dict[str, FigureKind] = {
         ),
         FigureKind(
             "traces",
-            "tip series theta_tip_deg, eta_tip or zeta_tip over phase (outputs: traces)",
+            period.NEEDS["traces"],
             period.has_traces,
             period.traces,
         ),
         FigureKind(
             "phase_planes",
-            "tip series over phase with a period (outputs: traces)",
+            period.NEEDS["phase_planes"],
             period.has_phase_planes,
             period.phase_planes,
         ),
