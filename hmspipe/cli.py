@@ -37,8 +37,10 @@ def _option(p: schema.Param, ranged: bool, default=None):
     """A click option for a schema parameter: its flag, help and default shown from the schema
     (the value stays None unless given, so the scene's own default applies)."""
     shown = p.default
-    kw = {"help": p.help + (" (a range start:stop:count or a list a,b,c)" if ranged else ""),
-          "show_default": str(shown) if shown is not None else False}  # fmt: skip
+    text = p.help + (" (a range start:stop:count or a list a,b,c)" if ranged else "")
+    if shown is not None:
+        text += f"  [default: {shown}]"
+    kw = {"help": text, "show_default": False}
     if p.kind == schema.BOOL:
         return click.option(p.flag, _dest(p.key), default=default, **kw)
     if p.kind == schema.CHOICE:
