@@ -6,8 +6,8 @@
 The scene is cheap on purpose (below flutter, a start so small that the motion counts as
 decayed within a few cycles, N = 2): it measures the sweep machinery, not the physics. The
 parent's peak resident memory, the time spent appending to the journal and writing the
-store file, and the write cost per case over the run (first and last thousand cases, from
-the sink's log of writes) are printed.
+store file, and the write cost per case over the run (first and last tenth of the cases,
+from the sink's log of writes; the final, partial flush left out) are printed.
 """
 
 from __future__ import annotations
@@ -60,11 +60,12 @@ outputs: [envelope]
     log = sink.write_log
     cum, first, last = 0, [], []
     total = sum(n for n, _ in log)
-    for n, s in log:
-        if cum < 1000:
-            first.append((n, s))
-        if cum >= total - 1000:
-            last.append((n, s))
+    window = max(1000, total // 10)  # the first and the last tenth of the cases
+    for n, sec in log[:-1]:  # the final flush holds what is left: a partial batch
+        if cum < window:
+            first.append((n, sec))
+        if cum >= total - window - log[-1][0]:
+            last.append((n, sec))
         cum += n
 
     def per_case(rows):
@@ -80,7 +81,7 @@ outputs: [envelope]
         "time (limit 10 %)"
     )
     print(
-        f"write cost per case: first 1000 cases {per_case(first):.1f} us, last 1000 "
+        f"write cost per case: first {window} cases {per_case(first):.1f} us, last {window} "
         f"{per_case(last):.1f} us"
     )
     return 0

@@ -382,3 +382,17 @@ def test_a_killed_dask_worker_is_survived(tmp_path, reference):
     assert killed, "the sweep ended before a worker could be killed"
     assert summary["complete"] and not summary["counts"].get("failed")
     same(reference["sweep"], open_store(store))
+
+
+def test_uniform_magnetization_has_a_label_that_sel_accepts(tmp_path):
+    from hmspipe.config import parse_scene
+    from hmspipe.store import run_sweep
+
+    scene = parse_scene("numerics: {modes: 2, truncation: false}\nsweep: {U: [4, 8], n: "
+                        "[uniform, 5]}\n", "n.yaml")  # fmt: skip
+    run_sweep(scene, tmp_path / "n.h5", quiet=True)
+    ds = open_store(tmp_path / "n.h5")
+    uniform = ds.sel(pattern="uniform")
+    assert np.isinf(float(uniform.n))
+    same(uniform, ds.sel(n=np.inf))
+    assert float(ds.sel(pattern="1 - s^5").n) == 5.0

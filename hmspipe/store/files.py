@@ -176,7 +176,18 @@ def open_store(
         from .journal import read_journal
 
         ds = merge_records(ds, read_journal(path, ds.attrs.get("scene_hash")))
-    return ds
+    return with_pattern_labels(ds)
+
+
+def with_pattern_labels(ds: xr.Dataset) -> xr.Dataset:
+    """A second index along n, `pattern`, whose labels ds.sel accepts: 'uniform' for n = inf,
+    '1 - s^5' for n = 5 (ds.sel(pattern='uniform'); the n coordinate stays numeric)."""
+    if "n" not in ds.dims or "pattern" in ds.coords:
+        return ds
+    labels = [schema.UNIFORM if np.isinf(v) else f"1 - s^{v:g}" for v in ds["n"].values]
+    ds = ds.assign_coords(pattern=("n", labels))
+    ds["pattern"].attrs.update(long_name="polarity pattern lam(s) (uniform: lam = 1)", units="")
+    return ds.set_xindex("pattern")
 
 
 def case_var(ds) -> str:
