@@ -425,8 +425,20 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, handled as Ctrl-C: stop, keep what is finished, say so."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+_STOP: dict = {"signal": None}  # the signal that asked the run to stop, if any
+
+
+def _on_signal(signum, frame):
+    """Ctrl-C or SIGTERM: remember it, and raise at once. An exception raised in a signal
+    handler can land in a destructor or a weakref callback, where Python prints and drops
+    it; the remembered signal is raised again by the run loop (_check_stop)."""
+    _STOP["signal"] = signum
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _check_stop() -> None:
+    if _STOP["signal"] is not None:
+        raise Terminated() if _STOP["signal"] == signal.SIGTERM else KeyboardInterrupt()
 
 
 def run(
@@ -468,10 +480,14 @@ def run(
             sink.flush()
             state["cost"] = time.perf_counter() - now
             state["last"] = time.perf_counter()
+        _check_stop()  # after the records are kept
 
     interrupted, terminated, lost = False, False, []
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
+    _STOP["signal"] = None
+    previous = {}
+    if main_thread:
+        previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
         queue = iter(tasks(scene, todo))
         if pool.serial:
@@ -482,8 +498,8 @@ def run(
     except KeyboardInterrupt as exc:
         interrupted, terminated = True, isinstance(exc, Terminated)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         pool.close(kill=interrupted)
     sink.flush()
     progress.show(final=True)
@@ -520,7 +536,9 @@ def _run_pooled(scene: Scene, pool: Pool, queue, take) -> list:
                 executor, broken = pool.start(), False
                 continue
             return lost
-        done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+        done, _ = cf.wait(running, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+        if not done:
+            _check_stop()
         for fut in done:
             task = running.pop(fut)
             try:

@@ -29,6 +29,11 @@ sweep:
 outputs: [envelope]
 """
 
+# cases that run to t_max: a run is still busy when it is interrupted, whatever the machine
+SLOW = SCENE.replace(
+    "truncation: false}", "truncation: false, t_max: 150.0}\nsettle: {tol: 1.0e-13}"
+)
+
 MAP = """\
 name: map
 numerics: {modes: 4, truncation: false}
@@ -98,7 +103,7 @@ def alive(pid: int) -> bool:
 def reference(tmp_path_factory):
     d = tmp_path_factory.mktemp("reference")
     out = {}
-    for name, text in (("sweep", SCENE), ("map", MAP)):
+    for name, text in (("sweep", SCENE), ("map", MAP), ("slow", SLOW)):
         scene = write(d, text, f"{name}.yaml")
         assert main(["sweep", str(scene), "-o", str(d / f"{name}.h5"), "--workers", "1",
                      "--quiet"]) == 0  # fmt: skip
@@ -149,7 +154,7 @@ def test_sigkill_of_the_parent_keeps_finished_cases_and_resume_completes(tmp_pat
 
 
 def test_sigterm_stops_like_ctrl_c_and_keeps_the_cases(tmp_path, reference):
-    scene = write(tmp_path, SCENE)
+    scene = write(tmp_path, SLOW)
     store = tmp_path / "s.h5"
     proc = subprocess.Popen(sweep_cmd(scene, store, "--workers", "2"), cwd=tmp_path,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
@@ -161,7 +166,7 @@ def test_sigterm_stops_like_ctrl_c_and_keeps_the_cases(tmp_path, reference):
     raw = xr.open_dataset(store, engine="h5netcdf").load()  # a plain reader sees the cases
     assert (raw.status.values != "").sum() >= 3
     assert resume(scene, store) == 0
-    same(reference["sweep"], open_store(store))
+    same(reference["slow"], open_store(store))
 
 
 def test_a_map_is_journaled_parallel_and_resumable(tmp_path, reference):
@@ -182,11 +187,6 @@ def test_a_map_is_journaled_parallel_and_resumable(tmp_path, reference):
     summary = run_sweep(load_scene(scene), store, workers=2, resume=True, quiet=True)
     assert summary["computed"] == 480 - before  # nothing computed twice
     same(reference["map"], open_store(store))
-
-
-SLOW = SCENE.replace(
-    "truncation: false}", "truncation: false, t_max: 150.0}\nsettle: {tol: 1.0e-13}"
-)
 
 
 def test_a_second_writer_is_refused_with_the_holder_named(tmp_path):
