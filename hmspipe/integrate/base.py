@@ -49,6 +49,15 @@ def error_norm(err, y0, y1, rtol, atol):
     return np.sqrt(acc / n)
 
 
+@njit(cache=True)
+def all_finite(v):
+    """No NaN or inf in v (the check every method makes of a trial step)."""
+    for i in range(v.size):
+        if not np.isfinite(v[i]):
+            return False
+    return True
+
+
 @njit(inline="always")  # takes a kernel argument (see module docstring)
 def initial_step(rhs, args, t, y, f0, order, rtol, atol, h_max, y1, f1):
     """Hairer's starting step: h with h^order * ||f''|| about the tolerance."""

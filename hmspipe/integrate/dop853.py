@@ -36,6 +36,7 @@ from .base import (
     OK,
     RETRY,
     STEP_UNDERFLOW,
+    all_finite,
     control,
     stiffness_test,
 )
@@ -261,14 +262,6 @@ def _solution_and_error(ws, y, h, rtol, atol):
 
 
 @njit(cache=True)
-def _all_finite(v):
-    for i in range(v.size):
-        if not np.isfinite(v[i]):
-            return False
-    return True
-
-
-@njit(cache=True)
 def _accept(ws, y, h, ctrl):
     """Stiffness test of the accepted step (stage 12 and the new point are both at t + h),
     then keep y and k1 of the step for the dense output and advance y, ws[K1] (FSAL)."""
@@ -310,7 +303,7 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
             # f at the new point: FSAL, the stiffness test and the dense output need it
             ok = rhs(t + h, ws[YNEW], args, ws[K13])
             ctrl[S_NEVAL] += 1.0
-            if not (ok and _all_finite(ws[K13])):
+            if not (ok and all_finite(ws[K13])):
                 e = np.inf
         code, h, h_new = control(e, h, h_min, ok, ctrl, CONTROLLER)
         if code == ACCEPT:

@@ -68,7 +68,7 @@ import numpy as np
 from numba import njit
 
 from . import explicit
-from .base import NONFINITE, OK, RHS_FAILED, STEP_UNDERFLOW
+from .base import NONFINITE, OK, RHS_FAILED, STEP_UNDERFLOW, all_finite
 from .explicit import (  # noqa: F401  (re-exported: the driver state of run_sections)
     R_DE0,
     R_H,
@@ -426,14 +426,6 @@ def _apply_update(ws, n):
 
 
 @njit(cache=True)
-def _all_finite(v):
-    for i in range(v.size):
-        if not np.isfinite(v[i]):
-            return False
-    return True
-
-
-@njit(cache=True)
 def _all_finite2(a):
     for i in range(a.shape[0]):
         for j in range(a.shape[1]):
@@ -568,7 +560,7 @@ def newton(rhs, args, t, y, h, fnewt, ws, ctrl):
                 ok = False
                 break
         ctrl[S_NEVAL] += 3.0
-        if not (ok and _all_finite(ws[F1]) and _all_finite(ws[F2]) and _all_finite(ws[F3])):
+        if not (ok and all_finite(ws[F1]) and all_finite(ws[F2]) and all_finite(ws[F3])):
             outcome = N_FAILED
             break
         dyno = _newton_update(ws, h, n, ctrl)
@@ -666,7 +658,7 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
                 for i in range(n):
                     ysv[i] = y[i] + er[i]
                 ctrl[S_NEVAL] += 1.0
-                if rhs(t, ysv, args, ws[FP]) and _all_finite(ws[FP]):
+                if rhs(t, ysv, args, ws[FP]) and all_finite(ws[FP]):
                     err = _error_second(ws, n)
             if np.isfinite(err):
                 fac = min(SAFE, CFAC / (newt + 2 * NIT))
@@ -680,7 +672,7 @@ def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
                         ysv[i] = y[i] + z3[i]
                     ok = rhs(t + h, ysv, args, ws[FP])
                     ctrl[S_NEVAL] += 1.0
-                    if ok and _all_finite(ws[FP]):
+                    if ok and all_finite(ws[FP]):
                         break
                     outcome = N_FAILED
                 else:
