@@ -11,7 +11,8 @@ A scene (all sections optional except `sweep`, which needs `U`):
     field:    {P: 0.0, angle_deg: 0.0}
     pattern:  {n: uniform}                 # or a number n > 0 for lam = 1 - s^n
     numerics: {modes: 4, quadrature: null, roots: exact, basis: cantilever,
-               rtol: 1.0e-8, atol: 1.0e-10, t_max: 2000.0, integrator: auto,
+               rtol: null, atol: null,   # 1e-8 and 1e-10; target / 1000 with a target
+               t_max: 2000.0, integrator: auto,
                truncation: true, target: null}   # N vs N + 2; raise N until target
     settle:   {tol: 1.0e-6, min_cycles: 6, n_phase: 256, decay_amp: 1.0e-4,
                wall_limit: 300.0, perturbation_deg: 1.0}
@@ -38,7 +39,7 @@ import yaml
 
 from . import schema
 from .errors import HmspipeError, ParameterError
-from .params import Field, Numerics, Pattern, Pipe, SettleOptions
+from .params import Field, Numerics, Pattern, Pipe, SettleOptions, time_tolerances
 
 SWEEP_AXES = schema.AXES
 OUTPUT_NAMES = schema.SCENE_OUTPUTS
@@ -320,6 +321,7 @@ def _validate(config, fail, text, name, one_case: bool = False) -> Scene:
     if stability_only and not axes and not one_case:
         fail("sweep", "needs at least one axis")
     num = config["numerics"]
+    num["rtol"], num["atol"] = time_tolerances(num["rtol"], num["atol"], num["target"])
     state = config["initial"]["state"]
     if state is not None:
         if not isinstance(state, list) or not state:

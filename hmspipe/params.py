@@ -110,6 +110,18 @@ class Pattern:
         return (1.0 - s) - (1.0 - s ** (n + 1.0)) / (n + 1.0)
 
 
+def time_tolerances(rtol: float | None, atol: float | None, target: float | None):
+    """The (rtol, atol) a case runs with. Given values are kept. Without a target the
+    defaults are schema.RTOL and ATOL; with one, rtol = target * TIME_SHARE and atol = rtol:
+    the time-integration error (a few rtol) is then far below the target, and nothing is
+    spent on accuracy nobody asked for (an atol of 1e-10 on the small amplitudes of the
+    high modes of a converged run costs 3 to 4 times the steps: scripts/bench_implicit.py)."""
+    if target is None:
+        return (schema.RTOL if rtol is None else rtol), (schema.ATOL if atol is None else atol)
+    rtol = max(target * schema.TIME_SHARE, 1e-14) if rtol is None else rtol
+    return rtol, (rtol if atol is None else atol)
+
+
 _NUMERIC = ("modes", "quadrature", "roots", "basis", "rtol", "atol", "t_max", "integrator")
 
 
@@ -128,13 +140,21 @@ class Numerics:
     quadrature: int | None = _d("numerics.quadrature")
     roots: str = _d("numerics.roots")
     basis: str = _d("numerics.basis")
-    rtol: float = _d("numerics.rtol")
-    atol: float = _d("numerics.atol")
+    rtol: float | None = _d("numerics.rtol")  # None: see time_tolerances
+    atol: float | None = _d("numerics.atol")
     t_max: float = _d("numerics.t_max")
     integrator: str = _d("numerics.integrator")
 
     def __post_init__(self):
         _checked(self, "numerics", _NUMERIC)
+
+    def with_tolerances(self, target: float | None = None) -> Numerics:
+        """These numerics with the time tolerances resolved (time_tolerances)."""
+        from dataclasses import replace
+
+        rtol, atol = time_tolerances(self.rtol, self.atol, target)
+        return self if (rtol, atol) == (self.rtol, self.atol) else replace(self, rtol=rtol,
+                                                                            atol=atol)  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 from .errors import ParameterError
 
 MAX_MODES = 40  # Galerkin modes N: the largest the kernels and the truncation estimates take
+RTOL, ATOL = 1e-8, 1e-10  # the time tolerances of a case without a target
+TIME_SHARE = 1e-3  # a target's time tolerance: target * TIME_SHARE (params.time_tolerances)
 UNIFORM = "uniform"  # the label of uniform magnetization (lam = 1, the limit n -> inf)
 
 REAL, INT, CHOICE, BOOL, PATTERN, STATE, TEXT = (
@@ -164,10 +166,12 @@ PARAMS: tuple[Param, ...] = (
     Param("numerics.basis", "cantilever", kind=CHOICE, choices=("cantilever", "legendre"),
           help="trial functions: the paper's Eq. (19), or Legendre (converges for every case)",
           flag="--basis"),
-    Param("numerics.rtol", 1e-8, ok=lambda v: 1e-14 <= v <= 0.1,
-          allowed="1e-14 <= rtol <= 0.1", help="relative tolerance", flag="--rtol"),
-    Param("numerics.atol", 1e-10, ok=lambda v: v > 0.0, allowed="atol > 0",
-          help="absolute tolerance", flag="--atol"),
+    Param("numerics.rtol", None, ok=lambda v: 1e-14 <= v <= 0.1, nullable=True,
+          allowed="1e-14 <= rtol <= 0.1",
+          help=f"relative tolerance [default: {RTOL:g}; target / {1 / TIME_SHARE:g} with a "
+          "target]", flag="--rtol"),
+    Param("numerics.atol", None, ok=lambda v: v > 0.0, nullable=True, allowed="atol > 0",
+          help=f"absolute tolerance [default: {ATOL:g}; rtol with a target]", flag="--atol"),
     Param("numerics.t_max", 2000.0, ok=lambda v: v > 0.0, allowed="t_max > 0",
           help="longest dimensionless time to wait for settling", flag="--t-max"),
     Param("numerics.integrator", "auto", kind=CHOICE,

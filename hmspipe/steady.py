@@ -266,16 +266,41 @@ def simulate(
     if bad:
         raise ValueError(f"unknown outputs {bad}; choose from {', '.join(OUTPUTS)}")
     U = schema.FLOW.check(U, "U")
-    if target is not None and field_at_tip(field, pattern) and numerics.basis == "cantilever":
-        from dataclasses import replace
-
-        numerics = replace(numerics, basis="legendre")
+    if target is not None:
+        numerics = target_numerics(numerics, field, pattern, target)
+    numerics = numerics.with_tolerances()
+    opts = settle_above_noise(opts, numerics.rtol)
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
     if truncation or target is not None:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target)
     res.error_estimate = error_estimate(res)
     res.wall_s = time.perf_counter() - t_start
     return res
+
+
+NOISE_FACTOR = 10.0  # successive cycles of a settled motion differ by about rtol
+
+
+def settle_above_noise(opts: SettleOptions, rtol: float) -> SettleOptions:
+    """The settling options with tol raised to NOISE_FACTOR rtol where it is below: cycle
+    to cycle, a settled motion still moves by the time-integration error, about rtol, and a
+    tolerance at that level passes by chance or never (the graded pipe n = 5, P = 40,
+    U = 11 at N = 28 and rtol 1e-6 ran to tau = 2000 with tol 1e-6; DOPRI5 at rtol 1e-4 on
+    the paper's case, docs/work_precision.md)."""
+    from dataclasses import replace
+
+    floor = min(NOISE_FACTOR * rtol, 0.1)
+    return opts if opts.tol >= floor else replace(opts, tol=floor)
+
+
+def target_numerics(numerics: Numerics, field: Field, pattern: Pattern, target: float):
+    """The numerics a target runs with: the Legendre basis where the field acts at the tip
+    (field_at_tip), and the target's time tolerances (params.time_tolerances)."""
+    from dataclasses import replace
+
+    if field_at_tip(field, pattern) and numerics.basis == "cantilever":
+        numerics = replace(numerics, basis="legendre")
+    return numerics.with_tolerances(target)
 
 
 def error_estimate(res: SteadyState) -> float | None:
@@ -319,7 +344,7 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
     return worst
 
 
-STIFF_LEGENDRE = 10  # from this N the Legendre space is stiff (damped outlier eigenvalues)
+STIFF_LEGENDRE = 8  # from this N the Legendre space is stiff (damped outlier eigenvalues)
 
 
 def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
@@ -337,6 +362,11 @@ def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
     return finer, _run_once(pipe, field, pattern, finer, U, start, outputs, opts)
 
 
+def _time_errors(res: SteadyState) -> float:
+    """The settling and period-closure parts of a result's error estimate."""
+    return sum(v for v in (res.settle_error, res.closure_error) if v is not None and v == v)
+
+
 def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target):
     """Modal truncation estimate from three or more N (N, N + 2, N + 4, ...; each finer run
     starts from the coarser cycle), never from one step: one change understates the error
@@ -344,8 +374,9 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
 
     Without a target the result is that of the N asked for, and its truncation_error is the
     two changes seen plus the tail estimated from them (tail_estimate). With a target the
-    modes are raised by 2 until the estimate of the finest result meets it (or N =
-    MAX_MODES), and the finest result is returned."""
+    modes are raised by 2 until the whole estimate of the finest result (the tail plus its
+    settling and closure errors, error_estimate) meets it (or N = MAX_MODES), and the finest
+    result is returned."""
     seq, changes = [res], []
     while True:
         last = seq[-1]
@@ -358,7 +389,7 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
             break
         if len(changes) >= 2:
             tail = tail_estimate(changes[-2], changes[-1], seq[-2].modes, seq[-1].modes)
-            if target is None or tail <= target:
+            if target is None or tail + _time_errors(finer) <= target:
                 break
     out = seq[0] if target is None else next((r for r in reversed(seq) if r.status !=
                                               "failed"), seq[0])  # fmt: skip

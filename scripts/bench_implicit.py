@@ -19,6 +19,13 @@ SettleOptions, rtol 1e-8, atol 1e-10):
   legendre  uniform, P = 40, U = 14, alpha 0.0018, N = 18, Legendre basis: 'auto' and 'radau'
             (target <= 3 s), and once 'scipy_radau' (the old implicit path) as a cross-check of
             the figures.
+  converged uniform, P = 40, U = 14, `--target 1e-3` (simulate(..., target=1e-3): N and the
+            basis chosen, time tolerances target / 1000): target <= 0.5 s warm on one core.
+            Beside it, in the same run, the same target with the tolerances given explicitly
+            at the defaults (rtol 1e-8, atol 1e-10: what a target ran with before) and the
+            issue's starting point, Legendre N = 12 without a truncation estimate. Each
+            against a converged reference, Legendre N = 24 on the implicit path, by the
+            project's figure metric (steady.figure_change), with the estimate beside it.
   paper     the paper's case (uniform, P = 0, U = 12, defaults: N = 4, 'auto' = DOP853): its
             wall time, which this work must not change.
 
@@ -168,6 +175,46 @@ def legendre_case(repeat):
     return lines
 
 
+def converged_case(repeat, reference):
+    from hmspipe.steady import figure_change
+
+    pipe, field = Pipe(), Field(P=40.0)
+    got = {}
+
+    def run(name, numerics, **kw):
+        def fn():
+            t0 = time.perf_counter()
+            r = simulate(pipe, field, Pattern(), numerics, U=14.0, **kw)
+            got[name] = r
+            rec = {k: getattr(r, k) for k in FIGURES}
+            rec.update(status=r.status, wall=time.perf_counter() - t0, nfev=r.evaluations,
+                       steps=r.steps, note=f"{r.basis_used} N = {r.modes_used}, "
+                       f"estimate {r.error_estimate:.1e}")  # fmt: skip
+            return rec
+
+        return name, fn
+
+    runs = [
+        run("--target 1e-3", Numerics(), target=1e-3),
+        run("--target 1e-3 --rtol 1e-8 --atol 1e-10", Numerics(rtol=RTOL, atol=ATOL), target=1e-3),
+        run("legendre N = 12, no truncation", Numerics(modes=12, basis="legendre")),
+    ]
+    rows = [(name, timed(fn, repeat)) for name, fn in runs]
+    lines = table("converged: uniform, P = 40, U = 14, --target 1e-3", rows, None, "")
+    if reference:
+        ref = simulate(pipe, field, Pattern(), Numerics(modes=24, basis="legendre",
+                                                        integrator="radau"), U=14.0)  # fmt: skip
+        lines += ["", "True error (figure metric) against Legendre N = 24 (radau5, rtol 1e-8):"]
+        for name, _ in rows:
+            r = got[name]
+            est = "-" if r.error_estimate is None else f"{r.error_estimate:.1e}"
+            lines.append(f"- {name}: true {figure_change(r, ref):.1e}, estimate {est}")
+    best = rows[0][1]["wall"][0]
+    lines += ["", f"--target 1e-3: {best:.3f} s (target <= 0.5 s: "
+              f"{'met' if best <= 0.5 else 'MISSED'})."]  # fmt: skip
+    return lines
+
+
 def paper_case(repeat):
     rec = timed(lambda: _ours(Pipe(), Field(P=0.0), Numerics(), 12.0), repeat)
     return table("paper case: uniform, P = 0, U = 12, N = 4 (defaults, 'auto')",
@@ -178,7 +225,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per row (after a warm-up)")
     ap.add_argument("--no-reference", action="store_true", help="skip the tight reference")
-    ap.add_argument("--cases", default="stiff,legendre,paper")
+    ap.add_argument("--cases", default="stiff,legendre,converged,paper")
     a = ap.parse_args()
     t_start = time.perf_counter()
     kernels.warm_up()
@@ -191,6 +238,8 @@ def main() -> None:
         lines += stiff_case(a.repeat, not a.no_reference)
     if "legendre" in cases:
         lines += legendre_case(a.repeat)
+    if "converged" in cases:
+        lines += converged_case(a.repeat, not a.no_reference)
     if "paper" in cases:
         lines += paper_case(a.repeat)
     lines += ["", f"Total {time.perf_counter() - t_start:.0f} s."]

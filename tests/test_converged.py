@@ -49,3 +49,30 @@ def test_one_step_is_not_the_estimate_where_the_series_converges_slowly():
 
     assert tail_estimate(abs(u[1] - u[0]), abs(u[2] - u[1]), 10, 12) >= true
     assert ls.model.modes == 8
+
+
+def test_a_targets_time_tolerances_cost_less_and_change_nothing_it_can_see():
+    """With a target and no tolerances given, rtol = atol = target / 1000: the figures move
+    from those at the default tolerances (rtol 1e-8, atol 1e-10) by far less than the target
+    (the time-integration error is not what a target buys), for fewer kernel evaluations.
+    The converged uniform pipe under the field, where the default atol costs the most."""
+    pipe, field, pattern = Pipe(), Field(P=40.0), Pattern()
+    loose = simulate(pipe, field, pattern, Numerics(), U=14.0, target=TARGET)
+    tight = simulate(pipe, field, pattern, Numerics(rtol=1e-8, atol=1e-10), U=14.0,
+                     target=TARGET)  # fmt: skip
+    assert loose.modes_used == tight.modes_used and loose.basis_used == "legendre"
+    assert figure_change(loose, tight) < 1e-2 * TARGET
+    assert loose.evaluations < 0.6 * tight.evaluations
+
+
+def test_the_resolved_scene_records_the_tolerances_that_ran():
+    from hmspipe.config import parse_scene
+
+    def tolerances(numerics: str) -> tuple:
+        sc = parse_scene(f"numerics: {{{numerics}}}\nsweep: {{U: [12]}}\n")
+        return sc.config["numerics"]["rtol"], sc.config["numerics"]["atol"]
+
+    assert tolerances("modes: 4") == (1e-8, 1e-10)
+    assert tolerances("target: 1.0e-3") == (1e-6, 1e-6)
+    assert tolerances("target: 1.0e-3, rtol: 1.0e-9") == (1e-9, 1e-9)
+    assert tolerances("target: 1.0e-3, rtol: 1.0e-8, atol: 1.0e-10") == (1e-8, 1e-10)
