@@ -235,6 +235,7 @@ class System:
         self.kernels = kernels or orbit_kernels.make_kernels(rhs)
         self._args: dict = {}
         self.evaluations = 0  # kernel evaluations counted by the integrations
+        self.implicit = False  # the flow and its variational equations by Radau IIA (stiff)
         self.linear_hopf: Callable | None = None  # U -> (U_cr, omega) guess, where known
 
     # the argument tuples, cached per U (a continuation asks for the same few values)
@@ -288,9 +289,9 @@ class System:
         st = np.zeros(5)
         y0 = np.ascontiguousarray(y0, dtype=float)
         h_max = max(float(t[-1]), 1e-300)
-        status = self.kernels.solve(
-            self.args(U), 0.0, y0, t, opts.rtol, opts.atol, h_max, opts.max_steps, Y, st
-        )
+        solve = self.kernels.solve_implicit if self.implicit else self.kernels.solve
+        status = solve(self.args(U), 0.0, y0, t, opts.rtol, opts.atol, h_max, opts.max_steps, Y,
+                       st)  # fmt: skip
         self.evaluations += int(st[2])
         if status != base.OK:
             raise OrbitError(f"flow failed: {base.STATUS_TEXT.get(status, status)}")
@@ -315,6 +316,9 @@ class System:
         ctl[orbit_kernels.C_DPAR] = dpar
         ctl[orbit_kernels.C_NPAR] = 1.0 if param else 0.0
         ctl[orbit_kernels.C_SCALE] = sig
+        if self.implicit:
+            return self._variational_implicit(y0, t_end, opts, (a, ap, am, ctl, self.weights),
+                                              ncol, param)  # fmt: skip
         vargs = (a, ap, am, ctl, self.weights, *(np.zeros(n) for _ in range(6)))
         Y = np.zeros((2, Y0.size))
         st = np.zeros(5)
@@ -329,6 +333,21 @@ class System:
         Phi = out[n : n + n * n].reshape(n, n).T / sig  # column k is block k
         psi = out[n + n * n :] / sig if param else None
         return out[:n].copy(), Phi, psi
+
+    def _variational_implicit(self, y0, t_end, opts, vargs, ncol, param):
+        """variational() by Radau IIA and the derivative of its steps (orbit_kernels)."""
+        n = self.n
+        S = np.zeros((n, ncol))
+        S[:, :n] = np.eye(n)
+        y = np.array(y0, dtype=float)
+        st = np.zeros(5)
+        status = self.kernels.var_solve_implicit(vargs, 0.0, y, float(t_end), opts.rtol,
+                                                 opts.atol, max(t_end, 1e-300), opts.max_steps,
+                                                 S, st)  # fmt: skip
+        self.evaluations += int(st[2])
+        if status != base.OK:
+            raise OrbitError(f"variational equations failed: {base.STATUS_TEXT.get(status)}")
+        return y, S[:, :n].copy(), (S[:, n].copy() if param else None)
 
     def figures(self, segments: np.ndarray, T: float, U: float, opts: OrbitOptions) -> dict:
         """Figures of the periodic orbit through the segment starts (m, n) with period T: one
@@ -350,13 +369,23 @@ class System:
                             None, U)  # fmt: skip
 
 
+def stiff_space(numerics) -> bool:
+    """The Galerkin space has damped outlier eigenvalues that bind an explicit step (the
+    Legendre basis from steady.STIFF_LEGENDRE modes), or the implicit path was asked for."""
+    from .steady import STIFF_LEGENDRE
+
+    legendre = numerics.basis == "legendre" and numerics.modes >= STIFF_LEGENDRE
+    return legendre or numerics.integrator == "radau"
+
+
 def pipe_system(pipe=None, field=None, pattern=None, numerics=None) -> System:
     """The pipe of hmspipe.galerkin as a System: y = [p, p'] (half = N), U the flow velocity,
     the section the tip rotation theta_tip = phi(1) . p (the one hmspipe.steady uses), the
     figures those of hmspipe.steady (computed by its observer), and the arclength weights 1
     for p and 1 / omega for p', omega the flutter frequency of hmspipe.stability (the
     lowest natural frequency at rest where there is none). For a parallel field the linear
-    U_cr (stability.py) is the starting guess of hopf()."""
+    U_cr (stability.py) is the starting guess of hopf(). In a stiff space (stiff_space) the
+    flow and the variational equations are integrated by Radau IIA."""
     from .galerkin import PipeModel
     from .params import Field, Numerics, Pattern, Pipe
 
@@ -376,6 +405,7 @@ def pipe_system(pipe=None, field=None, pattern=None, numerics=None) -> System:
         kernels=orbit_kernels.PIPE,
     )
     sysm.model = model
+    sysm.implicit = stiff_space(numerics)
     omega = None
     if field.angle == 0.0:
         from .stability import FLUTTER, LinearStability

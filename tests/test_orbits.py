@@ -144,6 +144,47 @@ def test_monodromy_multipliers_match_a_finite_difference_monodromy(pipe, orbit_1
     assert o.residual < 1e-9
 
 
+def test_implicit_variational_equations_match_the_explicit_ones(pipe, orbit_12):
+    """Radau IIA with the derivative of its own steps (stiff spaces) against DOP853 on the
+    variational system, two method families: the state, Phi and psi = dy/dU after one
+    period of the paper's cycle at U = 12, relative to their sizes."""
+    o = orbit_12
+    y_e, Phi_e, psi_e = pipe.variational(o.y0, o.period, o.U, orbits.OrbitOptions())
+    stiff = orbits.pipe_system(*PAPER[:3], Numerics(integrator="radau"))
+    assert stiff.implicit and not pipe.implicit
+    y_i, Phi_i, psi_i = stiff.variational(o.y0, o.period, o.U, orbits.OrbitOptions())
+    assert np.max(np.abs(y_i - y_e)) < 1e-8 * np.max(np.abs(y_e))
+    assert np.max(np.abs(Phi_i - Phi_e)) < 1e-7 * np.max(np.abs(Phi_e))
+    assert np.max(np.abs(psi_i - psi_e)) < 1e-7 * np.max(np.abs(psi_e))
+
+
+@pytest.mark.slow
+def test_a_stiff_legendre_orbit_is_shot_on_the_implicit_path():
+    """Legendre N = 8 at P = 40, U = 14 (stiff: DOP853's step is bound by the outlier
+    eigenvalues): the orbit agrees with simulate's settled cycle, its trivial multiplier
+    is 1 and its multipliers match a finite-difference monodromy of the implicit flow."""
+    num = Numerics(modes=8, basis="legendre")
+    system = orbits.pipe_system(Pipe(), Field(P=40.0), Pattern(), num)
+    assert system.implicit
+    res = steady.simulate(Pipe(), Field(P=40.0), Pattern(), num, U=14.0)
+    opts = orbits.OrbitOptions(rtol=1e-9, atol=1e-9)
+    o = orbits.shoot(system, res.state, res.period, 14.0, options=opts)
+    assert abs(o.period / res.period - 1.0) < 1e-5
+    assert steady.figure_change(steady.SteadyState("periodic", U=14.0, **o.figures), res) < 1e-5
+    assert o.trivial_error < 1e-6
+    tight = orbits.OrbitOptions(rtol=1e-11, atol=1e-11)
+    n = system.n
+    M = np.empty((n, n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = 1e-5 / system.weights[j]
+        plus = system.flow(o.y0 + e, [0.0, o.period], o.U, tight)[1]
+        minus = system.flow(o.y0 - e, [0.0, o.period], o.U, tight)[1]
+        M[:, j] = (plus - minus) / (2 * e[j])
+    assert match(o.multipliers, np.linalg.eigvals(M)) < 1e-5
+    assert o.stable == (res.status == "periodic")
+
+
 def test_orbit_agrees_with_the_brute_force_steady_state(orbit_12, brute_force_12):
     """The paper's pipe at U = 12: the shot orbit and hmspipe.simulate's settled cycle, its
     period and every figure (relative to its size, as steady.figure_change measures it)."""

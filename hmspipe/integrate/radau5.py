@@ -117,10 +117,10 @@ def _tableau():
     if not np.allclose(Ti @ Ai @ T, lam, rtol=0.0, atol=1e-12):
         raise AssertionError("Radau IIA: T does not bring A^-1 to its block form")
     d = np.array([-(13.0 + 7.0 * s6) / 3.0, (-13.0 + 7.0 * s6) / 3.0, -1.0 / 3.0])
-    return c, T, Ti, gamma, alpha, beta, d
+    return c, T, Ti, gamma, alpha, beta, d, A
 
 
-_c, _T, _Ti, GAMMA, ALPHA, BETA, _d = _tableau()
+_c, _T, _Ti, GAMMA, ALPHA, BETA, _d, A = _tableau()  # A: the Butcher matrix (orbit_kernels)
 C1, C2 = float(_c[0]), float(_c[1])
 C1M1, C2M1, C1MC2 = C1 - 1.0, C2 - 1.0, C1 - C2
 T11, T12, T13 = (float(v) for v in _T[0])
