@@ -240,3 +240,32 @@ def test_a_case_that_cannot_finish_fails_with_a_reason():
     r = simulate(U=12.0, settle=opts)
     assert r.status == "failed" and "wall-time" in r.reason
     assert r.theta_tip_max_deg is None
+
+
+def test_a_transient_turning_a_third_per_cycle_is_not_a_longer_cycle():
+    """A cycle with three maxima per period (as the uniform pipe's at P = 40 above U = 12),
+    closed in on as e_j = eps r^j cos(2 pi j rho) per cycle j with rho near 1/3 (multipliers
+    at a third of the circle, as before its torus bifurcation): every third cycle repeats
+    to 1e-7 while successive cycles differ by 1.4e-4. The settling rule must not call that a
+    cycle of nine maxima (it reported the pipe at U = 14.75 with nine maxima and three
+    times its period); once the transient has decayed it settles with three maxima and the
+    true period."""
+    from hmspipe.integrate import sections
+
+    T, eps, r, rho = 0.25, 6e-5, 0.9998, 1.0 / 3.0 + 3e-5
+    peaks, troughs = np.array([1.0, 0.6, 0.8]), np.array([-1.0, -0.7, -0.9])
+
+    def table(j0, cycles):
+        k = np.arange(3 * j0, 3 * (j0 + cycles))
+        j = k // 3
+        e = eps * r**j * np.cos(2 * np.pi * j * rho)
+        return np.column_stack([k * T / 3, peaks[k % 3] + e, troughs[k % 3] - e])
+
+    out = np.zeros(5)
+    ev = table(0, 31)
+    k = ev.shape[0] - 1
+    assert sections.cycle_change(ev, k, 3) > 1e-6 > 10 * sections.cycle_change(ev, k, 9)
+    assert sections.check_events(ev, k + 1, 1e-6, 6, 1e-4, out) == sections.RUNNING
+    late = table(40000, 31)  # r^j: the transient has decayed far below tol
+    assert sections.check_events(late, k + 1, 1e-6, 6, 1e-4, out) == sections.PERIODIC
+    assert out[0] == 3 and out[1] == pytest.approx(T, rel=1e-9)

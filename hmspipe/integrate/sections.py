@@ -34,6 +34,15 @@ def cycle_change(ev, k, m):
 
 
 @njit(cache=True)
+def _near_shorter_cycle(ev, k, m, bound):
+    """Some proper divisor d of m has a cycle change below bound."""
+    for d in range(1, m):
+        if m % d == 0 and cycle_change(ev, k, d) < bound:
+            return True
+    return False
+
+
+@njit(cache=True)
 def check_events(ev, nev, tol, min_cycles, decay_amp, out):
     """After a new event (row nev - 1): PERIODIC, DECAYED or RUNNING.
 
@@ -61,10 +70,13 @@ def check_events(ev, nev, tol, min_cycles, decay_amp, out):
         for i in range(m):
             worst = max(worst, cycle_change(ev, k - i, m))
             before = max(before, cycle_change(ev, k - i - m, m))
-        if m > 1 and cycle_change(ev, k, 1) < 1e3 * tol:
-            # the single-cycle test only just failed (integration noise): a longer period
-            # matching by chance is no evidence of a multi-maxima cycle
-            break
+        if m > 1 and _near_shorter_cycle(ev, k, m, 1e3 * tol):
+            # the test for a divisor d of m only just failed: the motion is still closing in
+            # on a cycle of d maxima, and m matching first is no evidence of a longer cycle
+            # (a transient that turns by about d / m of a revolution per cycle, as near a
+            # torus bifurcation with multipliers at ~1/3 of the circle, matches every m/d
+            # cycles before it matches every cycle)
+            continue
         if worst < tol and before < tol:
             out[0] = m
             out[1] = ev[k, EV_T] - ev[k - m, EV_T]
