@@ -1557,6 +1557,31 @@ class Branches:
     def branch_points(self, branch: int) -> list:
         return [p for p in self.points if p["branch"] == branch]
 
+    def cycles_at(self, system: System, U: float, options: OrbitOptions | None = None):
+        """The cycles of the continued branches at exactly U: wherever two consecutive cycle
+        points of a branch bracket U, the orbit shot at U (Newton at fixed U) from their
+        interpolated start and period. A list of (branch id, both neighbours stable,
+        Orbit), one per bracket where Newton converged (a branch that folds back gives
+        several)."""
+        found = []
+        by_branch: dict = {}
+        for p in self.points:
+            if p["kind"] == CYCLE:
+                by_branch.setdefault(p["branch"], []).append(p)
+        for bid, pts in by_branch.items():
+            for a, b in zip(pts, pts[1:], strict=False):
+                if a["U"] == b["U"] or not min(a["U"], b["U"]) <= U <= max(a["U"], b["U"]):
+                    continue
+                w = (U - a["U"]) / (b["U"] - a["U"])
+                y0 = (1.0 - w) * a["y0"] + w * b["y0"]
+                T = (1.0 - w) * a["period"] + w * b["period"]
+                try:
+                    orbit = shoot(system, y0, T, U, options=options)
+                except OrbitError:
+                    continue
+                found.append((bid, bool(a["stable"] and b["stable"]), orbit))
+        return found
+
 
 def continuation(
     system: System,

@@ -1,6 +1,7 @@
 """hmspipe continue and scenes with method: continuation (issue 12's interfaces)."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -56,3 +57,33 @@ def test_a_scene_continued_line_by_line(tmp_path):
         assert float(ds.hopf_U.sel(P=P)) == pytest.approx(
             ucr.critical_flow_velocity().U_cr, abs=1e-6
         )
+
+
+@pytest.mark.slow
+def test_hysteresis_sweeps_jump_at_the_continued_hopf_point_and_fold(tmp_path):
+    """The uniform pipe at P = 80 has a subcritical onset (configs/hysteresis.yaml): the
+    continued unstable cycles fold back at U_fold < U_cr. Warm-started integrations, an
+    independent method, must show it: sweeping up the pipe leaves the hanging state at the
+    first U above the Hopf point, sweeping down it keeps its cycle down to the first U above
+    the fold; both within the sweep's step."""
+    from hmspipe import orbits
+    from hmspipe.config import load_scene
+    from hmspipe.store import run_sweep
+
+    br = orbits.continue_branch(Pipe(), Field(P=80.0), Pattern(), Numerics(), (12.0, 12.6))
+    assert br.hopf["criticality"] == "subcritical"
+    folds = [b["U"] for b in br.bifurcations if b["kind"] == "fold"]
+    assert len(folds) == 1 and folds[0] < br.hopf["U"]
+    U_fold, U_hopf = folds[0], br.hopf["U"]
+    scene = load_scene(Path(__file__).resolve().parents[1] / "configs" / "hysteresis.yaml")
+    store = tmp_path / "hyst.h5"
+    run_sweep(scene, store, workers=1, quiet=True)
+    ds = open_store(store)
+    step = 0.02
+    for direction, edge in (("up", U_hopf), ("down", U_fold)):
+        s = ds.sel(direction=direction)
+        moving = s.U.values[s.status.values == "periodic"]
+        resting = s.U.values[s.status.values == "stable"]
+        assert moving.size and resting.size
+        assert resting.max() < moving.min()  # one jump
+        assert edge - step <= resting.max() < edge <= moving.min() < edge + step

@@ -195,6 +195,24 @@ def test_orbit_agrees_with_the_brute_force_steady_state(orbit_12, brute_force_12
     assert abs(o.figures["theta_tip_max_deg"] - res.theta_tip_max_deg) < 1e-5 * 90.0
 
 
+def test_brute_force_cycles_lie_on_the_continued_stable_branch(pipe):
+    """The paper's pipe continued from its Hopf point over U 6 to 13, read at U values that
+    are not continuation points (Branches.cycles_at shoots there), against simulate's
+    settled cycles: stable, tip-rotation maximum and period to 1e-5 (issue 12's Fig. 6 check,
+    scripts/fig6_brute_vs_branches.py, on a subset); below the Hopf point no cycle."""
+    br = orbits.continue_branch(*PAPER, (6.0, 13.0))
+    for U in (7.3, 12.45):
+        res = steady.simulate(*PAPER, U=U)
+        assert res.status == "periodic"
+        found = br.cycles_at(pipe, U)
+        assert found
+        _, _, o = min(found, key=lambda f: abs(f[2].period - res.period))
+        assert o.stable
+        assert abs(o.figures["theta_tip_max_deg"] / res.theta_tip_max_deg - 1.0) < 1e-5
+        assert abs(o.period / res.period - 1.0) < 1e-5
+    assert br.cycles_at(pipe, 6.1) == []
+
+
 def test_hopf_point_is_the_linear_ucr_and_the_branch_starts_there(pipe):
     """The Hopf point on the nonlinear kernel is stability.py's U_cr (1e-7) with its
     frequency; the pipe's Hopf bifurcation is supercritical (l1 < 0, reliable to its second
