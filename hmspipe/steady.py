@@ -274,6 +274,11 @@ def simulate(
     if truncation or target is not None:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target)
     res.error_estimate = error_estimate(res)
+    est = res.error_estimate
+    if target is not None and res.status != "failed" and not (est is not None and est <= target):
+        note = (f"target {target:g} not met: estimate {est:.2g} at N = {res.modes}"
+                if est is not None else f"target {target:g} not met")  # fmt: skip
+        res.reason = f"{res.reason}; {note}" if res.reason else note
     res.wall_s = time.perf_counter() - t_start
     return res
 

@@ -76,3 +76,18 @@ def test_the_resolved_scene_records_the_tolerances_that_ran():
     assert tolerances("target: 1.0e-3") == (1e-6, 1e-6)
     assert tolerances("target: 1.0e-3, rtol: 1.0e-9") == (1e-9, 1e-9)
     assert tolerances("target: 1.0e-3, rtol: 1.0e-8, atol: 1.0e-10") == (1e-8, 1e-10)
+
+
+@pytest.mark.slow
+def test_a_target_that_cannot_be_met_says_so():
+    """The graded pipe n = 5, P = 40, U = 11 (just above its onset, where the figures'
+    scale, the oscillation, is small) reaches N = MAX_MODES with an estimate above 1e-3
+    (docs/converged_accuracy.md): the result says the target was not met."""
+    from hmspipe import schema
+
+    res = simulate(Pipe(), Field(P=40.0), Pattern(5.0), Numerics(), U=11.0, target=TARGET)
+    assert res.status == "periodic"
+    assert res.modes_used == schema.MAX_MODES and res.error_estimate > TARGET
+    assert "target 0.001 not met" in res.reason
+    ok = simulate(Pipe(), Field(P=0.0), Pattern(), Numerics(), U=12.0, target=TARGET)
+    assert ok.error_estimate <= TARGET and "not met" not in ok.reason
