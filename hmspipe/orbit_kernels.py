@@ -1,5 +1,7 @@
 """numba entry points of hmspipe.orbits: the flow, its variational equations and the central-
-difference Jacobian of a kernel `rhs(t, y, args, dy) -> bool`, integrated by DOP853.
+difference Jacobian of a kernel `rhs(t, y, args, dy) -> bool`, integrated by DOP853; in stiff
+spaces the flow by Radau IIA (integrate.radau5) and the fundamental matrix by differentiating
+each accepted Radau step (_radau_variational).
 
 The variational system integrates Y = [y, V_0, ..., V_{k-1}] (each block of the state size n)
 with
@@ -298,23 +300,15 @@ def _bind(fingerprint: int) -> Kernels:
         )  # fmt: skip
 
     @njit(cache=True)
-    def solve_implicit(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
-        _ = fingerprint
-        n = y0.size
-        ws, rc, ctrl = radau5.new_workspace(n, n // 2)
-        return radau5.solve(
-            pipe_rhs, args, t0, y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc,
-            ctrl,
-        )  # fmt: skip
-
-    @njit(cache=True)
     def var_solve_implicit(vargs, t0, y0, t_end, rtol, atol, h_max, max_steps, S, stats):
         _ = fingerprint
         return _radau_variational(pipe_rhs, vargs, t0, y0, t_end, rtol, atol, h_max, max_steps,
                                   S, stats)  # fmt: skip
 
+    from .kernels import solve_radau5  # the pipe's implicit flow, bound once
+
     return Kernels(pipe_rhs, rhs_value, jacobian, solve, var_solve, _pipe_variational, True,
-                   solve_implicit, var_solve_implicit)  # fmt: skip
+                   solve_radau5, var_solve_implicit)  # fmt: skip
 
 
 PIPE = _bind(sources.fingerprint(__file__))

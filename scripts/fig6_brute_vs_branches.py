@@ -17,6 +17,9 @@
    maximum tip rotation and the period agree with the brute force to --tol (relative).
 4. The cases that are not periodic are listed with what the branches show at their U
    (stable cycle, unstable cycle and the bifurcation that made it so, no cycle).
+5. Where the brute force depends on the direction of the sweep (the uniform pipe at
+   P = 40 beyond its torus bifurcation), a warm-started sweep up and down over U 14.5 to 16
+   is tabulated, for its jumps to be read against the folds of the continued branches.
 
 The brute-force settling tolerance is 1e-6 (cycle to cycle), so the comparison measures
 both methods' errors: agreement to 1e-5 says they found the same attractor.
@@ -141,6 +144,48 @@ def check_case(args):
             "wall": time.perf_counter() - t0}  # fmt: skip
 
 
+BOTH_SCENE = """name: fig6_both_directions
+pipe: {beta: 0.142, gamma: 18.9, alpha: 0.0018}
+field: {P: 40}
+numerics: {modes: 4}
+sweep:
+  U: 14.5:16:13
+continuation: {direction: both}
+outputs: [envelope]
+"""
+
+
+def both_directions(folder: Path, workers: int) -> list[str]:
+    """The uniform pipe at P = 40 beyond its torus bifurcation, swept up and down with warm
+    starts (continuation: {direction: both}): the table of both, for the folds to be read
+    against."""
+    from hmspipe.store import open_store
+
+    scene, store = folder / "fig6_both.yaml", folder / "fig6_both.h5"
+    if not store.exists():
+        scene.write_text(BOTH_SCENE)
+        cli = Path(sys.executable).parent / "hmspipe"
+        subprocess.run([str(cli), "sweep", str(scene), "-o", str(store), "--workers",
+                        str(workers), "--quiet"], check=True)  # fmt: skip
+    ds = open_store(store)
+    lines = ["## Uniform, P = 40, swept up and down (warm starts)", "",
+             "`continuation: {direction: both}` over U 14.5 to 16 (step 0.125): each U starts "
+             "from the state the previous one ended in.", "",
+             "| U | up: status | maxima | tip max | period | down: status | maxima | tip max "
+             "| period |", "|---" * 9 + "|"]  # fmt: skip
+
+    def cells(c):
+        T = float(c["period"].values)
+        return (f"{c['status'].values} | {int(c['multiplicity'].values)} | "
+                f"{float(c['theta_tip_max_deg'].values):.4f} | "
+                + ("-" if math.isnan(T) else f"{T:.5f}"))  # fmt: skip
+
+    for U in ds["U"].values:
+        up, down = ds.sel(U=U, direction="up"), ds.sel(U=U, direction="down")
+        lines.append(f"| {U:.3f} | {cells(up)} | {cells(down)} |")
+    return lines + [""]
+
+
 def _what_branches_show(row, bifs) -> str:
     if not row["orbits"]:
         return "no cycle on the continued branches at this U"
@@ -215,6 +260,7 @@ def main(argv=None) -> int:
         lines.append("")
     lines.append(f"**{n_ok} of {n_per} periodic brute-force points lie on a stable continued "
                  f"branch to {a.tol:g}.**")  # fmt: skip
+    lines += [""] + both_directions(Path(a.store).parent, a.workers)
     text = "\n".join(lines) + "\n"
     print(text)
     if a.out:
