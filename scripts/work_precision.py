@@ -2,12 +2,16 @@
 
     .venv/bin/python scripts/work_precision.py [--quick] [--jobs 2] [--out out/work_precision]
 
-Three reference cases (beta 0.142, gamma 18.9, phi0 0.2, cantilever basis unless said):
+Four cases (beta 0.142, gamma 18.9, phi0 0.2, cantilever basis unless said):
   A  uniform, P = 0, U = 12, alpha 0.0018, N = 4 (the paper's post-flutter pipe);
   B  graded lam = 1 - s^5, P = 40, U = 14, alpha 0.0018, N = 4;
   C  stiff: uniform, P = 0, U = 12, alpha 0.1, N = 10 (the 'auto' integrator switches to the
-     implicit path there: the Kelvin-Voigt term puts eigenvalues near -alpha l_N^4 / mu).
-The figures compared are the maximum tip rotation (deg), the period and the stress maximum
+     implicit path there: the Kelvin-Voigt term puts eigenvalues near -alpha l_N^4 / mu);
+  D  the converged answer: uniform, P = 40, U = 14, where the paper's basis converges
+     slowly (the field acts at the tip): `--target` 1e-2 .. 1e-4 and fixed N on both bases,
+     against Legendre N = 24 on the implicit path (error: the figure metric of
+     steady.figure_change), each target with the estimate it reported.
+The figures compared in A to C are the maximum tip rotation (deg), the period and the stress maximum
 sigma_max of the settled limit cycle, each as a relative error.
 
 Time integration (fixed N, default quadrature Q, atol = 1e-2 rtol throughout), for rtol =
@@ -16,7 +20,7 @@ for the implicit methods, kernels.rhs_jacobian):
   ours dopri5   hmspipe's Dormand-Prince 5(4) path, stiffness switch off (integrator='dopri5');
   ours dop853   hmspipe's Dormand-Prince 8(5,3) path, stiffness switch off (integrator='dop853';
                 what 'auto' runs at rtol <= 1e-7 on a non-stiff case);
-  ours radau    hmspipe's implicit path (integrator='radau');
+  ours radau    hmspipe's implicit path, Radau IIA of order 5 in numba (integrator='radau');
   ours auto     (case C only; in A and B it is 'ours dopri5') the default, which hands over
                 to the implicit path when the explicit method detects stiffness;
   scipy RK45, DOP853, Radau, LSODA   scipy's OdeSolver stepped one step at a time by the
@@ -25,7 +29,8 @@ for the implicit methods, kernels.rhs_jacobian):
                 method and tolerances (radau.sample); the figures are taken by the
                 same post-processing as hmspipe.steady (its _Observer and extrema helpers).
 Every run starts from the same 1 degree first-mode state and settles with the default
-SettleOptions (tol 1e-6). Its time-integration error is measured against the reference
+SettleOptions (tol 1e-6, raised to 10 rtol where rtol is looser: steady.settle_above_noise,
+for scipy's methods too). Its time-integration error is measured against the reference
 "hmspipe at rtol 1e-12, atol 1e-14, the same settling rule": same model, same settling, so
 what is left is the integrator. Wall time is the best of --repeat runs (default 2) after a
 warm-up run of each (case, integrator); runs longer than --repeat-below seconds are timed once.
@@ -47,10 +52,8 @@ and cantilever N = 14, 18, 22, all on 2 Q(N), are reported beside it as checks: 
 is still 2e-4 off in sigma_max, while Legendre 18 and cantilever 22 agree to ~1e-5. The
 high-N runs (N >= 14) use the implicit path at rtol 1e-9: the Legendre series is stiff there
 (max |eig(Mbar^-1 K)| ~ 3e8 at N = 14, 100 times the cantilever's), so Dormand-Prince is
-stability-bound (64 s for Legendre 14), and the implicit path at rtol <= 1e-10 stalls for
-Legendre 18 (tiny steps: > 120 s at 1e-10, > 600 s at 1e-11, the same with a central-
-difference Jacobian), while at 1e-9 it takes ~10 s; its time-integration error at 1e-9 is
-~1e-11 (the sweep), far below the differences measured here. Case C is case A with more
+stability-bound (64 s for Legendre 14); the implicit path's time-integration error at 1e-9
+is ~1e-11 (the sweep), far below the differences measured here. Case C is case A with more
 damping; its explicit steps are stability-bound at high N, so it is left out of the modal
 study.
 
@@ -59,7 +62,7 @@ run that has not settled by 100 (500 cycles) would not count anyway.
 
 Output: out/work_precision/table.md (markdown tables, also printed), work_precision.png
 (log-log error against wall time, one row of panels per case, one line per integrator, and a
-row for the modal convergence) and results.json (every record).
+row for the modal convergence and one for case D) and results.json (every record).
 """
 
 from __future__ import annotations
@@ -236,8 +239,9 @@ def _settle_scipy(problem, method, y0, phi_tip, rtol, atol, opts, t_max, deadlin
 
 
 def scipy_steady_state(case, method, rtol, atol, *, settle=None, cap=300.0, t_max=T_MAX):
-    """The steady state of a case by scipy's `method` on hmspipe's numba right-hand side."""
-    opts = settle or SettleOptions()
+    """The steady state of a case by scipy's `method` on hmspipe's numba right-hand side
+    (with hmspipe's settling rule, its tolerance kept above the integration noise)."""
+    opts = steady.settle_above_noise(settle or SettleOptions(), rtol)
     t0 = time.perf_counter()
     model = _model(case)
     n = model.modes
@@ -345,6 +349,51 @@ def task_discretization(case_key, modes, basis, factor):
     )
     rec["note"] += f", rtol {rtol:g}"
     return "disc", dict(rec, case=case_key, modes=modes, basis=basis, Q=Q, factor=factor)
+
+
+# the converged answer (case D): error against the converged figures, not the N = 4 ones
+CONV = Case("D", "converged: uniform, P = 40, U = 14", Pipe(), Field(P=40.0), Pattern(None),
+            14.0, 4)  # fmt: skip
+CONV_REF = (24, 1e-9)  # Legendre N = 24 on the implicit path at rtol 1e-9, atol 1e-2 rtol
+CONV_CHECK = 20  # the same at N = 20: how far the reference series still moves
+CONV_TARGETS = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4)
+CONV_FIXED = (("cantilever", 4), ("cantilever", 8), ("cantilever", 12), ("cantilever", 16),
+              ("legendre", 8), ("legendre", 12), ("legendre", 16), ("legendre", 20))  # fmt: skip
+
+
+def _conv_record(r, wall, **extra):
+    return dict(status=r.status, wall_s=wall, nfev=r.evaluations, steps=r.steps,
+                modes=r.modes_used, basis=r.basis_used, estimate=r.error_estimate,
+                figures={k: getattr(r, k) for k in steady.FIGURES}, **extra)  # fmt: skip
+
+
+def task_converged(kind, value, repeat):
+    """Case D one way: 'target' (simulate with target=value at the default numerics), 'fixed'
+    (value = (basis, N), no truncation estimate, default tolerances; the implicit path for
+    Legendre N >= 8 as a target takes it) or 'reference' (value = N, rtol CONV_REF[1]).
+    Best of `repeat` wall times."""
+    case = CONV
+    if kind == "target":
+
+        def run():
+            return simulate(case.pipe, case.field, case.pattern, Numerics(), U=case.U,
+                            target=value)  # fmt: skip
+    else:
+        basis, N = ("legendre", value) if kind == "reference" else value
+        rtol = CONV_REF[1] if kind == "reference" else None
+        integ = "radau" if basis == "legendre" and N >= steady.STIFF_LEGENDRE else "auto"
+        num = Numerics(modes=N, basis=basis, integrator=integ, rtol=rtol,
+                       atol=None if rtol is None else 1e-2 * rtol)  # fmt: skip
+
+        def run():
+            return simulate(case.pipe, case.field, case.pattern, num, U=case.U)
+
+    walls, r = [], None
+    for _ in range(repeat if kind != "reference" else 1):
+        t0 = time.perf_counter()
+        r = run()
+        walls.append(time.perf_counter() - t0)
+    return "converged", _conv_record(r, min(walls), kind=kind, value=value)
 
 
 def _run(task):
@@ -467,6 +516,44 @@ def disc_section(key, rows, refs):
     return lines
 
 
+def converged_section(conv):
+    """Case D: true error (the figure metric of steady.figure_change against the reference)
+    and, for a target, the estimate it reported, against wall time."""
+    from hmspipe.steady import SteadyState, figure_change
+
+    ref = next(r for r in conv if r["kind"] == "reference" and r["value"] == CONV_REF[0])
+    check = next(r for r in conv if r["kind"] == "reference" and r["value"] == CONV_CHECK)
+
+    def state(rec):
+        return SteadyState(rec["status"], **rec["figures"])
+
+    R = state(ref)
+    for r in conv:
+        r["true"] = figure_change(state(r), R)
+    lines = ["", f"## Case D: the converged answer ({CONV.label})", ""]
+    lines.append(
+        f"Error = the largest relative change of the figures (period, extrema of tip "
+        f"rotation, eta, zeta and stress, each scaled by its oscillation: steady.figure_change) "
+        f"against the reference, Legendre N = {CONV_REF[0]} on the implicit path at rtol "
+        f"{CONV_REF[1]:g} (it differs from N = {CONV_CHECK} by {check['true']:.1e}). "
+        "Targets run at the default numerics (the target picks the basis, N and the time "
+        "tolerances); the fixed-N rows at the default tolerances, without a truncation "
+        "estimate. Wall times: best of --repeat, one core."
+    )
+    lines += ["", "| run | basis | N | status | wall s | f evals | estimate | true error |",
+              "|---" * 8 + "|"]  # fmt: skip
+    for r in conv:
+        if r["kind"] == "reference":
+            continue
+        name = f"--target {r['value']:g}" if r["kind"] == "target" else "fixed N"
+        est = "-" if r["kind"] != "target" or r["estimate"] is None else _e(r["estimate"])
+        lines.append(
+            f"| {name} | {r['basis']} | {r['modes']} | {r['status']} | "
+            f"{r['wall_s']:.3f} | {r['nfev']} | {est} | {_e(r['true'])} |"
+        )
+    return lines
+
+
 STYLE = {
     "ours dopri5": ("tab:blue", "o", "-"),
     "ours dop853": ("tab:olive", "P", "-"),
@@ -480,14 +567,46 @@ STYLE = {
 FLOOR = 1e-16
 
 
-def make_figure(path, sweep, refs, disc, disc_refs):
+def _converged_panel(ax, conv):
+    for label, pick, style in (
+        ("--target", lambda r: r["kind"] == "target", ("k", "*", "-")),
+        ("cantilever, fixed N", lambda r: r["kind"] == "fixed" and r["basis"] == "cantilever",
+         ("tab:blue", "o", "--")),
+        ("legendre, fixed N", lambda r: r["kind"] == "fixed" and r["basis"] == "legendre",
+         ("tab:red", "s", "--")),
+    ):  # fmt: skip
+        rows = sorted((r for r in conv if pick(r) and r["status"] == "periodic"),
+                      key=lambda r: r["wall_s"])  # fmt: skip
+        c, m, ls = style
+        x = [r["wall_s"] for r in rows]
+        ax.loglog(x, [max(r["true"], FLOOR) for r in rows], ls, color=c, marker=m, ms=5,
+                  lw=1, label=f"{label}: true error")  # fmt: skip
+        for r in rows:
+            ax.annotate(f"{r['modes']}", (r["wall_s"], max(r["true"], FLOOR)), fontsize=6)
+        if label == "--target":
+            ax.loglog(x, [r["estimate"] for r in rows], "o", color=c, mfc="none", ms=7,
+                      label="--target: its estimate")  # fmt: skip
+    ax.set_title(f"D: {CONV.label}\nerror against the converged answer (labels: N)", fontsize=8)
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel("relative error (figure metric)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=6)
+
+
+def make_figure(path, sweep, refs, disc, disc_refs, conv=()):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     keys = [k for k in CASES if k in refs]
-    fig, axes = plt.subplots(len(keys) + 1, 3, figsize=(14, 3.6 * (len(keys) + 1)), squeeze=False)
+    extra = 2 if conv else 1
+    fig, axes = plt.subplots(len(keys) + extra, 3, figsize=(14, 3.6 * (len(keys) + extra)),
+                             squeeze=False)  # fmt: skip
+    if conv:
+        _converged_panel(axes[-1, 0], conv)
+        axes[-1, 1].axis("off")
+        axes[-1, 2].axis("off")
     for i, key in enumerate(keys):
         ref, tight = refs[key]["ref"], refs[key]["tight"]
         settle_err = errors(ref, tight)
@@ -597,7 +716,7 @@ def build_tasks(a):
         "ours dop853": 1,
         "ours auto": 2,
     }
-    for key in a.cases:
+    for key in (k for k in a.cases if k in CASES):
         case = CASES[key]
         tasks.append((30 if case.stiff else 3, ("task_reference", (key,))))
         if not case.stiff and not a.quick:
@@ -621,6 +740,13 @@ def build_tasks(a):
                 for factor in (1, 2):
                     weight = 0.2 * N / 4 * (4 if basis == "legendre" else 1)
                     tasks.append((weight, ("task_discretization", (key, N, basis, factor))))
+    if "D" in a.cases:
+        tasks.append((60, ("task_converged", ("reference", CONV_REF[0], 1))))
+        tasks.append((40, ("task_converged", ("reference", CONV_CHECK, 1))))
+        for t in CONV_TARGETS if not a.quick else (1e-2, 1e-3):
+            tasks.append((4, ("task_converged", ("target", t, a.repeat))))
+        for bn in CONV_FIXED if not a.quick else CONV_FIXED[::3]:
+            tasks.append((bn[1] / 4, ("task_converged", ("fixed", bn, a.repeat))))
     tasks.sort(key=lambda t: -t[0])
     return [t[1] for t in tasks]
 
@@ -629,7 +755,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer points (a smoke test)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
-    ap.add_argument("--cases", default="A,B,C")
+    ap.add_argument("--cases", default="A,B,C,D")
     ap.add_argument("--repeat", type=int, default=2, help="timed runs per point (best is kept)")
     ap.add_argument(
         "--repeat-below", type=float, default=5.0, help="runs longer than this (s) are timed once"
@@ -642,7 +768,7 @@ def main() -> None:
         a.repeat, a.cap = 1, 20.0
     t_start = time.perf_counter()
     tasks = build_tasks(a)
-    sweep, refs, numpy_refs, disc, task_times = [], {}, {}, [], []
+    sweep, refs, numpy_refs, disc, conv, task_times = [], {}, {}, [], [], []
     with ProcessPoolExecutor(a.jobs, mp_context=get_context("spawn"), initializer=_warm) as ex:
         for kind, res, timing in ex.map(_run, tasks):
             task_times.append(timing)
@@ -652,6 +778,8 @@ def main() -> None:
                 refs[res["ref"]["case"]] = res
             elif kind == "numpy":
                 numpy_refs[res["case"]] = res
+            elif kind == "converged":
+                conv.append(res)
             else:
                 disc.append(res)
     order = {n: i for i, n in enumerate(STYLE)}
@@ -673,11 +801,14 @@ def main() -> None:
         "mode; default SettleOptions (tol 1e-6) unless said. Relative errors."
     )
     lines += [""] + reference_section(refs, numpy_refs, sweep)
-    for key in a.cases:
+    for key in (k for k in a.cases if k in CASES):
         rows = [r for r in sweep if r["case"] == key]
         lines += sweep_section(CASES[key], rows, refs[key]["ref"], refs[key]["tight"])
     for key in sorted(disc_refs):
         lines += disc_section(key, [r for r in disc if r["case"] == key], disc_refs[key])
+    if conv:
+        conv.sort(key=lambda r: (r["kind"] != "target", r["basis"], r["wall_s"]))
+        lines += converged_section(conv)
     task_times.sort(key=lambda x: -x[2])
     slow = ", ".join(f"{fn[5:]} {args} {dt:.0f} s" for fn, args, dt in task_times[:6])
     lines += ["", f"Total run time {time.perf_counter() - t_start:.0f} s; slowest tasks: {slow}."]
@@ -686,9 +817,10 @@ def main() -> None:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table.md").write_text(text)
-    raw = {"references": refs, "numpy_reference": numpy_refs, "sweep": sweep, "disc": disc_all}
+    raw = {"references": refs, "numpy_reference": numpy_refs, "sweep": sweep, "disc": disc_all,
+           "converged": conv}  # fmt: skip
     (out / "results.json").write_text(json.dumps(raw, indent=1, default=float))
-    make_figure(out / "work_precision.png", sweep, refs, disc, disc_refs)
+    make_figure(out / "work_precision.png", sweep, refs, disc, disc_refs, conv)
     print(f"wrote {out / 'table.md'} and {out / 'work_precision.png'}")
 
 
