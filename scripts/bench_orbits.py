@@ -7,8 +7,8 @@ state (hmspipe.simulate), measured in one run.
     P = 0): hmspipe.simulate against one shot orbit (the Hopf point, its normal-form guess
     and Newton; and the branch continued from the Hopf point). At its defaults simulate's
     motion watch stops the slow approach early as a transient (no figures); it is run again
-    with the watch off (classify_after = t_max = 6000) and settle tol 1e-6, 1e-7, 1e-8, so
-    that it settles as far as it can. Both are compared with a
+    with the watch off (classify_after = t_max = 6000) and settle tol 1e-6, 1e-7, 1e-8 (rtol
+    1e-8, 1e-9, 1e-10), so that it settles as far as it can. Both are compared with a
     reference orbit at rtol 1e-12 (steady.figure_change: the largest relative change of the
     figures), so the cost is compared at a known accuracy.
     Target: the orbit >= 10x cheaper than the most accurate settled simulate, and at least
@@ -68,8 +68,11 @@ def bench_onset(U: float) -> list:
                  f"{res.status} at tau = {res.t_end:.0f}"])  # fmt: skip
     sims.append(res)
     # without the motion watch, so that the slow approach runs until it settles
-    long = replace(case[3], t_max=6000.0)
     for tol in (1e-6, 1e-7, 1e-8):
+        # rtol 1e-2 tol at most, so that the settling tolerance asked for is the one that runs
+        # (steady.settle_above_noise keeps it at 10 rtol at least)
+        rtol = min(1e-8, 1e-2 * tol)
+        long = replace(case[3], t_max=6000.0, rtol=rtol, atol=1e-2 * rtol)
         settle = SettleOptions(classify_after=long.t_max, tol=tol)
         t0 = time.perf_counter()
         res = steady.simulate(*case[:3], long, U=U, settle=settle)
