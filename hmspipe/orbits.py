@@ -131,6 +131,21 @@ class OrbitOptions:
     max_steps: int = 10**6
 
 
+IMPLICIT_TOL = 1e-8  # rtol = atol of the orbit computations of a stiff space by default
+
+
+def default_options(system) -> OrbitOptions:
+    """The orbit tolerances when none are given: OrbitOptions() on the explicit path; in a
+    stiff space (System.implicit) rtol = atol = IMPLICIT_TOL, since Radau IIA at rtol 1e-10
+    and atol 1e-12 on the small high-mode amplitudes costs three to four times the steps
+    for figures that move by 2e-8 (`hmspipe continue --P 40 --basis legendre --modes 16
+    --U 10:16`: 146 s against 39 s; at U = 14 the trivial multiplier is within 1.5e-8 of 1
+    at either)."""
+    if getattr(system, "implicit", False):
+        return OrbitOptions(rtol=IMPLICIT_TOL, atol=IMPLICIT_TOL)
+    return OrbitOptions()
+
+
 @dataclass(frozen=True)
 class ContinuationOptions:
     """Pseudo-arclength continuation: step sizes (in the weighted norm of the unknowns, which
@@ -654,7 +669,7 @@ def shoot(
 
     y0 need not be on the section: with to_maximum it is first moved along its approximate
     orbit to a maximum of c . y. Raises OrbitError if Newton fails."""
-    opts = options or OrbitOptions()
+    opts = options or default_options(system)
     t0 = time.perf_counter()
     ev0 = system.evaluations
     y0 = np.asarray(y0, dtype=float)
@@ -753,7 +768,7 @@ def equilibrium(
     system: System, U: float, y=None, *, options: OrbitOptions | None = None, figures=True
 ) -> Equilibrium:
     """The equilibrium near y (default 0) at parameter U, by Newton; raises OrbitError."""
-    opts = options or OrbitOptions()
+    opts = options or default_options(system)
     problem = _Equilibria(system, opts)
     x = np.zeros(system.n) if y is None else np.asarray(y, dtype=float).copy()
     x, R, DF, info, it = _newton(problem, x, U)
@@ -904,7 +919,7 @@ def hopf(
     pair's real part is driven to zero by the secant method in U (from the linear U_cr where
     the system knows it), then the first Lyapunov coefficient at two difference steps.
     Raises OrbitError where no complex pair or no crossing is found."""
-    opts = options or OrbitOptions()
+    opts = options or default_options(system)
     if U is None:
         if system.linear_hopf is None:
             raise OrbitError("hopf() needs a starting U for this system")
@@ -1604,7 +1619,7 @@ def continuation(
     max_branches branches)."""
     t0 = time.perf_counter()
     ev0 = system.evaluations
-    oo = options or OrbitOptions()
+    oo = options or default_options(system)
     co = continuation_options or ContinuationOptions()
     U0, U1 = float(U_range[0]), float(U_range[1])
     direction = 1.0 if U1 >= U0 else -1.0
@@ -1711,7 +1726,7 @@ def continue_branch(
     For an inclined field (no linear U_cr) the Hopf point is found on the continued branch
     of deflected equilibria from U_range[0]."""
     system = pipe_system(pipe, field, pattern, numerics)
-    oo = options or OrbitOptions()
+    oo = options or default_options(system)
     if start is not None and hasattr(start, "status"):  # a SteadyState
         if start.status != "periodic" or start.state is None:
             raise OrbitError(f"a periodic steady state is needed, not {start.status!r}")
