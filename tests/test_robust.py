@@ -30,8 +30,9 @@ outputs: [envelope]
 """
 
 # cases that run to t_max: a run is still busy when it is interrupted, whatever the machine
-SLOW = SCENE.replace(
-    "truncation: false}", "truncation: false, t_max: 150.0}\nsettle: {tol: 1.0e-13}"
+SLOW = SCENE.replace(  # no settling test before 10^4 cycles, no watch: every case runs to t_max
+    "truncation: false}",
+    "truncation: false, t_max: 150.0}\nsettle: {min_cycles: 10000, classify_after: 1000.0}",
 )
 
 MAP = """\
