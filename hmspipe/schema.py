@@ -188,7 +188,8 @@ PARAMS: tuple[Param, ...] = (
           flag="--target"),
     # how a steady state is recognised and resolved (hmspipe.steady)
     Param("settle.tol", 1e-6, ok=lambda v: 0.0 < v < 1.0, allowed="0 < tol < 1",
-          help="cycle-to-cycle change of max, min and period that counts as settled"),
+          help="cycle-to-cycle change of max, min and period that counts as settled "
+          "(raised to 10 rtol where below: steady.settle_above_noise)"),
     Param("settle.min_cycles", 6, kind=INT, ok=lambda v: 3 <= v <= 10000,
           allowed="an integer 3 <= min_cycles <= 10000",
           help="cycles to see before settling is tested"),
