@@ -1,5 +1,5 @@
 """Convergence in the number of Galerkin modes: the tail of a sequence of changes, and
-where the paper's basis converges slowly.
+the basis a target climbs N on.
 
 Used by steady (the figures of a steady state) and stability (U_cr) alike: a result at N
 modes is followed by N + 2, N + 4, ..., and its distance from the converged answer is
@@ -10,8 +10,6 @@ estimated from the last two changes, never from one (docs/MODEL.md, Sec. 3.1; RE
 from __future__ import annotations
 
 import math
-
-from .params import Field, Pattern
 
 SAFETY = 3.0  # Roache's factor of safety for an estimate from few grids (his GCI, Fs = 3)
 
@@ -38,8 +36,19 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> flo
     return max(SAFETY * max(geometric, algebraic), d_last)
 
 
-def field_at_tip(field: Field, pattern: Pattern) -> bool:
-    """The magnetic torque acts at the tip (P lam(1) != 0): the exact solution then has
-    J theta_ss(1) = P lam(1) sin theta(1), which no cantilever function (phi'' (1) = 0) has,
-    and the paper's basis converges slowly (docs/MODEL.md, Sec. 2.3)."""
-    return field.P != 0.0 and pattern.uniform
+TARGET_BASIS = "legendre"
+
+
+def target_numerics(numerics):
+    """The discretization a target climbs N on: the Legendre basis, asked for or not. It
+    converges spectrally for every scene, where the paper's basis (phi''(1) = 0 for every
+    term) converges algebraically wherever the field acts at the tip (P lam(1) != 0: the
+    exact solution has J theta_ss(1) = P lam(1) sin theta(1); docs/MODEL.md, Sec. 2.3) and
+    its truncation estimates stay loose elsewhere (the graded pipe at P = 40 near its onset
+    ran the cantilever series to N = 40 without meeting 1e-3, with a true error of 2e-5;
+    Legendre meets it at N = 14: docs/converged_accuracy.md)."""
+    from dataclasses import replace
+
+    if numerics.basis == TARGET_BASIS:
+        return numerics
+    return replace(numerics, basis=TARGET_BASIS, quadrature=None)

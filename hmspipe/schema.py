@@ -184,7 +184,8 @@ PARAMS: tuple[Param, ...] = (
           flag="--truncation/--no-truncation"),
     Param("numerics.target", None, ok=lambda v: 0.0 < v < 1.0, nullable=True,
           allowed="0 < target < 1",
-          help="raise N by 2 until the truncation estimate is below this (relative)",
+          help="raise N by 2 on the Legendre basis until the error estimate is below this "
+          "(relative)",
           flag="--target"),
     # how a steady state is recognised and resolved (hmspipe.steady)
     Param("settle.tol", 1e-6, ok=lambda v: 0.0 < v < 1.0, allowed="0 < tol < 1",

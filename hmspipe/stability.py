@@ -145,15 +145,13 @@ class LinearStability:
     def converged(
         self, target: float, U_max: float = 30.0, dU: float = 0.05, xtol: float = 1e-9
     ) -> StabilityResult:
-        """U_cr to a relative target: N raised by 2 from this N (on the Legendre basis where
-        the field acts at the tip) until the tail estimated from the last two changes
+        """U_cr to a relative target: N raised by 2 from this N, on the Legendre basis
+        (convergence.target_numerics), until the tail estimated from the last two changes
         (convergence.tail_estimate) is below target |U_cr|; result.truncation is that
         estimate (absolute) and result.inputs the basis and N of the result."""
-        from .convergence import field_at_tip, tail_estimate
+        from .convergence import tail_estimate, target_numerics
 
-        num = self.model.numerics
-        if field_at_tip(self.model.field, self.model.pattern) and num.basis == "cantilever":
-            num = replace(num, basis="legendre", quadrature=None)
+        num = target_numerics(self.model.numerics)
         seq: list[StabilityResult] = []
         changes: list[float] = []
         while True:

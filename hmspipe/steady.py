@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from . import kernels, schema
-from .convergence import field_at_tip, tail_estimate
+from .convergence import tail_estimate, target_numerics
 from .galerkin import PipeModel
 from .integrate import base, sections
 from .params import Field, Numerics, Pattern, Pipe, SettleOptions
@@ -255,8 +255,8 @@ def simulate(
 
     truncation: also run N + 2 and N + 4 modes and estimate the modal truncation error of
     the figures (result.truncation_error, see _with_truncation); target: converge instead,
-    raising N until the estimate is below target, on the Legendre basis where the field
-    acts at the tip (field_at_tip); result.modes_used and result.basis_used say what ran.
+    raising N until the estimate is below target, on the Legendre basis
+    (numerics_for_target); result.modes_used and result.basis_used say what ran.
     """
     t_start = time.perf_counter()
     pipe, field = pipe or Pipe(), field or Field()
@@ -267,7 +267,7 @@ def simulate(
         raise ValueError(f"unknown outputs {bad}; choose from {', '.join(OUTPUTS)}")
     U = schema.FLOW.check(U, "U")
     if target is not None:
-        numerics = target_numerics(numerics, field, pattern, target)
+        numerics = numerics_for_target(numerics, target)
     numerics = numerics.with_tolerances()
     opts = settle_above_noise(opts, numerics.rtol)
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
@@ -298,14 +298,10 @@ def settle_above_noise(opts: SettleOptions, rtol: float) -> SettleOptions:
     return opts if opts.tol >= floor else replace(opts, tol=floor)
 
 
-def target_numerics(numerics: Numerics, field: Field, pattern: Pattern, target: float):
-    """The numerics a target runs with: the Legendre basis where the field acts at the tip
-    (field_at_tip), and the target's time tolerances (params.time_tolerances)."""
-    from dataclasses import replace
-
-    if field_at_tip(field, pattern) and numerics.basis == "cantilever":
-        numerics = replace(numerics, basis="legendre")
-    return numerics.with_tolerances(target)
+def numerics_for_target(numerics: Numerics, target: float) -> Numerics:
+    """The numerics a target runs with: the Legendre basis (convergence.target_numerics) and
+    the target's time tolerances (params.time_tolerances)."""
+    return target_numerics(numerics).with_tolerances(target)
 
 
 def error_estimate(res: SteadyState) -> float | None:

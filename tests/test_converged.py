@@ -78,16 +78,18 @@ def test_the_resolved_scene_records_the_tolerances_that_ran():
     assert tolerances("target: 1.0e-3, rtol: 1.0e-8, atol: 1.0e-10") == (1e-8, 1e-10)
 
 
-@pytest.mark.slow
-def test_a_target_that_cannot_be_met_says_so():
-    """The graded pipe n = 5, P = 40, U = 11 (just above its onset, where the figures'
-    scale, the oscillation, is small) reaches N = MAX_MODES with an estimate above 1e-3
-    (docs/converged_accuracy.md): the result says the target was not met."""
+def test_a_target_that_cannot_be_met_says_so(monkeypatch):
+    """With N capped at 8 the uniform pipe at P = 40, U = 14 cannot meet 1e-3 (its Legendre
+    N = 8 figures are 2e-2 off the converged ones, docs/work_precision.md, case D): the
+    result says the target was not met instead of passing as converged, and its estimate
+    is above the target; the same case without the cap meets it and says nothing."""
     from hmspipe import schema
 
-    res = simulate(Pipe(), Field(P=40.0), Pattern(5.0), Numerics(), U=11.0, target=TARGET)
-    assert res.status == "periodic"
-    assert res.modes_used == schema.MAX_MODES and res.error_estimate > TARGET
-    assert "target 0.001 not met" in res.reason
-    ok = simulate(Pipe(), Field(P=0.0), Pattern(), Numerics(), U=12.0, target=TARGET)
+    case = (Pipe(), Field(P=40.0), Pattern(), Numerics())
+    ok = simulate(*case, U=14.0, target=TARGET)
     assert ok.error_estimate <= TARGET and "not met" not in ok.reason
+    monkeypatch.setattr(schema, "MAX_MODES", 8)
+    res = simulate(*case, U=14.0, target=TARGET)
+    assert res.status == "periodic" and res.modes_used == 8
+    assert res.error_estimate > TARGET
+    assert "target 0.001 not met" in res.reason
