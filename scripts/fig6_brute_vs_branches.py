@@ -88,6 +88,13 @@ def _read(row, found, tol):
                ok=bool(o.stable and d_amp <= tol and d_T <= tol), U=U)  # fmt: skip
 
 
+def _cycles_at(diagrams, system, U):
+    """cycles_at over several continuations, each orbit labelled by where its branch came
+    from (branch numbers restart in every continuation)."""
+    return [(f"{label}, branch {bid}", st, o) for label, d in diagrams
+            for bid, st, o in d.cycles_at(system, U)]  # fmt: skip
+
+
 def check_case(args):
     """Continue one (P, n) from its Hopf point and read every brute-force case of it off
     the branches; a periodic case found on none of them starts a branch of its own
@@ -98,19 +105,20 @@ def check_case(args):
     t0 = time.perf_counter()
     pipe, field, pattern = Pipe(beta=0.142, gamma=18.9, alpha=0.0018), Field(P=P), Pattern(n)
     num = Numerics(modes=4)
-    diagrams = [("Hopf point", orbits.continue_branch(pipe, field, pattern, num, U_range))]
+    diagrams = [("off the Hopf point", orbits.continue_branch(pipe, field, pattern, num,
+                                                            U_range))]  # fmt: skip
     t_cont = time.perf_counter() - t0
     system = orbits.pipe_system(pipe, field, pattern, num)
     results = []
     for U, status, T_bf, amp_bf, reason in rows:
         row = {"U": U, "status": status, "T_bf": T_bf, "amp_bf": amp_bf, "reason": reason}
-        _read(row, diagrams[0][1].cycles_at(system, U), tol)
+        _read(row, _cycles_at(diagrams[:1], system, U), tol)
         results.append(row)
     extra = []
     for row in results:
         if row["status"] != "periodic" or row["ok"]:
             continue
-        found = [f for _, d in diagrams[1:] for f in d.cycles_at(system, row["U"])]
+        found = _cycles_at(diagrams[1:], system, row["U"])
         if not any(o.stable and abs(o.period / row["T_bf"] - 1) <= tol for _, _, o in found):
             start = simulate(pipe, field, pattern, num, U=row["U"], truncation=False)
             for end in U_range:
@@ -120,12 +128,12 @@ def check_case(args):
                 except orbits.OrbitError as exc:
                     extra.append((row["U"], end, None, str(exc)))
                     continue
-                diagrams.append((f"the brute-force cycle at U = {row['U']:g}", br))
+                diagrams.append((f"from U = {row['U']:g} towards {end:g}", br))
                 extra.append((row["U"], end, br, ""))
     for row in results:
         if row["status"] == "periodic" and row["ok"]:
             continue
-        found = [f for _, d in diagrams for f in d.cycles_at(system, row["U"])]
+        found = _cycles_at(diagrams, system, row["U"])
         _read(row, found, tol)
     bifs = [(b["kind"], b["U"]) for _, d in diagrams for b in d.bifurcations
             if b["kind"] != "hopf"]  # fmt: skip
@@ -192,7 +200,7 @@ def _what_branches_show(row, bifs) -> str:
     parts = []
     for bid, _stretch, stable, amp, T, mod in row["orbits"]:
         word = "stable" if stable else f"unstable (|multiplier| {mod:.4f})"
-        parts.append(f"branch {bid}: {word} cycle, tip max {amp:.4f} deg, period {T:.6f}")
+        parts.append(f"{bid}: {word} cycle, tip max {amp:.4f} deg, period {T:.6f}")
     below = [f"{k} at U = {u:.4f}" for k, u in bifs if u <= row["U"]]
     if below:
         parts.append("after " + ", ".join(below))
