@@ -14,6 +14,7 @@
 
 import math
 
+import lorenz_reference as lr
 import numpy as np
 import pytest
 from numba import njit
@@ -169,13 +170,13 @@ def test_forced_van_der_pol_torus():
 
 # --- Lyapunov exponents ----------------------------------------------------------------------
 
-LORENZ_TOL = 0.02 * mo.LORENZ_EXPONENT
+LORENZ_TOL = 0.02 * lr.LORENZ_EXPONENT
 
 
 @pytest.mark.parametrize("method", ["benettin", "tangent"])
 def test_lorenz_largest_exponent_within_2_percent_and_inside_its_error_bar(method):
-    lyap = mo.lorenz_lyapunov(2000.0, method=method)
-    true_error = abs(lyap.exponent - mo.LORENZ_EXPONENT)
+    lyap = lr.lorenz_lyapunov(2000.0, method=method)
+    true_error = abs(lyap.exponent - lr.LORENZ_EXPONENT)
     assert true_error < LORENZ_TOL, lyap
     assert lyap.error >= true_error, lyap
     assert lyap.error < LORENZ_TOL  # and the bar is informative
@@ -186,21 +187,21 @@ def test_lorenz_error_bar_covers_the_truth_over_many_runs():
     covers the published exponent in at least 85 % of them (measured ~95 %), and it is not
     inflated either (mean bar < 3 x the spread of the estimates)."""
     runs = [
-        mo.lorenz_lyapunov(200.0, y0=(1.0 + 0.01 * i, 1.0, 20.0), seed=i, method="tangent")
+        lr.lorenz_lyapunov(200.0, y0=(1.0 + 0.01 * i, 1.0, 20.0), seed=i, method="tangent")
         for i in range(40)
     ]
     est = np.array([r.exponent for r in runs])
     bar = np.array([r.error for r in runs])
-    assert np.mean(np.abs(est - mo.LORENZ_EXPONENT) <= bar) >= 0.85
+    assert np.mean(np.abs(est - lr.LORENZ_EXPONENT) <= bar) >= 0.85
     assert bar.mean() < 3.0 * 1.96 * est.std()
 
 
 def test_generic_flow_map_interfaces_agree_with_the_numba_path():
     """largest_lyapunov with a caller's advance(y, dt) (two trajectories), and the tangent
     variant with a caller's f and Jacobian in plain Python (tangent_rk4)."""
-    lyap = mo.largest_lyapunov(mo.lorenz_advance(), np.array([1.0, 1.0, 20.0]), 0.1, 5000)
-    assert abs(lyap.exponent - mo.LORENZ_EXPONENT) <= max(lyap.error, LORENZ_TOL)
-    s, r, b = mo.LORENZ
+    lyap = mo.largest_lyapunov(lr.lorenz_advance(), np.array([1.0, 1.0, 20.0]), 0.1, 5000)
+    assert abs(lyap.exponent - lr.LORENZ_EXPONENT) <= max(lyap.error, LORENZ_TOL)
+    s, r, b = lr.LORENZ
 
     def f(y):
         return np.array([s * (y[1] - y[0]), y[0] * (r - y[2]) - y[1], y[0] * y[1] - b * y[2]])
@@ -208,19 +209,19 @@ def test_generic_flow_map_interfaces_agree_with_the_numba_path():
     def jac(y):
         return np.array([[-s, s, 0.0], [r - y[2], -1.0, -y[0]], [y[1], y[0], -b]])
 
-    adv = mo.tangent_rk4(f, jac, 0.01)
+    adv = lr.tangent_rk4(f, jac, 0.01)
     lyap = mo.largest_lyapunov_tangent(adv, np.array([-7.0, -7.0, 26.0]), 0.2, 500)
-    assert abs(lyap.exponent - mo.LORENZ_EXPONENT) <= lyap.error < 0.3
+    assert abs(lyap.exponent - lr.LORENZ_EXPONENT) <= lyap.error < 0.3
 
 
 def test_lorenz_is_chaotic():
     """z(t) over 300 time units: broadband spectrum, neighbours of the z-maxima map diverge,
     and with the exponent the verdict is confident; without it, the same kind but not
     confident (the rule wants the exponent for chaos)."""
-    p = np.array(mo.LORENZ)
-    Y = mo.lorenz_trajectory(np.array([1.0, 1.0, 20.0]), 0.005, 7000, 10, p)[1000:]
+    p = np.array(lr.LORENZ)
+    Y = lr.lorenz_trajectory(np.array([1.0, 1.0, 20.0]), 0.005, 7000, 10, p)[1000:]
     t = np.arange(Y.shape[0]) * 0.05
-    lyap = mo.lorenz_lyapunov(300.0)
+    lyap = lr.lorenz_lyapunov(300.0)
     m = mo.classify(t, Y[:, 2], lyapunov=lyap)
     assert m.kind == "chaotic" and m.confident, m.evidence
     assert m.broadband > 0.1
