@@ -267,14 +267,6 @@ def _bind(fingerprint: int) -> Kernels:
         return _variational(pipe_rhs, t, Y, vargs, dY)
 
     @njit(cache=True)
-    def rhs_value(t, y, args):
-        _ = fingerprint
-        dy = np.empty_like(y)
-        if not pipe_rhs(t, y, args, dy):
-            dy[:] = np.nan
-        return dy
-
-    @njit(cache=True)
     def jacobian(t, y, args, half, step, w, J):
         _ = fingerprint
         n = y.size
@@ -305,7 +297,7 @@ def _bind(fingerprint: int) -> Kernels:
         return _radau_variational(pipe_rhs, vargs, t0, y0, t_end, rtol, atol, h_max, max_steps,
                                   S, stats)  # fmt: skip
 
-    from .kernels import solve_radau5  # the pipe's implicit flow, bound once
+    from .kernels import rhs_value, solve_radau5  # bound once, for the pipe
 
     return Kernels(pipe_rhs, rhs_value, jacobian, solve, var_solve, _pipe_variational, True,
                    solve_radau5, var_solve_implicit)  # fmt: skip
