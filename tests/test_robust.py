@@ -5,7 +5,6 @@ it leaves against an uninterrupted run of the same scene (numeric variables bit 
 wall times excepted): the reference is independent of how the run was cut.
 """
 
-import hashlib
 import os
 import signal
 import subprocess
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from store_checks import checksum, values_equal, write
 
 from hmspipe.cli import main
 from hmspipe.store import journal_path, open_store, read_journal
@@ -43,28 +43,6 @@ sweep:
   P: 0:40:12
 outputs: [linear_ucr]
 """
-
-
-def write(tmp_path, text, name="scene.yaml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
-def checksum(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def same(a: xr.Dataset, b: xr.Dataset, skip=("wall_s",)):
-    assert set(a.data_vars) == set(b.data_vars)
-    for k in a.data_vars:
-        if k in skip:
-            continue
-        x, y = a[k].values, b[k].values
-        if x.dtype.kind in "fc":
-            assert np.array_equal(x, y, equal_nan=True), k
-        else:
-            assert np.array_equal(x.astype(str), y.astype(str)), k
 
 
 def sweep_cmd(scene, store, *extra):
@@ -129,7 +107,7 @@ def test_a_killed_pool_worker_is_a_lost_task_to_rerun_not_a_failure(tmp_path, re
     assert proc.wait(timeout=300) == 0
     ds = open_store(store)
     assert "worker error" not in " ".join(ds.reason.values.ravel().astype(str))
-    same(reference["sweep"], ds)
+    values_equal(reference["sweep"], ds)
     assert not journal_path(store).exists()
 
 
@@ -151,7 +129,7 @@ def test_sigkill_of_the_parent_keeps_finished_cases_and_resume_completes(tmp_pat
     kept = len(read_journal(store, None))
     assert kept >= 5
     assert resume(scene, store, workers) == 0
-    same(reference["sweep"], open_store(store))
+    values_equal(reference["sweep"], open_store(store))
 
 
 def test_sigterm_stops_like_ctrl_c_and_keeps_the_cases(tmp_path, reference):
@@ -167,7 +145,7 @@ def test_sigterm_stops_like_ctrl_c_and_keeps_the_cases(tmp_path, reference):
     raw = xr.open_dataset(store, engine="h5netcdf").load()  # a plain reader sees the cases
     assert (raw.status.values != "").sum() >= 3
     assert resume(scene, store) == 0
-    same(reference["slow"], open_store(store))
+    values_equal(reference["slow"], open_store(store))
 
 
 def test_a_map_is_journaled_parallel_and_resumable(tmp_path, reference):
@@ -187,7 +165,7 @@ def test_a_map_is_journaled_parallel_and_resumable(tmp_path, reference):
 
     summary = run_sweep(load_scene(scene), store, workers=2, resume=True, quiet=True)
     assert summary["computed"] == 480 - before  # nothing computed twice
-    same(reference["map"], open_store(store))
+    values_equal(reference["map"], open_store(store))
 
 
 def test_a_second_writer_is_refused_with_the_holder_named(tmp_path):
@@ -297,7 +275,7 @@ def test_torn_temporaries_are_cleaned_and_damage_is_refused(tmp_path, capsys, re
     torn.write_bytes(b"")
     assert main(["sweep", str(scene), "-o", str(store), "--workers", "1", "--quiet"]) == 0
     assert not torn.exists()
-    same(reference["sweep"], open_store(store))
+    values_equal(reference["sweep"], open_store(store))
     size = store.stat().st_size
     data = bytearray(store.read_bytes())
     hits = 0
@@ -315,7 +293,7 @@ def test_torn_temporaries_are_cleaned_and_damage_is_refused(tmp_path, capsys, re
             capsys.readouterr()
         else:  # the zeros fell where the file held zeros or free space: the data are intact
             assert code == 0
-            same(reference["sweep"], open_store(damaged))
+            values_equal(reference["sweep"], open_store(damaged))
     assert hits >= 1
 
 
@@ -382,7 +360,7 @@ def test_a_killed_dask_worker_is_survived(tmp_path, reference):
             t.join()
     assert killed, "the sweep ended before a worker could be killed"
     assert summary["complete"] and not summary["counts"].get("failed")
-    same(reference["sweep"], open_store(store))
+    values_equal(reference["sweep"], open_store(store))
 
 
 def test_uniform_magnetization_has_a_label_that_sel_accepts(tmp_path):
@@ -395,5 +373,5 @@ def test_uniform_magnetization_has_a_label_that_sel_accepts(tmp_path):
     ds = open_store(tmp_path / "n.h5")
     uniform = ds.sel(pattern="uniform")
     assert np.isinf(float(uniform.n))
-    same(uniform, ds.sel(n=np.inf))
+    values_equal(uniform, ds.sel(n=np.inf))
     assert float(ds.sel(pattern="1 - s^5").n) == 5.0

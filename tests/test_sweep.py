@@ -1,6 +1,5 @@
 """Sweeps and the store: crash safety, resume, executors, bad scenes (issue 4)."""
 
-import hashlib
 import os
 import signal
 import subprocess
@@ -11,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import xarray as xr
+from store_checks import checksum, values_equal, write
 
 from hmspipe.cli import main
 from hmspipe.config import ConfigError, load_scene, parse_scene
@@ -26,30 +26,6 @@ sweep:
   P: [0, 40]
 outputs: [envelope, traces, linear_ucr]
 """
-
-
-def write(tmp_path, text, name="scene.yaml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
-def checksum(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def values_equal(a: xr.Dataset, b: xr.Dataset, skip=("wall_s",)):
-    assert set(a.data_vars) == set(b.data_vars)
-    for k in a.data_vars:
-        if k in skip:
-            continue
-        x, y = a[k].values, b[k].values
-        if x.dtype.kind in "fc":
-            assert np.array_equal(x, y, equal_nan=True), k
-        else:
-            assert np.array_equal(x.astype(str), y.astype(str)), k
-    for k in a.coords:
-        assert np.array_equal(a[k].values, b[k].values), k
 
 
 @pytest.fixture(scope="module")
