@@ -3,7 +3,6 @@ the figures of a store file."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from ..errors import StoreError
@@ -38,22 +37,13 @@ def save(fig, path) -> Path:
         "pdf": {"Creator": f"hmspipe {__version__}", "Producer": None, "CreationDate": None},
         "svg": {"Creator": f"hmspipe {__version__}", "Date": None},
     }[fmt]
-    from ..errors import StoreError
-    from ..store.files import publish, temporary_beside
+    from ..store.files import written_whole
 
-    tmp = temporary_beside(path)
-    try:
-        with mpl.rc_context(style()):
-            if fmt == "png":
-                _save_png(fig, tmp, meta)
-            else:
-                fig.savefig(tmp, format=fmt, dpi=DPI, metadata=meta)
-        publish(tmp, path)
-    except OSError as exc:
-        raise StoreError(f"{path}: cannot write the figure ({exc.strerror or exc})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with written_whole(path, " the figure") as tmp, mpl.rc_context(style()):
+        if fmt == "png":
+            _save_png(fig, tmp, meta)
+        else:
+            fig.savefig(tmp, format=fmt, dpi=DPI, metadata=meta)
     return path
 
 

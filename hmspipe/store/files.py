@@ -17,6 +17,7 @@ import platform
 import socket
 import subprocess
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -128,18 +129,27 @@ def checksummed(ds: xr.Dataset) -> dict:
             if v.ndim > 0 and v.dtype.kind in "fiub"}  # fmt: skip
 
 
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
-    """Write ds to path atomically (temporary file in the same folder, then os.replace)."""
-    path = Path(path)
+@contextmanager
+def written_whole(path: Path, what: str = ""):
+    """A temporary file beside path to write into: published to path when the block ends
+    (os.replace: path is written whole or not at all), removed if it fails; an OSError is one
+    StoreError line naming path ("cannot write{what}")."""
     tmp = temporary_beside(path)
     try:
-        ds.to_netcdf(tmp, engine=ENGINE, invalid_netcdf=False, encoding=checksummed(ds))
+        yield tmp
         publish(tmp, path)
     except OSError as exc:
-        raise StoreError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        raise StoreError(f"{path}: cannot write{what} ({exc.strerror or exc})") from None
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
+    """Write ds to path atomically (temporary file in the same folder, then os.replace)."""
+    path = Path(path)
+    with written_whole(path) as tmp:
+        ds.to_netcdf(tmp, engine=ENGINE, invalid_netcdf=False, encoding=checksummed(ds))
     return path
 
 
