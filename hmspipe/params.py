@@ -13,7 +13,7 @@ E = E0 exp(2.5 phi / (1 - 1.35 phi)) and the density rho = rho_m (1 - phi) + rho
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -150,8 +150,6 @@ class Numerics:
 
     def with_tolerances(self, target: float | None = None) -> Numerics:
         """These numerics with the time tolerances resolved (time_tolerances)."""
-        from dataclasses import replace
-
         rtol, atol = time_tolerances(self.rtol, self.atol, target)
         return self if (rtol, atol) == (self.rtol, self.atol) else replace(self, rtol=rtol,
                                                                             atol=atol)  # fmt: skip

@@ -365,7 +365,8 @@ def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
 
 def _time_errors(res: SteadyState) -> float:
     """The settling and period-closure parts of a result's error estimate."""
-    return sum(v for v in (res.settle_error, res.closure_error) if v is not None and v == v)
+    return sum(v for v in (res.settle_error, res.closure_error)
+               if v is not None and not math.isnan(v))  # fmt: skip
 
 
 def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target):
