@@ -269,3 +269,28 @@ def test_a_transient_turning_a_third_per_cycle_is_not_a_longer_cycle():
     late = table(40000, 31)  # r^j: the transient has decayed far below tol
     assert sections.check_events(late, k + 1, 1e-6, 6, 1e-4, out) == sections.PERIODIC
     assert out[0] == 3 and out[1] == pytest.approx(T, rel=1e-9)
+
+
+def test_a_cycle_with_a_shallow_bump_settles_above_its_noise():
+    """The uniform pipe's cycle at P = 40, U = 12.125 (N = 4): three maxima per period, one
+    of them a bump 0.26 deg above the minimum before it. The integration noise at rtol 1e-8
+    alternates from period to period by 2.5e-9 rad on every event (the step pattern repeats
+    every two periods). Against the size of the cycle (1.3 rad) that is 2e-9, far below tol;
+    measured against the bump's own rise it was 1.1e-6, just above tol = 1e-6, forever, and
+    the cycle of six maxima was (rightly) refused as long as three only just failed: warm
+    started, the case ran to tau = 2000 and was stored not_settled."""
+    from hmspipe.integrate import sections
+
+    deg = np.pi / 180.0
+    peaks = np.array([43.1127, 74.8309, -42.8558]) * deg
+    troughs = np.array([-74.8309, 42.8558, -43.1127]) * deg
+    times = np.array([0.0, 0.0799, 0.1586])
+    T, noise = 0.2983, 2.5e-9
+    k = np.arange(60)
+    flip = noise * (-1.0) ** (k // 3)
+    ev = np.column_stack([(k // 3) * T + times[k % 3] + 1e-3 * flip,
+                          peaks[k % 3] + flip, troughs[k % 3] - flip])  # fmt: skip
+    out = np.zeros(5)
+    assert sections.check_events(ev, ev.shape[0], 1e-6, 6, 1e-4, out) == sections.PERIODIC
+    assert out[0] == 3 and out[1] == pytest.approx(T, rel=1e-6)
+    assert out[2] < 1e-8

@@ -24,9 +24,16 @@ CLASSIFIED = 14  # a motion that does not settle, recognised by the caller's wat
 def cycle_change(ev, k, m):
     """Relative change of (max, min, period) between the cycle ending at event k and the one
     before it, for multiplicity m; needs k >= 2m. Max and min are measured against the
-    half-amplitude of the oscillation, not against their distance from zero: a small motion
-    about a deflected state (an offset of 178 deg) must repeat to tol of its own size."""
-    amp = max(0.5 * (ev[k, EV_MAX] - ev[k, EV_MIN]), 1e-300)
+    half-amplitude of the whole cycle (its m maxima and minima), not against their distance
+    from zero: a small motion about a deflected state (an offset of 178 deg) must repeat to
+    tol of its own size. Not against the event's own rise either: a cycle with a shallow
+    bump (a maximum 0.26 deg above the minimum before it, as the uniform pipe's at P = 40,
+    U = 12.125) would have its integration noise magnified 500 times and never settle."""
+    hi, lo = ev[k, EV_MAX], ev[k, EV_MIN]
+    for j in range(k - m + 1, k):
+        hi = max(hi, ev[j, EV_MAX])
+        lo = min(lo, ev[j, EV_MIN])
+    amp = max(0.5 * (hi - lo), 1e-300)
     da = max(abs(ev[k, EV_MAX] - ev[k - m, EV_MAX]), abs(ev[k, EV_MIN] - ev[k - m, EV_MIN]))
     T1 = ev[k, EV_T] - ev[k - m, EV_T]
     T0 = ev[k - m, EV_T] - ev[k - 2 * m, EV_T]
