@@ -231,7 +231,8 @@ def test_van_der_pol_limit_cycle():
     extra = ctrl[dop853.S_NEVAL] - 12 * steps - 11 * rejected
     assert extra % 3 == 0 and abs(extra / 3 - 2 * len(ev)) <= 1, (extra, len(ev))
     chunked = sections_vdp(1.0, [0.5, 0.0], 37)
-    assert chunked[0] == status and chunked[6] > 10
+    # a call takes at most 37 accepted steps: the run was resumed that many times at least
+    assert chunked[0] == status and chunked[6] >= max(2, chunked[4][dop853.R_STEPS] / 37)
     assert np.array_equal(chunked[1], ev) and np.array_equal(chunked[2], y_sec)
 
 
@@ -245,8 +246,9 @@ def test_stiffness_is_detected():
         dop853, solve853, relaxation, args, np.array([1.0]), np.array([0.0, 1.0]), 1e-6, 1e-8
     )
     assert status == base.OK and stats[3] == 1.0
-    # the stable steps of an explicit method: h |lambda| of the order of 6
-    assert 1e4 / stats[0] == pytest.approx(6.0, rel=0.3)
+    # the stable steps of an explicit method: h |lambda| at DOP853's stability limit on the
+    # negative real axis, |R(-z)| = 1 at z = 6.39
+    assert 1e4 / stats[0] == pytest.approx(6.39, rel=0.1)
     lam = args[0]
     exact = (lam**2 * np.cos(1.0) + lam * np.sin(1.0) + np.exp(-lam)) / (lam**2 + 1.0)
     assert Y[-1, 0] == pytest.approx(exact, rel=1e-6)

@@ -148,7 +148,10 @@ def test_order_five_with_fixed_steps():
 
 def test_tolerance_proportionality():
     """The global error follows rtol (RADAU5's transformed tolerance: about a factor 10^3 for
-    10^3 in rtol) and the cost grows slowly."""
+    10^3 in rtol) and the cost grows slowly: the error estimate is O(h^4) against the
+    transformed tolerance 0.1 rtol^(2/3), so the steps grow as rtol^(-1/6), a factor 10 for
+    10^6 in rtol (bounded here by 2.5 and 20, the theory's factor with a margin of two either
+    way for the Newton iterations per step, which fall as the steps shrink)."""
     args = np.array([float(OSCILLATOR)])
     exact = np.array([np.cos(20.0), -np.sin(20.0)])
     errors, nfev = [], []
@@ -160,7 +163,7 @@ def test_tolerance_proportionality():
         nfev.append(stats[2])
     assert 30.0 < errors[0] / errors[1] < 3e4 and 30.0 < errors[1] / errors[2] < 3e4, errors
     assert errors[-1] < 1e-8
-    assert nfev[2] < 8 * nfev[0], nfev
+    assert 2.5 * nfev[0] < nfev[2] < 20 * nfev[0], nfev
 
 
 def test_dense_output_between_steps():
@@ -170,7 +173,9 @@ def test_dense_output_between_steps():
     args = np.array([float(OSCILLATOR)])
     t_eval = np.linspace(0.0, 20.0, 2001)
     status, Y, stats, _ = run(args, np.array([1.0, 0.0]), t_eval, 1e-9, 1e-11)
-    assert status == base.OK and stats[0] < 400
+    # steps are not cut at the 2001 output times: about 400 (rtol^(-1/6) from the 59 of
+    # rtol 1e-4), bounded at twice that
+    assert status == base.OK and stats[0] < 800
     exact = np.stack([np.cos(t_eval), -np.sin(t_eval)], axis=-1)
     assert np.max(np.abs(Y - exact)) < 2e-8
     # fixed steps of 0.35: the 7th, over [2.1, 2.45], holds the minimum of cos t - sin t
