@@ -44,6 +44,9 @@ from .params import Field, Numerics, Pattern, Pipe, SettleOptions, time_toleranc
 SWEEP_AXES = schema.AXES
 OUTPUT_NAMES = schema.SCENE_OUTPUTS
 DEFAULTS = schema.scene_defaults()
+MAX_SCENE_BYTES = 4 << 20  # a scene file (long axes are ranges, start:stop:count)
+MAX_DEPTH = 32  # nesting of a scene's mappings and lists (a real scene has three levels)
+MAX_NODES = 1_000_000  # values of a scene once its YAML aliases are expanded
 
 
 class _Loader(yaml.SafeLoader):
@@ -81,9 +84,14 @@ class _Lines:
     def __init__(self, node):
         self.lines: dict[str, int] = {}
         self.duplicate: tuple[str, int] | None = None  # the first key given twice
+        self._seen: set[int] = set()
         self._walk(node, "")
 
     def _walk(self, node, prefix):
+        if id(node) in self._seen:  # an alias: its lines are those of its anchor
+            return
+        if isinstance(node, yaml.MappingNode | yaml.SequenceNode):
+            self._seen.add(id(node))
         if isinstance(node, yaml.MappingNode):
             for k, v in node.value:
                 path = f"{prefix}.{k.value}" if prefix else str(k.value)
@@ -126,26 +134,81 @@ class Scene:
     def n_cases(self) -> int:
         return int(np.prod(self.shape)) if self.shape else 1
 
+    def reordered(self, names: list[str]) -> Scene:
+        """The same scene with its axes in the order given (the same computation, hash(),
+        filed in another layout)."""
+        from dataclasses import replace
+
+        config = dict(self.config) | {"sweep": {k: self.config["sweep"][k] for k in names}}
+        return replace(self, config=config, axes={k: self.axes[k] for k in names})
+
     def hash(self) -> str:
-        """Identity of the computation (what a store holds), independent of formatting."""
+        """Identity of the computation (what a store holds), independent of formatting and
+        of the order of the axes (which is the layout of its store, not what it computes)."""
         blob = json.dumps(self.config, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def load_scene(path: str | Path, overrides: list[str] | None = None) -> Scene:
+def load_scene(path: str | Path, overrides: list[str] | None = None,
+               max_cases: int | None = None) -> Scene:  # fmt: skip
     """Read, layer and validate a scene file; raise ConfigError with file, key and line."""
     path = Path(path)
     name = str(path)
     try:
+        if path.is_file() and path.stat().st_size > MAX_SCENE_BYTES:
+            raise ConfigError(f"{name}: {path.stat().st_size / 2**20:.1f} MiB; a scene is at "
+                              f"most {MAX_SCENE_BYTES >> 20} MiB (a long axis is a range, "
+                              "start:stop:count)")  # fmt: skip
         text = path.read_text()
     except OSError as exc:
         raise ConfigError(f"{name}: cannot read the scene ({exc.strerror or exc})") from None
     except UnicodeDecodeError:
         raise ConfigError(f"{name}: not a text (YAML) file") from None
-    return parse_scene(text, name, overrides)
+    return parse_scene(text, name, overrides, max_cases)
 
 
-def parse_scene(text: str, name: str = "<scene>", overrides: list[str] | None = None) -> Scene:
+def _prescan(text: str, name: str) -> None:
+    """Refuse, from the stream of YAML events and before anything is built, a scene nested
+    deeper than MAX_DEPTH (the composer recurses) or holding more than MAX_NODES values once
+    its aliases are expanded (an alias bomb: nine aliases of nine aliases ... is 9^9 values
+    from a few lines). A YAML syntax error is left to the loader, which names its line."""
+    if len(text) > MAX_SCENE_BYTES:
+        raise ConfigError(f"{name}: a scene is at most {MAX_SCENE_BYTES >> 20} MiB (a long "
+                          "axis is a range, start:stop:count)")  # fmt: skip
+    sizes: dict[str, int] = {}  # anchor -> values it stands for
+    open_: list[tuple[str | None, int]] = []  # the collections not closed yet
+    total = 0
+    try:
+        for ev in yaml.parse(text, Loader=_Loader):
+            line = ev.start_mark.line + 1 if ev.start_mark is not None else 0
+            if isinstance(ev, yaml.MappingStartEvent | yaml.SequenceStartEvent):
+                total += 1
+                open_.append((ev.anchor, total))
+                if len(open_) > MAX_DEPTH:
+                    raise ConfigError(f"{name}:{line}: nested deeper than {MAX_DEPTH} levels")
+            elif isinstance(ev, yaml.MappingEndEvent | yaml.SequenceEndEvent):
+                anchor, start = open_.pop()
+                if anchor is not None:
+                    sizes[anchor] = total - start + 1
+            elif isinstance(ev, yaml.ScalarEvent):
+                total += 1
+                if ev.anchor is not None:
+                    sizes[ev.anchor] = 1
+            elif isinstance(ev, yaml.AliasEvent):
+                if any(a == ev.anchor for a, _ in open_):
+                    raise ConfigError(f"{name}:{line}: the alias *{ev.anchor} lies inside its "
+                                      "own anchor (a structure that contains itself)")  # fmt: skip
+                total += sizes.get(ev.anchor, 1)
+            if total > MAX_NODES:
+                raise ConfigError(f"{name}:{line}: more than {MAX_NODES:,} values once its "
+                                  "aliases are expanded")  # fmt: skip
+    except yaml.YAMLError:
+        return
+
+
+def parse_scene(text: str, name: str = "<scene>", overrides: list[str] | None = None,
+                max_cases: int | None = None) -> Scene:  # fmt: skip
+    _prescan(text, name)
     try:
         node = yaml.compose(text, Loader=_Loader)
         data = yaml.load(text, Loader=_Loader)  # noqa: S506  (a SafeLoader subclass)
@@ -181,7 +244,7 @@ def parse_scene(text: str, name: str = "<scene>", overrides: list[str] | None = 
         _merge(config, key, value, fail)
     for item in overrides or []:
         _apply_override(config, item, name)
-    return _validate(config, fail, text, name)
+    return _validate(config, fail, text, name, max_cases=max_cases)
 
 
 def _merge(config, key, value, fail):
@@ -218,7 +281,7 @@ def _merge(config, key, value, fail):
         try:
             config[key] = param.check(param.default if value is None else value, key)
         except ParameterError as exc:
-            fail(key, f"{exc.value!r} is out of range: {exc.allowed}")
+            fail(key, exc.text())
 
 
 def _apply_override(config, item: str, name: str):
@@ -227,6 +290,7 @@ def _apply_override(config, item: str, name: str):
         raise ConfigError(f"--set {item!r}: expected section.key=value")
     key, raw = item.split("=", 1)
     parts = key.strip().split(".")
+    _prescan(raw, f"--set {key.strip()}")
     try:
         value = yaml.load(raw, Loader=_Loader)  # noqa: S506  (a SafeLoader subclass)
     except yaml.YAMLError:
@@ -245,22 +309,44 @@ def _apply_override(config, item: str, name: str):
         raise ConfigError(f"--set {key}: use section.key=value")
 
 
-def axis_values(raw, axis: str) -> list:
-    """The values of a sweep axis from a scene or a flag: 'start:stop:count' (inclusive),
-    'a,b,c', a YAML list or one value; each typed and range-checked by the schema. Raises
-    ValueError with the reason (the caller names the key or flag); n: 'uniform' is inf."""
-    param = schema.axis_param(axis)
+_COUNT = re.compile(r"[0-9]+")
+
+
+def axis_count(raw) -> int:
+    """How many values an axis has, from what it is written as alone (nothing is built):
+    a scene's size is known, and refused, before any of its values exists."""
     if isinstance(raw, str) and ":" in raw:
         parts = raw.split(":")
         if len(parts) != 3:
             raise ValueError(f"{raw!r}: a range is start:stop:count")
-        a, b = (schema.Param("", 0.0).check(x.strip(), axis) for x in parts[:2])
         count = parts[2].strip()
-        if not count.isdigit():
+        if not _COUNT.fullmatch(count):
             raise ValueError(f"{raw!r}: count must be a whole number >= 1")
         if int(count) < 1:
             raise ValueError(f"{raw!r}: the axis is empty (count < 1)")
-        values = list(np.linspace(a, b, int(count)))
+        return int(count)
+    if isinstance(raw, str) and "," in raw:
+        return sum(1 for t in raw.split(",") if t.strip())
+    if isinstance(raw, list):
+        return len(raw)
+    return 1
+
+
+def axis_values(raw, axis: str, max_count: int | None = None) -> list:
+    """The values of a sweep axis from a scene or a flag: 'start:stop:count' (inclusive),
+    'a,b,c', a YAML list or one value; each typed and range-checked by the schema. Raises
+    ValueError with the reason (the caller names the key or flag); n: 'uniform' is inf.
+    An axis of more than max_count values (schema.MAX_CASES by default) is refused from its
+    count, before it is built."""
+    param = schema.axis_param(axis)
+    count = axis_count(raw)
+    limit = max_count or schema.MAX_CASES
+    if count > limit:
+        raise ValueError(f"{count:,} values are more than the limit of {limit:,}")
+    if isinstance(raw, str) and ":" in raw:
+        parts = raw.split(":")
+        a, b = (schema.Param("", 0.0).check(x.strip(), axis) for x in parts[:2])
+        values = list(np.linspace(a, b, count))
     elif isinstance(raw, str) and "," in raw:
         values = [t for t in raw.split(",") if t.strip()]
     elif isinstance(raw, list):
@@ -277,7 +363,7 @@ def axis_values(raw, axis: str) -> list:
             out.append(param.check(v, axis))
         except ParameterError as exc:
             where = f"[{i}]" if len(values) > 1 else ""
-            raise _AxisError(where, f"{exc.value!r} is out of range: {exc.allowed}") from None
+            raise _AxisError(where, exc.text()) from None
     if len(set(out)) != len(out):
         raise ValueError("values repeat")
     return out
@@ -291,7 +377,26 @@ class _AxisError(ValueError):
         super().__init__(why)
 
 
-def _validate(config, fail, text, name, one_case: bool = False) -> Scene:
+def _check_counts(config, fail, max_cases: int | None) -> None:
+    """Refuse a scene with more cases than max_cases (schema.MAX_CASES by default) from the
+    counts of its axes, naming the longest axis."""
+    limit = max_cases or schema.MAX_CASES
+    counts = {}
+    for axis, raw in config["sweep"].items():
+        try:
+            counts[axis] = axis_count(raw)
+        except ValueError as exc:
+            fail(f"sweep.{axis}", str(exc))
+    both = 2 if config["continuation"]["direction"] == "both" else 1
+    total = math.prod(counts.values()) * both
+    if total > limit:
+        longest = max(counts, key=counts.get)
+        fail(f"sweep.{longest}", f"{total:,} cases are more than the limit of {limit:,} "
+             "(--max-cases raises it)")  # fmt: skip
+
+
+def _validate(config, fail, text, name, one_case: bool = False,
+              max_cases: int | None = None) -> Scene:  # fmt: skip
     """Type and range-check every key against the schema, then the rules between keys."""
     for sec, keys in schema.SECTIONS.items():
         for k in keys:
@@ -302,13 +407,14 @@ def _validate(config, fail, text, name, one_case: bool = False) -> Scene:
             try:
                 config[sec][k] = schema.BY_KEY[key].check(value, key)
             except ParameterError as exc:
-                fail(key, f"{exc.value!r} is out of range: {exc.allowed}")
+                fail(key, exc.text())
     if config["pattern"]["n"] == math.inf:
         config["pattern"]["n"] = schema.UNIFORM
+    _check_counts(config, fail, max_cases)
     axes = {}
     for axis, raw in config["sweep"].items():
         try:
-            axes[axis] = axis_values(raw, axis)
+            axes[axis] = axis_values(raw, axis, max_cases)
         except _AxisError as exc:
             fail(f"sweep.{axis}{exc.where}", exc.why)
         except ValueError as exc:
@@ -374,7 +480,8 @@ def case_objects(config: dict, values: dict):
     return pipe, field_, pattern, Numerics(**num), SettleOptions(**sec["settle"])
 
 
-def scene_from_flags(sections: dict, sweep: dict, outputs=(), flags: dict | None = None):
+def scene_from_flags(sections: dict, sweep: dict, outputs=(), flags: dict | None = None,
+                     max_cases: int | None = None):  # fmt: skip
     """A scene from command-line values (the commands' flags are overrides of the defaults):
     `sections` maps section.key to a value, `sweep` an axis to its raw values. An error names
     the flag (flags: section.key or axis -> flag; schema flags by default)."""
@@ -397,4 +504,20 @@ def scene_from_flags(sections: dict, sweep: dict, outputs=(), flags: dict | None
         config[sec][k] = value
     config["sweep"] = dict(sweep)
     config["outputs"] = list(outputs)
-    return _validate(config, fail, "", "<command line>", one_case=True)
+    return _validate(config, fail, "", "<command line>", one_case=True, max_cases=max_cases)
+
+
+def interval(raw, flag: str = "--U") -> tuple[float, float]:
+    """A range of U to continue over, 'a:b' with 0 <= a < b <= U_LIMIT (the continuation
+    chooses its own steps, so a count is refused rather than ignored)."""
+    parts = str(raw).split(":")
+    if len(parts) != 2:
+        raise ConfigError(f"{flag}: {raw!r}: give the range as a:b (the continuation chooses "
+                          "its own steps)")  # fmt: skip
+    try:
+        lo, hi = (schema.FLOW.check(p.strip(), "U") for p in parts)
+    except ParameterError as exc:
+        raise ConfigError(f"{flag}: {exc.text()}") from None
+    if not lo < hi:
+        raise ConfigError(f"{flag}: {raw!r}: give the range as a:b with a < b")
+    return lo, hi

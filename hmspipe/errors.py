@@ -12,9 +12,13 @@ class ParameterError(HmspipeError, ValueError):
 
     exit_code = 2
 
-    def __init__(self, name: str, value, allowed: str):
-        self.name, self.value, self.allowed = name, value, allowed
-        super().__init__(f"{name} = {value!r} is out of range: {allowed}")
+    def __init__(self, name: str, value, allowed: str, problem: str = "is out of range"):
+        self.name, self.value, self.allowed, self.problem = name, value, allowed, problem
+        super().__init__(f"{name} = {self.text()}")
+
+    def text(self) -> str:
+        """What is wrong with the value, without its name: "'abc' is not a number: U >= 0"."""
+        return f"{self.value!r} {self.problem}: {self.allowed}"
 
 
 class StoreError(HmspipeError):

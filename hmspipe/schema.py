@@ -27,6 +27,9 @@ MAX_MODES = 40  # Galerkin modes N: the largest the kernels and the truncation e
 RTOL, ATOL = 1e-8, 1e-10  # the time tolerances of a case without a target
 TIME_SHARE = 1e-3  # a target's time tolerance: target * TIME_SHARE (params.time_tolerances)
 UNIFORM = "uniform"  # the label of uniform magnetization (lam = 1, the limit n -> inf)
+U_LIMIT = 1000.0  # the largest flow velocity: U_cr is 6 to 35 for P from 0 to 1000
+MAX_CASES = 2_000_000  # cases of a scene, unless raised (--max-cases)
+SCAN_POINTS = 10**6  # steps of the U_cr scan, U_max / dU, at most
 
 REAL, INT, CHOICE, BOOL, PATTERN, STATE, TEXT = (
     "real",
@@ -80,15 +83,15 @@ class Param:
 def _typed(p: Param, value, name: str):
     if p.kind == BOOL:
         if not isinstance(value, bool):
-            raise ParameterError(name, value, "true or false")
+            raise ParameterError(name, value, "true or false", "is not a flag")
         return value
     if p.kind == CHOICE:
-        if value not in p.choices:
-            raise ParameterError(name, value, "one of " + ", ".join(p.choices))
+        if not isinstance(value, str) or value not in p.choices:
+            raise ParameterError(name, value, "one of " + ", ".join(p.choices), "is not a choice")
         return value
     if p.kind == TEXT:
         if not isinstance(value, str):
-            raise ParameterError(name, value, "a string")
+            raise ParameterError(name, value, "a string", "is not a string")
         return value
     if p.kind == PATTERN:
         if isinstance(value, str) and value.strip().lower() in (UNIFORM, "inf"):
@@ -100,22 +103,23 @@ def _typed(p: Param, value, name: str):
     if p.kind == INT:
         v = _real(value, name, p)
         if not v.is_integer():
-            raise ParameterError(name, value, p.allowed or "an integer")
+            raise ParameterError(name, value, p.allowed or "an integer", "is not an integer")
         return int(v)
     return _real(value, name, p)
 
 
 def _real(value, name: str, p: Param) -> float:
+    allowed = p.allowed or "a real number"
     if isinstance(value, bool):
-        raise ParameterError(name, value, p.allowed or "a real number")
+        raise ParameterError(name, value, allowed, "is not a number")
     try:
         v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, value, p.allowed or "a real number") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ParameterError(name, value, allowed, "is not a number") from None
     if math.isnan(v):
-        raise ParameterError(name, value, p.allowed or "a real number (not NaN)")
+        raise ParameterError(name, value, allowed, "is not a number")
     if math.isinf(v) and p.kind != PATTERN:
-        raise ParameterError(name, value, p.allowed or "a finite real number")
+        raise ParameterError(name, value, allowed, "is not finite")
     return v
 
 
@@ -180,7 +184,8 @@ PARAMS: tuple[Param, ...] = (
           "is detected; radau: Radau IIA throughout; scipy_radau: scipy's, as a cross-check",
           flag="--integrator"),
     Param("numerics.truncation", True, kind=BOOL,
-          help="also run N + 2 modes: the modal truncation estimate of the figures",
+          help="also run N + 2 and N + 4 modes: the modal truncation estimate of the figures "
+          "(of U_cr: N against 2N)",
           flag="--truncation/--no-truncation"),
     Param("numerics.target", None, ok=lambda v: 0.0 < v < 1.0, nullable=True,
           allowed="0 < target < 1",
@@ -224,8 +229,8 @@ PARAMS: tuple[Param, ...] = (
 FLOW = Param(
     "U",
     None,
-    ok=lambda v: v >= 0.0,
-    allowed="U >= 0",
+    ok=lambda v: 0.0 <= v <= U_LIMIT,
+    allowed=f"0 <= U <= {U_LIMIT:g}",
     help="flow velocity U >= 0",
     long_name="dimensionless flow velocity U",
     flag="--U",
@@ -234,18 +239,11 @@ FLOW = Param(
 
 # options of the linear search only (hmspipe stability), not scene keys
 SEARCH = (
-    Param(
-        "U_max", 30.0, ok=lambda v: v > 0.0, allowed="U_max > 0", help="scan limit", flag="--U-max"
-    ),
-    Param(
-        "dU",
-        0.05,
-        ok=lambda v: v > 0.0,
-        allowed="0 < dU <= U_max",
-        help="scan step in U",
-        flag="--dU",
-    ),
-)
+    Param("U_max", 30.0, ok=lambda v: 0.0 < v <= U_LIMIT, allowed=f"0 < U_max <= {U_LIMIT:g}",
+          help="scan limit", flag="--U-max"),
+    Param("dU", 0.05, ok=lambda v: v > 0.0, allowed=f"0 < dU <= U_max, U_max / dU <= "
+          f"{SCAN_POINTS:.0e}", help="scan step in U", flag="--dU"),
+)  # fmt: skip
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
 BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS if p.section} | {"U": FLOW}

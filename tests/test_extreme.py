@@ -83,10 +83,17 @@ def test_far_past_flutter_never_nan_and_ends_in_time():
     finite_or_none(res)
 
 
-def test_impossible_case_fails_with_a_reason_within_its_limit():
-    res = simulate(Pipe(), Field(), Pattern(), Numerics(), U=22449.0, settle=LIMIT)
-    assert res.status == "failed" and res.reason
-    assert res.wall_s < 60.0
+def test_an_absurd_flow_is_refused_and_an_extreme_one_fails_within_its_limit():
+    """U = 22449 (what YAML 1.1 makes of '6:14:9') is refused as a parameter; U = 1000, the
+    largest allowed, outruns any integration (its time scale is 10^4 times the pipe's) and
+    is recorded failed, with the wall-time limit as its reason, not left running."""
+    from hmspipe.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="0 <= U <= 1000"):
+        simulate(Pipe(), Field(), Pattern(), Numerics(), U=22449.0, settle=LIMIT)
+    res = simulate(Pipe(), Field(), Pattern(), Numerics(), U=1000.0,
+                   settle=replace(LIMIT, wall_limit=1.0))  # fmt: skip
+    assert res.status == "failed" and "wall-time limit" in res.reason
     finite_or_none(res)
 
 
