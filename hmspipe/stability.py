@@ -246,7 +246,13 @@ class LinearStability:
 
     def loci(self, U) -> np.ndarray:
         """Upper-half-plane eigenvalues followed continuously over U (Argand diagram), shape
-        (len(U), N), column j the branch of mode j + 1 at the first U."""
+        (len(U), N), column j the branch of mode j + 1 at the first U.
+
+        The eigenvalues are real or conjugate pairs; each branch is matched, by optimal
+        assignment to the branches at the previous U, among those with Im(Omega) >= 0 only
+        (the real ones included: there are at least N). Matched among all 2N, a branch that
+        reaches the real axis (a pair turned overdamped) could pass on into the lower half
+        plane (mode 1 of the default pipe at U = 12: -36.46 - 9.59i)."""
         U = np.asarray(U, dtype=float)
         om = self.eigenvalues(U)
         n = om.shape[1] // 2
@@ -254,9 +260,11 @@ class LinearStability:
         out[0] = om[0, -n:]
         for i in range(1, U.size):
             row = om[i]
-            dist = np.abs(row[:, None] - out[i - 1][None, :])
+            upper = row[row.imag >= -1e-9 * (1.0 + np.abs(row))]
+            upper = upper.real + 1j * np.abs(upper.imag)
+            dist = np.abs(upper[:, None] - out[i - 1][None, :])
             r, c = linear_sum_assignment(dist)
-            out[i, c] = row[r]
+            out[i, c] = upper[r]
         return out
 
 
