@@ -7,15 +7,18 @@ magnetizations". Every layer is usable without the CLI.
 
 __version__ = "0.1.0"
 
-from .errors import HmspipeError, ParameterError, StoreError  # noqa: E402
-from .params import Field, Numerics, Pattern, Pipe, SettleOptions  # noqa: E402
-from .stability import (  # noqa: E402
-    LinearStability,
-    StabilityResult,
-    critical_flow_velocity,
-)
-
 _LAZY = {
+    "HmspipeError": "errors",
+    "ParameterError": "errors",
+    "StoreError": "errors",
+    "Field": "params",
+    "Numerics": "params",
+    "Pattern": "params",
+    "Pipe": "params",
+    "SettleOptions": "params",
+    "LinearStability": "stability",
+    "StabilityResult": "stability",
+    "critical_flow_velocity": "stability",
     "simulate": "steady",
     "SteadyState": "steady",
     "stability_map": "store",
@@ -24,7 +27,9 @@ _LAZY = {
 
 
 def __getattr__(name):
-    """simulate loads numba, and the maps xarray, only when first used."""
+    """Everything is imported when first used: `import hmspipe` (and the command's entry,
+    which installs its signal handlers first) costs nothing; simulate loads numba, the maps
+    xarray."""
     if name in _LAZY:
         import importlib
 

@@ -10,17 +10,21 @@ traceback.
 
 from __future__ import annotations
 
-import json
-import math
-import os
-import sys
+from . import signals
 
-import click
+signals.install()  # first: a signal during the imports below ends with its code and a line
 
-from . import schema
-from .config import ConfigError, axis_values, scene_from_flags
-from .errors import HmspipeError
-from .plot import KINDS
+import json  # noqa: E402
+import math  # noqa: E402
+import os  # noqa: E402
+import sys  # noqa: E402
+
+import click  # noqa: E402
+
+from . import schema  # noqa: E402
+from .config import ConfigError, axis_count, axis_values, interval, scene_from_flags  # noqa: E402
+from .errors import HmspipeError  # noqa: E402
+from .plot import KINDS  # noqa: E402
 
 PIPE_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", "pattern.n",
              "numerics.modes", "numerics.roots", "numerics.basis")  # fmt: skip
@@ -69,7 +73,8 @@ def _flag(key: str) -> str:
 
 
 def _split(given: dict, one_value: bool):
-    """Flags -> (section values, sweep axes): a flag with several values is an axis."""
+    """Flags -> (section values, sweep axes): a flag with several values is an axis (its
+    values are built by the scene's validation, after its size is known from the counts)."""
     sections, sweep = {}, {}
     for key, raw in given.items():
         p = schema.FLOW if key == "U" else schema.BY_KEY[key]
@@ -77,39 +82,94 @@ def _split(given: dict, one_value: bool):
             sections[key] = raw
             continue
         try:
-            values = axis_values(raw, p.name)
+            count = axis_count(raw)
         except ValueError as exc:
             raise ConfigError(f"{_flag(key)}: {exc}") from None
-        if len(values) > 1 and one_value:
+        if count > 1 and one_value:
             raise ConfigError(f"{_flag(key)}: one value only (use 'hmspipe sweep' for ranges)")
-        if len(values) > 1 or key == "U":
-            sweep[p.name] = [schema.UNIFORM if v == math.inf else v for v in values]
-        else:
-            sections[key] = values[0]
+        if count > 1 or key == "U":
+            sweep[p.name] = raw
+            continue
+        try:
+            (value,) = axis_values(raw, p.name)
+        except ValueError as exc:
+            raise ConfigError(f"{_flag(key)}: {exc}") from None
+        sections[key] = value
     return sections, sweep
 
 
-def _number(raw, flag: str, ok, allowed: str) -> float:
+def _search(U_max, dU) -> tuple[float, float]:
+    """The U_cr scan's limit and step, checked against their schema entries (the defaults
+    are theirs)."""
+    from .errors import ParameterError
+
+    p_max, p_du = schema.SEARCH
     try:
-        v = float(raw)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{flag}: {raw!r} is not a number") from None
-    if not (math.isfinite(v) and ok(v)):
-        raise ConfigError(f"{flag}: {raw!r} is out of range: {allowed}")
-    return v
+        u_max = p_max.check(p_max.default if U_max is None else U_max, "U_max")
+        du = p_du.check(p_du.default if dU is None else dU, "dU")
+    except ParameterError as exc:
+        flag = p_max.flag if exc.name == "U_max" else p_du.flag
+        raise ConfigError(f"{flag}: {exc.text()}") from None
+    if not (du <= u_max and u_max / du <= schema.SCAN_POINTS):
+        raise ConfigError(f"{p_du.flag}: {dU!r} is out of range: {p_du.allowed}")
+    return u_max, du
+
+
+def _check_output(output, force: bool) -> None:
+    from .store import check_output
+
+    check_output(output, force)
+
+
+FORCE = click.option("--force", is_flag=True, help="replace an existing hmspipe store at -o")
+MAX_WORKERS = max(8, 4 * (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                          else (os.cpu_count() or 1)))  # fmt: skip
+
+
+class Meter:
+    """Progress of one long computation on stderr: a line rewritten on a terminal, a line
+    every ten seconds otherwise; silent with quiet."""
+
+    def __init__(self, quiet: bool = False, stream=None):
+        import time
+
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.quiet, self._time = quiet, time.perf_counter
+        self.t0 = self.last = self._time()
+
+    def __call__(self, text: str) -> None:
+        if self.quiet:
+            return
+        now = self._time()
+        line = f"{text}  ({now - self.t0:.0f} s)"
+        if self.tty:
+            print(f"\r\033[K{line}", end="", file=self.stream, flush=True)
+        elif now - self.last >= 10.0:
+            print(line, file=self.stream, flush=True)
+            self.last = now
+
+    def close(self) -> None:
+        if self.tty and not self.quiet:
+            print("\r\033[K", end="", file=self.stream, flush=True)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="hmspipe")
+@click.version_option(None, "-V", "--version", package_name="hmspipe")
 def cli():
-    """Flow-induced instability of hanging hard-magnetic soft pipes conveying fluid."""
+    """Flow-induced instability of hanging hard-magnetic soft pipes conveying fluid.
+
+    Shell completion: eval "$(_HMSPIPE_COMPLETE=bash_source hmspipe)" in ~/.bashrc
+    (zsh_source, fish_source for those shells)."""
 
 
 @cli.command()
 @_schema_options(PIPE_KEYS, ranged=True)
 @_schema_options(("numerics.target",), ranged=False)
-@click.option("--U-max", "U_max", default=None, help="scan limit", show_default="30.0")
-@click.option("--dU", "dU", default=None, help="scan step in U", show_default="0.05")
+@click.option("--U-max", "U_max", default=None, help=f"{schema.SEARCH[0].help}  "
+              f"[default: {schema.SEARCH[0].default}]")  # fmt: skip
+@click.option("--dU", "dU", default=None, help=f"{schema.SEARCH[1].help}  "
+              f"[default: {schema.SEARCH[1].default}]")  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("--argand", is_flag=True, help="eigenvalue loci against U instead of U_cr")
 @click.option("--U-range", "U_range", default=None, help="U values for --argand, start:stop:count")
@@ -119,7 +179,15 @@ def cli():
     help="modal-truncation estimate |U_cr(2N) - U_cr(N)| (default: on for one case)",
 )
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write an HDF5 store")
-def stability(U_max, dU, as_json, argand, U_range, truncation, output, **kwargs):
+@FORCE
+@click.option(
+    "--max-cases",
+    type=click.IntRange(min=1),
+    default=None,
+    help=f"refuse a map of more cases than this [default: {schema.MAX_CASES:,}]",
+)
+def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, max_cases,
+              **kwargs):  # fmt: skip
     """Linear stability about the hanging state: U_cr, flutter frequency, branch (Eqs. 23-27).
 
     Any of --beta --gamma --alpha --phi0 --P --n --modes may be a range start:stop:count or a
@@ -128,15 +196,13 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, **kwargs)
     from . import runner
 
     sections, sweep = _split(_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=False)
-    u_max = _number(U_max if U_max is not None else 30.0, "--U-max", lambda v: v > 0, "> 0")
-    du = _number(dU if dU is not None else 0.05, "--dU", lambda v: 0 < v <= u_max,
-                 "0 < dU <= U-max")  # fmt: skip
+    u_max, du = _search(U_max, dU)
     single = not sweep
     sections["numerics.truncation"] = single if truncation is None else truncation
-    scene = scene_from_flags(sections, sweep, ["linear_ucr"])
+    scene = scene_from_flags(sections, sweep, ["linear_ucr"], max_cases=max_cases)
     scene.config["linear"] = {"U_max": u_max, "dU": du}
     if output:
-        _check_writable(output)
+        _check_output(output, force)
     if argand:
         if not single:
             raise click.UsageError("--argand takes a single case (no ranges)")
@@ -174,12 +240,15 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, **kwargs)
         click.echo(f"wrote {output}", err=as_json)
 
 
+LOCI_POINTS = 100_000  # U values of an Argand diagram
+
+
 def _argand(scene, U_range, u_max, as_json, output):
     from .config import case_objects
     from .store import eigenvalue_loci, write_dataset
 
     try:
-        Us = axis_values(U_range or f"0:{u_max}:301", "U")
+        Us = axis_values(U_range or f"0:{u_max}:301", "U", max_count=LOCI_POINTS)
     except ValueError as exc:
         raise ConfigError(f"--U-range: {exc}") from None
     pipe, field, pattern, numerics, _ = case_objects(scene.config, {})
@@ -203,7 +272,9 @@ def _argand(scene, U_range, u_max, as_json, output):
     type=click.Path(dir_okay=False),
     help="write traces, shapes, stress field and envelope to an HDF5 store",
 )
-def simulate(as_json, output, **kwargs):
+@FORCE
+@click.option("--quiet", is_flag=True, help="no progress output")
+def simulate(as_json, output, force, quiet, **kwargs):
     """One case: integrate to the steady state and print its figures (Sec. 5)."""
     from . import runner
 
@@ -214,10 +285,14 @@ def simulate(as_json, output, **kwargs):
     outputs = schema.SERIES_GROUPS if output else ()
     scene = scene_from_flags(sections, sweep, outputs)
     if output:
-        _check_writable(output)
+        _check_output(output, force)
     (case,) = runner.cases(scene)
-    res = runner.steady_result(scene.config, case.values, outputs,
-                               initial=runner.initial_state(scene.config))  # fmt: skip
+    meter = Meter(quiet)
+    res = runner.steady_result(
+        scene.config, case.values, outputs, initial=runner.initial_state(scene.config),
+        progress=lambda r: meter(f"N = {r.modes} ({r.basis_used}): {r.status}"),
+    )  # fmt: skip
+    meter.close()
     if output:
         from .store import case_dataset, case_inputs, write_dataset
 
@@ -243,24 +318,28 @@ def simulate(as_json, output, **kwargs):
 @click.option("--U", "U_range", required=True, help="the U range to continue over, a:b")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a branches store")
-def continue_(U_range, as_json, output, **kwargs):
+@FORCE
+@click.option("--quiet", is_flag=True, help="no progress output")
+def continue_(U_range, as_json, output, force, quiet, **kwargs):
     """Branches of cycles and equilibria over U by continuation: the Hopf point and its
     criticality, cycles by shooting with their Floquet multipliers, folds, period doublings
     and torus bifurcations located along them."""
     from . import runner
 
-    parts = [p for p in str(U_range).split(":") if p.strip()]
-    try:
-        lo, hi = (float(p) for p in parts[:2])
-    except ValueError:
-        raise ConfigError(f"--U: {U_range!r}: give the range as a:b") from None
-    if len(parts) not in (2, 3) or not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
-        raise ConfigError(f"--U: {U_range!r}: give the range as a:b with 0 <= a < b")
+    lo, hi = interval(U_range)
     sections, _ = _split(_values(kwargs, PIPE_KEYS), one_value=True)
     scene = scene_from_flags(sections, {"U": [lo, hi]}, ())
     if output:
-        _check_writable(output)
-    br = runner.continuation_result(scene.config, {}, (lo, hi))
+        _check_output(output, force)
+    meter = Meter(quiet)
+    count = {"points": 0}
+
+    def seen(p):
+        count["points"] += 1
+        meter(f"U = {p['U']:.5f}, branch {p.get('branch', 0)}, {count['points']} points")
+
+    br = runner.continuation_result(scene.config, {}, (lo, hi), progress=seen)
+    meter.close()
     if output:
         from .store import branches_dataset, case_inputs, write_dataset
 
@@ -293,12 +372,6 @@ def _describe_branches(br) -> str:
     return "\n".join(lines)
 
 
-def _check_writable(path) -> None:
-    from .store import check_writable
-
-    check_writable(path)
-
-
 @cli.command()
 @click.argument("scene", type=click.Path(dir_okay=False))
 @click.option(
@@ -309,7 +382,7 @@ def _check_writable(path) -> None:
 )
 @click.option(
     "--workers",
-    type=int,
+    type=click.IntRange(1, MAX_WORKERS),
     default=None,
     help="processes of the local pool (default: the core count)",
 )
@@ -335,36 +408,48 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet, ma
     from pathlib import Path
 
     from .config import load_scene
+    from .runner import ExecutorLost
     from .store import run_sweep
 
-    sc = load_scene(scene, list(overrides))
+    sc = load_scene(scene, list(overrides), max_cases)
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-    if workers < 1:
-        raise click.BadParameter(f"{workers}: allowed workers >= 1", param_hint="--workers")
     store = Path(output) if output else Path(Path(scene).stem + ".h5")
+    _not_the_scene(store, Path(scene))
     try:
         summary = run_sweep(sc, store, workers=workers, scheduler=scheduler, resume=resume,
                             force=force, quiet=quiet, max_cases=max_cases)  # fmt: skip
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the finished cases are kept
-        from .runner import Terminated
-
         summary = exc.args[0] if exc.args and isinstance(exc.args[0], dict) else None
         if summary:
             click.echo(_sweep_summary(summary), err=True)
-        terminated = isinstance(exc, Terminated)
-        click.echo("Terminated." if terminated else "Interrupted.", err=True)
-        raise SystemExit(143 if terminated else 130) from None
+        code = signals.exit_code(exc)
+        click.echo(signals.message(code), err=True)
+        raise SystemExit(code) from None
+    except ExecutorLost as exc:
+        if exc.summary:
+            click.echo(_sweep_summary(exc.summary), err=True)
+        raise
     click.echo(_sweep_summary(summary))
     if summary["counts"].get("failed") or summary.get("lost"):
         raise SystemExit(3)
+
+
+def _not_the_scene(store, scene) -> None:
+    """-o naming the scene file itself is refused, whatever the flags."""
+    try:
+        same = store.exists() and os.path.samefile(store, scene)
+    except OSError:
+        same = False
+    if same:
+        raise ConfigError(f"-o {store}: is the scene file itself; name the store otherwise")
 
 
 def _sweep_summary(summary: dict) -> str:
     counts = ", ".join(f"{v} {k}" for k, v in sorted(summary["counts"].items())) or "none"
     state = "complete" if summary["complete"] else "incomplete (--resume to finish)"
     text = (
-        f"{summary['cases']} cases ({summary['computed']} computed now): {counts}; "
+        f"{summary['cases']} cases ({summary['computed']} computed in this run): {counts}; "
         f"{summary['wall_s']:.1f} s; store {summary['store']} {state}"
     )
     if summary.get("lost"):
@@ -373,12 +458,12 @@ def _sweep_summary(summary: dict) -> str:
         text += (f"\n{summary['lost']} tasks lost their worker {MAX_ATTEMPTS} times and were "
                  "not recorded; --resume runs them again")  # fmt: skip
     if summary.get("truncation_max") is not None:
-        text += "\nlargest modal truncation estimate of the figures (N vs N + 2): "
+        text += "\nlargest modal truncation estimate of the figures (from N, N + 2, N + 4): "
         text += f"{summary['truncation_max']:.2e}"
     if summary.get("ucr_truncation_max") is not None:
-        text += (
-            f"\nlargest truncation estimate of U_cr (N vs 2N): {summary['ucr_truncation_max']:.2e}"
-        )
+        how = "the tail of the target's N" if summary.get("target") else "N against 2N"
+        text += (f"\nlargest truncation estimate of U_cr (relative; {how}): "
+                 f"{summary['ucr_truncation_max']:.2e}")  # fmt: skip
     return text
 
 
@@ -398,7 +483,7 @@ def _describe_steady(res) -> str:
     if res.truncation_error is not None:
         lines.append(
             f"  modal truncation       {res.truncation_error:.2e} (figures at N = {res.modes}, "
-            f"estimated from three or more N)"
+            f"estimated from N, N + 2, N + 4)"
         )
     if res.error_estimate is not None:
         lines.append(f"  error estimate         {res.error_estimate:.2e} (relative)")
@@ -463,6 +548,18 @@ def _print_loci(ds) -> None:
         click.echo(f"{U[i]:8.3f}  " + "  ".join(f"{c:>22}" for c in cells))
 
 
+@cli.command("info")
+@click.argument("store", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+def info(store, as_json):
+    """What a store holds: its kind, scene, cases done and their statuses, an unfinished
+    sweep's journal, provenance; every checksum is verified on the way."""
+    from .store.info import describe, text
+
+    found = describe(store)
+    click.echo(_strict_json(found) if as_json else text(found))
+
+
 @cli.command("plot")
 @click.argument("store", type=click.Path(dir_okay=False))
 @click.option(
@@ -519,9 +616,54 @@ def plot(store, output, kind, select_spec, overlay):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the CLI, turning intended errors into one line and an exit code."""
+    """Entry point: run the CLI, turning intended errors into one line and an exit code; a
+    signal, whenever it comes, into its exit code (130, 143) and one line."""
+    signals.install()
+    code = _run(argv)
+    signals.finish_on_signal()
+    _leave_if_hdf5_is_broken(code)
+    return code
+
+
+def _leave_if_hdf5_is_broken(code: int) -> None:
+    """After an in-place write failed (a full disk), HDF5 still holds the file's unwritten
+    metadata and would try (and crash) to write it as the interpreter exits: everything is
+    kept already (the journal is closed), so the process ends here, with its code."""
+    hdf = sys.modules.get("hmspipe.store.hdf")  # not imported now: nothing can be broken
+    if hdf is not None and hdf.BROKEN["file"] is not None and "pytest" not in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+
+def _run(argv) -> int:
+    if signals.pending() is not None:  # during the imports: nothing has started
+        code = signals.exit_code()
+        click.echo(signals.message(code), err=True)
+        return code
+    signals.raising(True)
     try:
-        cli.main(args=argv, prog_name="hmspipe", standalone_mode=False)
+        code = _command(argv)
+    except KeyboardInterrupt as exc:
+        code = signals.exit_code(exc)
+        click.echo(signals.message(code), err=True)
+    finally:
+        signals.raising(False)
+    if signals.pending() is not None and code not in (130, 143):  # raised where it was dropped
+        code = signals.exit_code()
+        click.echo(signals.message(code), err=True)
+    return code
+
+
+def _command(argv) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        if os.environ.get("_HMSPIPE_COMPLETE"):  # shell completion is click's main's
+            cli.main(args=args, prog_name="hmspipe", standalone_mode=False)
+            return 0
+        # not click's main: it turns a KeyboardInterrupt (a signal) into Abort
+        with cli.make_context("hmspipe", args) as ctx:
+            cli.invoke(ctx)
     except click.exceptions.Exit as exc:
         return exc.exit_code
     except click.Abort:
@@ -537,12 +679,6 @@ def main(argv: list[str] | None = None) -> int:
     except HmspipeError as exc:
         click.echo(f"Error: {exc}", err=True)
         return exc.exit_code
-    except KeyboardInterrupt as exc:
-        from .runner import Terminated
-
-        terminated = isinstance(exc, Terminated)
-        click.echo("Terminated." if terminated else "Interrupted.", err=True)
-        return 143 if terminated else 130
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0

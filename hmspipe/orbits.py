@@ -1312,13 +1312,14 @@ def _locate(cont: _Continuer, a: _Pt, ds_b: float, b: _Pt, kind: str):
 class _Run:
     """Continuation of one or more branches (branch switching at period doublings)."""
 
-    def __init__(self, system: System, U_range, orbit_opts, cont_opts):
+    def __init__(self, system: System, U_range, orbit_opts, cont_opts, progress=None):
         self.sys = system
         self.lo, self.hi = min(U_range), max(U_range)
         self.U_range = U_range
         self.oo, self.co = orbit_opts, cont_opts
         self.branches: list[Branch] = []
         self.queue: list = []
+        self.progress = progress  # called with each point recorded
 
     def record(self, problem, pt: _Pt, branch: Branch, label: str | None = None) -> dict:
         z = pt.z
@@ -1344,6 +1345,8 @@ class _Run:
         rec["label"] = label or ""
         rec["iterations"] = int(sum(pt.iterations))
         branch.points.append(rec)
+        if self.progress is not None:
+            self.progress(rec)
         return rec
 
     def run_branch(self, problem, first: _Pt, branch: Branch, ds0: float, T_scale: float):
@@ -1607,8 +1610,10 @@ def continuation(
     kind: str = CYCLE,
     options: OrbitOptions | None = None,
     continuation_options: ContinuationOptions | None = None,
+    progress=None,
 ) -> Branches:
-    """Continue a branch of cycles or equilibria of `system` over U_range = (U0, U1).
+    """Continue a branch of cycles or equilibria of `system` over U_range = (U0, U1);
+    progress (optional) is called with every point as it is recorded.
 
     kind 'cycle' with start None: from the Hopf point (hopf(system, ...), near the system's
     linear U_cr or found on the branch of equilibria through y_eq from U0), first its branch
@@ -1623,7 +1628,7 @@ def continuation(
     co = continuation_options or ContinuationOptions()
     U0, U1 = float(U_range[0]), float(U_range[1])
     direction = 1.0 if U1 >= U0 else -1.0
-    run = _Run(system, (U0, U1), oo, co)
+    run = _Run(system, (U0, U1), oo, co, progress)
     h = None
 
     def new_branch(kind_, parent=None, origin="", multiple=1):
@@ -1632,7 +1637,7 @@ def continuation(
         return b
 
     def equilibria(first, last, y, detect):
-        sub = _Run(system, (first, last), oo, replace(co, detect=detect))
+        sub = _Run(system, (first, last), oo, replace(co, detect=detect), progress)
         sub.branches = run.branches
         problem, pt = sub.first_equilibrium(first, y, 1.0 if last >= first else -1.0)
         b = new_branch(EQUILIBRIUM, origin=f"equilibrium at U = {first:g}")
@@ -1716,6 +1721,7 @@ def continue_branch(
     kind: str = CYCLE,
     options: OrbitOptions | None = None,
     continuation_options: ContinuationOptions | None = None,
+    progress=None,
 ) -> Branches:
     """The bifurcation diagram of one pipe over U_range by continuation: the hanging state up
     to the Hopf point (U_cr of hmspipe.stability, refined on the nonlinear kernel), the
@@ -1740,4 +1746,5 @@ def continue_branch(
         kind=kind,
         options=oo,
         continuation_options=continuation_options,
+        progress=progress,
     )

@@ -29,8 +29,10 @@ from typing import Protocol
 
 import numpy as np
 
-from . import schema
+from . import schema, signals
 from .config import Scene, case_objects
+from .errors import HmspipeError
+from .signals import Terminated
 
 # Workers are forked where the platform can (Linux): they start in milliseconds with the
 # kernels the parent compiled or loaded already in memory, and no numba threads exist to be
@@ -149,7 +151,7 @@ def initial_state(config: dict) -> np.ndarray | None:
     return np.asarray(init, dtype=float) if init is not None else None
 
 
-def steady_result(config: dict, values: dict, groups=(), initial=None):
+def steady_result(config: dict, values: dict, groups=(), initial=None, progress=None):
     """The steady state of one case (steady.SteadyState) from `initial` (the scene's
     initial.state, a warm start along U, or None for the first-mode start)."""
     from .steady import simulate
@@ -158,15 +160,16 @@ def steady_result(config: dict, values: dict, groups=(), initial=None):
     wanted = tuple(g for g in groups if g in schema.SERIES_GROUPS)
     return simulate(pipe, field, pattern, numerics, U=values["U"], initial=initial,
                     outputs=wanted, settle=settle, truncation=config["numerics"]["truncation"],
-                    target=config["numerics"]["target"])  # fmt: skip
+                    target=config["numerics"]["target"], progress=progress)  # fmt: skip
 
 
-def continuation_result(config: dict, values: dict, U_range: tuple[float, float]):
+def continuation_result(config: dict, values: dict, U_range: tuple[float, float],
+                        progress=None):  # fmt: skip
     """The branches of one pipe over U_range by continuation (orbits.Branches)."""
     from .orbits import continue_branch
 
     pipe, field, pattern, numerics, _ = case_objects(config, values)
-    return continue_branch(pipe, field, pattern, numerics, U_range=U_range)
+    return continue_branch(pipe, field, pattern, numerics, U_range=U_range, progress=progress)
 
 
 def n_multipliers(scene: Scene) -> int:
@@ -239,6 +242,7 @@ def _init_worker():
     pool, and two workers with two BLAS threads each on two cores spin against each other),
     Ctrl-C left to the parent (which stops the pool), and dead with its parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _die_with_parent()
     os.environ["NUMBA_NUM_THREADS"] = "1"
     from threadpoolctl import threadpool_limits
@@ -264,32 +268,116 @@ def _lost_work_errors() -> tuple[type[BaseException], ...]:
     return tuple(out)
 
 
+CONNECT_TIMEOUT = 10.0  # seconds for a Dask scheduler to answer
+SCHEMES = ("tcp", "tls", "ws", "wss")
+
+
+class ExecutorError(HmspipeError):
+    """An executor that cannot be reached or started: nothing was computed."""
+
+    exit_code = 2
+
+
+class ExecutorLost(HmspipeError):
+    """The executor went away during the run (a Dask scheduler lost): the finished cases
+    are kept, --resume runs the others. `summary` is the run's summary."""
+
+    exit_code = 3
+    summary: dict | None = None
+
+
+def scheduler_address(text: str) -> str:
+    """A Dask scheduler address, checked: SCHEME://HOST:PORT (SCHEME tcp, tls, ws or wss;
+    HOST:PORT alone is tcp), or ExecutorError with one line saying why not."""
+    raw = str(text).strip()
+    if not raw:
+        raise ExecutorError("--scheduler: give the scheduler's address, tcp://HOST:PORT")
+    scheme, sep, rest = raw.partition("://")
+    if not sep:
+        scheme, rest = "tcp", raw
+    if scheme == "inproc":
+        raise ExecutorError(f"--scheduler {raw}: an inproc address lives inside one process; "
+                            "give tcp://HOST:PORT")  # fmt: skip
+    if scheme not in SCHEMES:
+        raise ExecutorError(f"--scheduler {raw}: unknown protocol {scheme!r} (one of "
+                            f"{', '.join(SCHEMES)}: tcp://HOST:PORT)")  # fmt: skip
+    if rest.startswith("["):
+        host, _, port = rest[1:].partition("]")
+        port = port[1:] if port.startswith(":") else ""
+    else:
+        host, _, port = rest.rpartition(":")
+    if not host or ":" in host and not rest.startswith("[") or not port.isdigit() \
+            or not 1 <= int(port) <= 65535:  # fmt: skip
+        raise ExecutorError(f"--scheduler {raw}: not an address (tcp://HOST:PORT; an IPv6 host "
+                            "in brackets, tcp://[::1]:8786)")  # fmt: skip
+    return f"{scheme}://{rest}"
+
+
 class Pool:
     """Where tasks run: the calling process (one worker), a local process pool, or a Dask
     cluster. A local pool broken by a lost worker is replaced by a new one (`renew`)."""
 
     def __init__(self, workers: int = 1, scheduler: str | None = None, steady: bool = True):
         self.workers, self.scheduler, self.steady = workers, scheduler, steady
-        self.serial = workers <= 1 and not scheduler
+        self.serial = workers <= 1 and scheduler is None
         self.executor = None
         self._client = None
-        if scheduler:
+        self.address = None
+        if scheduler is not None:
             self._connect(scheduler)
 
     def _connect(self, address: str) -> None:
-        from .errors import StoreError
+        """A client of the Dask scheduler at address, within CONNECT_TIMEOUT (the client's
+        own timeout does not hold against a port that accepts and never answers, such as a
+        web server's: the connection is made in a daemon thread that is abandoned)."""
+        address = scheduler_address(address)
+        import logging
 
         try:
             from distributed import Client
         except ImportError:
-            raise StoreError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
-        try:
-            self._client = Client(address, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise StoreError(f"--scheduler {address}: no Dask scheduler answers "
-                             f"({type(exc).__name__})") from None  # fmt: skip
+            raise ExecutorError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
+        # the client's own logs (a closed comm, its reconnection attempts, with tracebacks):
+        # what matters to the run, it says itself, in one line
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        out: dict = {}
+
+        def connect():
+            try:
+                # not the default client: one abandoned half-way must not become what dask
+                # (and xarray's writes) use next in this process
+                out["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT}s",
+                                       set_as_default=False)  # fmt: skip
+            except BaseException as exc:  # noqa: BLE001  (reported below)
+                out["error"] = exc
+
+        thread = threading.Thread(target=connect, daemon=True, name="hmspipe-connect")
+        thread.start()
+        thread.join(CONNECT_TIMEOUT + 1.0)
+        if "client" not in out:
+            exc = out.get("error")
+            why = f"({type(exc).__name__})" if exc is not None else \
+                f"within {CONNECT_TIMEOUT:g} s"  # fmt: skip
+            raise ExecutorError(f"--scheduler {address}: no Dask scheduler answers {why}")
+        self._client = out["client"]
+        self.address = address
         self.executor = self._client.get_executor()
         self.slots = max(1, sum(self._client.nthreads().values()))
+
+    def scheduler_lost(self, wait: float = 10.0) -> bool:
+        """A Dask client that has lost its scheduler (and has not got it back within wait
+        seconds): its futures were cancelled, not failed."""
+        if self._client is None:
+            return False
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline:
+            status = self._client.status
+            if status == "running":
+                return False
+            if status in ("closed", "closing"):
+                return True
+            time.sleep(0.2)
+        return True
 
     def start(self):
         if self.executor is None and not self.serial:
@@ -305,6 +393,20 @@ class Pool:
             )
             self.slots = self.workers
         return self.executor
+
+    def submit(self, fn, *args):
+        """Submit to the executor; a local pool whose processes cannot be started (a process
+        limit, no memory) is one ExecutorError line instead of a traceback per worker."""
+        try:
+            return self.executor.submit(fn, *args)
+        except (OSError, RuntimeError) as exc:
+            if self._client is not None or isinstance(exc, BrokenProcessPool):
+                raise
+            self.stop(kill=True)
+            raise ExecutorError(
+                f"--workers {self.workers}: cannot start the worker processes "
+                f"({getattr(exc, 'strerror', None) or exc}); try fewer"
+            ) from None
 
     def renew(self) -> None:
         """Replace a local pool that a lost worker broke (Dask replaces its own workers)."""
@@ -361,6 +463,7 @@ class Progress:
         self.quiet = quiet
         self.t0 = time.perf_counter()
         self.last = 0.0
+        self.printed = -1  # the count of the last line printed (off a terminal)
 
     def case(self, label: str, summary: dict) -> None:
         self.done += 1
@@ -389,10 +492,11 @@ class Progress:
             bar = "#" * fill + "." * (width - fill)
             print(f"\r[{bar}] {self.done}/{self.total}  {rate:.2f} cases/s  ETA {eta_s}",
                   end="\n" if final else "", file=self.stream, flush=True)  # fmt: skip
-        elif final or now - self.last > 10.0 or self.done == self.total:
+        elif (final or now - self.last > 10.0 or self.done == self.total) \
+                and self.printed != self.done:  # fmt: skip
             print(f"{self.done}/{self.total} cases, {rate:.2f} cases/s, ETA {eta_s}",
                   file=self.stream, flush=True)  # fmt: skip
-            self.last = now
+            self.last, self.printed = now, self.done
 
 
 # ------------------------------------------------------------------------ the pipeline
@@ -419,26 +523,6 @@ def _failed(task, exc) -> list[dict]:
     reason = f"worker error: {exc!r}"[:300]
     return [{"flat": c.flat, "series": {}, "summary": {"status": "failed", "reason": reason}}
             for c in task]  # fmt: skip
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, handled as Ctrl-C: stop, keep what is finished, say so."""
-
-
-_STOP: dict = {"signal": None}  # the signal that asked the run to stop, if any
-
-
-def _on_signal(signum, frame):
-    """Ctrl-C or SIGTERM: remember it, and raise at once. An exception raised in a signal
-    handler can land in a destructor or a weakref callback, where Python prints and drops
-    it; the remembered signal is raised again by the run loop (_check_stop)."""
-    _STOP["signal"] = signum
-    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
-
-
-def _check_stop() -> None:
-    if _STOP["signal"] is not None:
-        raise Terminated() if _STOP["signal"] == signal.SIGTERM else KeyboardInterrupt()
 
 
 def run(
@@ -480,15 +564,18 @@ def run(
             sink.flush()
             state["cost"] = time.perf_counter() - now
             state["last"] = time.perf_counter()
-        _check_stop()  # after the records are kept
+        signals.check()  # after the records are kept
 
-    interrupted, terminated, lost = False, False, []
+    interrupted, terminated, lost, stopped = False, False, [], None
     main_thread = threading.current_thread() is threading.main_thread()
-    _STOP["signal"] = None
     previous = {}
+    was_raising = signals._STATE["raising"]
     if main_thread:
-        previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGTERM, signal.SIGINT)}
+        previous = {sig: signal.getsignal(sig) for sig in signals.EXIT}
+        signals.install()
+        signals.raising(True)
     try:
+        signals.check()  # a signal that came before the run
         queue = iter(tasks(scene, todo))
         if pool.serial:
             for task in queue:
@@ -497,17 +584,27 @@ def run(
             lost = _run_pooled(scene, pool, queue, take)
     except KeyboardInterrupt as exc:
         interrupted, terminated = True, isinstance(exc, Terminated)
+        signals.clear()  # handled: raised again below, with the summary
+    except HmspipeError as exc:  # the executor or the sink stopped taking cases
+        stopped = exc
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        pool.close(kill=interrupted)
+        if main_thread:
+            signals.raising(was_raising)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        pool.close(kill=interrupted or stopped is not None)
     sink.flush()
     progress.show(final=True)
     summary = sink.finish()
-    summary.update(cases=total, computed=n_todo, interrupted=interrupted, lost=len(lost),
+    summary.update(cases=total, computed=getattr(sink, "computed", n_todo),
+                   interrupted=interrupted, lost=len(lost),
+                   target=scene.config["numerics"]["target"],
                    wall_s=time.perf_counter() - t0)  # fmt: skip
     if interrupted:
         raise (Terminated if terminated else KeyboardInterrupt)(summary)
+    if stopped is not None:
+        stopped.summary = summary
+        raise stopped
     return summary
 
 
@@ -518,7 +615,7 @@ def _run_pooled(scene: Scene, pool: Pool, queue, take) -> list:
     retry: list = []
     lost: list = []
     running: dict = {}
-    executor = pool.start()
+    pool.start()
     window = 3 * pool.slots
     exhausted = broken = False
     while True:
@@ -527,22 +624,30 @@ def _run_pooled(scene: Scene, pool: Pool, queue, take) -> list:
             if task is None:
                 exhausted = True
                 break
-            fut = executor.submit(run_task, scene.config, task, scene.outputs,
-                                  scene.stability_only)  # fmt: skip
+            fut = pool.submit(run_task, scene.config, task, scene.outputs,
+                              scene.stability_only)  # fmt: skip
             running[fut] = task
         if not running:
             if broken:  # every task of the broken pool has come back: start a new one
                 pool.renew()
-                executor, broken = pool.start(), False
+                pool.start()
+                broken = False
                 continue
             return lost
         done, _ = cf.wait(running, timeout=0.5, return_when=cf.FIRST_COMPLETED)
         if not done:
-            _check_stop()
+            signals.check()
         for fut in done:
             task = running.pop(fut)
             try:
                 records = fut.result()
+            except cf.CancelledError:  # only a lost Dask scheduler cancels: nothing failed
+                if pool.scheduler_lost():
+                    raise ExecutorLost(f"--scheduler {pool.address}: the Dask scheduler was "
+                                       "lost; the finished cases are kept; --resume runs the "
+                                       "others") from None  # fmt: skip
+                retry.append(task)  # it came back (a restarted scheduler): submit again
+                continue
             except lost_errors as exc:
                 broken |= isinstance(exc, BrokenProcessPool)
                 key = task[0].flat

@@ -250,13 +250,15 @@ def simulate(
     settle: SettleOptions | None = None,
     truncation: bool = False,
     target: float | None = None,
+    progress=None,
 ) -> SteadyState:
     """Integrate one case to its steady state (never raises for a case that fails).
 
     truncation: also run N + 2 and N + 4 modes and estimate the modal truncation error of
     the figures (result.truncation_error, see _with_truncation); target: converge instead,
     raising N until the estimate is below target, on the Legendre basis
-    (numerics_for_target); result.modes_used and result.basis_used say what ran.
+    (numerics_for_target); result.modes_used and result.basis_used say what ran. progress
+    (optional) is called with each result as its N finishes.
     """
     t_start = time.perf_counter()
     pipe, field = pipe or Pipe(), field or Field()
@@ -271,8 +273,11 @@ def simulate(
     numerics = numerics.with_tolerances()
     opts = settle_above_noise(opts, numerics.rtol)
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
+    if progress is not None:
+        progress(res)
     if truncation or target is not None:
-        res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target)
+        res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
+                               progress)  # fmt: skip
     res.error_estimate = error_estimate(res)
     est = res.error_estimate
     if target is not None and res.status != "failed" and not (est is not None and est <= target):
@@ -369,7 +374,8 @@ def _time_errors(res: SteadyState) -> float:
                if v is not None and not math.isnan(v))  # fmt: skip
 
 
-def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target):
+def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
+                     progress=None):  # fmt: skip
     """Modal truncation estimate from three or more N (N, N + 2, N + 4, ...; each finer run
     starts from the coarser cycle), never from one step: one change understates the error
     where the series converges slowly (algebraically: the uniform pipe under the field).
@@ -387,6 +393,8 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
         numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, opts)
         changes.append(figure_change(last, finer))
         seq.append(finer)
+        if progress is not None:
+            progress(finer)
         if finer.status == "failed":
             break
         if len(changes) >= 2:

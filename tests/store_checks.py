@@ -1,5 +1,6 @@
-"""Helpers of the store tests (test_sweep, test_robust): a scene file, a file's checksum, and
-two stores compared variable by variable."""
+"""Helpers of the store tests (test_sweep, test_robust, test_nothing_lost): a scene file, a
+file's checksum, two stores compared variable by variable, a command that must fail in one
+line."""
 
 import hashlib
 from pathlib import Path
@@ -31,3 +32,12 @@ def values_equal(a: xr.Dataset, b: xr.Dataset, skip=("wall_s",)):
             assert np.array_equal(x.astype(str), y.astype(str)), k
     for k in a.coords:
         assert np.array_equal(a[k].values, b[k].values), k
+
+
+def one_line_exit_2(main, args, capsys, code=2):
+    """Run the CLI's main; it must fail with `code` and one line on stderr, no traceback."""
+    got = main(args)
+    err = capsys.readouterr().err
+    assert got == code, err
+    assert err.count("\n") == 1 and err.startswith("Error: ") and "Traceback" not in err, err
+    return err

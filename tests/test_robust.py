@@ -200,25 +200,40 @@ def one_line_exit_2(args, capsys):
     "sweep: {U: 0:10:1000000, beta: 0.1:0.2:1000000}\n",
 ])  # fmt: skip
 def test_a_scene_too_large_is_refused_at_once(tmp_path, capsys, sweep_text):
+    """Refused from the axes' counts: nothing of the size of the scene is built (the 10^7
+    values alone would be 80 MB)."""
+    import tracemalloc
+
     scene = write(tmp_path, sweep_text)
     store = tmp_path / "big.h5"
-    t = time.perf_counter()
-    err = one_line_exit_2(["sweep", str(scene), "-o", str(store)], capsys)
-    assert time.perf_counter() - t < 20
+    tracemalloc.start()
+    try:
+        err = one_line_exit_2(["sweep", str(scene), "-o", str(store)], capsys)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 50 * 2**20
     assert "scene.yaml" in err
     assert not store.exists() and not journal_path(store).exists()
 
 
-def test_outputs_that_cannot_be_written_are_refused_before_any_work(tmp_path, capsys):
+def test_outputs_that_cannot_be_written_are_refused_before_any_work(tmp_path, capsys,
+                                                                     monkeypatch):  # fmt: skip
     scene = write(tmp_path, SCENE)
     afile = tmp_path / "file.h5"
     afile.write_text("")
     for target in (Path("/sys/x.h5"), afile / "x.h5", tmp_path):
         err = one_line_exit_2(["sweep", str(scene), "-o", str(target)], capsys)
         assert str(target) in err
-    t = time.perf_counter()
+    from hmspipe import runner
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("a case was computed before the output was checked")
+
+    monkeypatch.setattr(runner, "linear_result", no_work)
+    monkeypatch.setattr(runner, "steady_result", no_work)
     err = one_line_exit_2(["stability", "--beta", "0.1:0.3:50", "-o", "/sys/m.h5"], capsys)
-    assert time.perf_counter() - t < 3 and "/sys/m.h5" in err
+    assert "/sys/m.h5" in err
     err = one_line_exit_2(["simulate", "--U", "12", "-o", "/sys/c.h5"], capsys)
     assert "/sys/c.h5" in err
 
@@ -230,10 +245,9 @@ def test_an_unwritable_figure_and_an_unreachable_scheduler(tmp_path, capsys, ref
     assert "/sys/f.png" in err
     scene = write(tmp_path, SCENE)
     out = tmp_path / "d.h5"
-    t = time.perf_counter()
     err = one_line_exit_2(["sweep", str(scene), "-o", str(out), "--scheduler",
                            "tcp://127.0.0.1:9"], capsys)  # fmt: skip
-    assert time.perf_counter() - t < 30 and "scheduler" in err
+    assert "scheduler" in err
     assert not out.exists() and not journal_path(out).exists()
 
 

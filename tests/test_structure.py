@@ -12,7 +12,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "hmspipe"
 
 LAYERS = {
-    "errors": 0, "schema": 0, "scipy_core": 0, "sources": 0,
+    "errors": 0, "schema": 0, "scipy_core": 0, "sources": 0, "signals": 0,
     "params": 1,
     "basis": 2, "galerkin": 2,
     "rhs": 3, "integrate": 3, "kernels": 3,

@@ -37,7 +37,7 @@ def save(fig, path) -> Path:
         "pdf": {"Creator": f"hmspipe {__version__}", "Producer": None, "CreationDate": None},
         "svg": {"Creator": f"hmspipe {__version__}", "Date": None},
     }[fmt]
-    from ..store.files import written_whole
+    from ..store.hdf import written_whole
 
     with written_whole(path, " the figure") as tmp, mpl.rc_context(style()):
         if fmt == "png":

@@ -3,13 +3,15 @@ checksums and provenance (docs/STORE.md).
 
 - files: labels, provenance, atomic writes, checksums, `open_store`, the one-case layout;
 - journal: the append-only record of finished cases, the store lock, clean-up of torn files;
+- hdf: the one file format (checksums everywhere, the digest), written whole or in place;
+- guards: what is checked before anything is computed (writable, replaceable, size, disk);
 - scenes: the layout of a scene's store, the file written in place, `run_sweep`;
+- info: what a store holds, verified (`hmspipe info`);
 - library: `stability_map` and `eigenvalue_loci` as Datasets.
 """
 
 from .branches import branches_dataset, branches_json
 from .files import (
-    ENGINE,
     KINDS,
     SERIES_DIMS,
     case_dataset,
@@ -17,26 +19,18 @@ from .files import (
     merge_records,
     open_store,
     provenance,
-    publish,
-    write_dataset,
 )
+from .guards import check_output, check_size, check_writable, estimate
+from .hdf import ENGINE, DiskFull, publish, verify, write_dataset
 from .journal import StoreLock, journal_path, read_journal
 from .library import case_inputs, eigenvalue_loci, stability_map
-from .scenes import (
-    Layout,
-    SweepSink,
-    Table,
-    check_size,
-    check_writable,
-    estimate,
-    parts_dir,
-    run_sweep,
-)
+from .scenes import Layout, SweepSink, Table, parts_dir, run_sweep
 
 __all__ = [
     "branches_dataset",
     "branches_json",
     "ENGINE",
+    "DiskFull",
     "KINDS",
     "SERIES_DIMS",
     "Layout",
@@ -45,6 +39,7 @@ __all__ = [
     "Table",
     "case_dataset",
     "case_inputs",
+    "check_output",
     "check_size",
     "check_writable",
     "eigenvalue_loci",
@@ -58,6 +53,7 @@ __all__ = [
     "publish",
     "read_journal",
     "run_sweep",
+    "verify",
     "stability_map",
     "write_dataset",
 ]

@@ -1,11 +1,10 @@
-"""Store files: labels, provenance, checksums, atomic writes and the one reader.
+"""Store files: labels, provenance and the one reader.
 
 Every variable carries `units` and `long_name` (from hmspipe.schema); every file carries what
 made it: the kind of result, the inputs, and provenance (package, git commit and dirty flag
 where the package runs from a checkout, numpy, scipy, numba, h5py and xarray versions, host,
-and the fingerprint of the compiled kernels). The data of every array variable is written
-with an HDF5 Fletcher-32 checksum, and HDF5's own metadata checksums are on (the 'latest'
-file format), so that a damaged file is refused when it is opened instead of read as numbers.
+and the fingerprint of the compiled kernels). How a file is written and checked, so that a
+damaged file is refused when it is opened instead of read as numbers, is store.hdf.
 """
 
 from __future__ import annotations
@@ -16,8 +15,6 @@ import os
 import platform
 import socket
 import subprocess
-import tempfile
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +22,8 @@ import xarray as xr
 
 from .. import schema
 from ..errors import StoreError
+from .hdf import ENGINE, check_digest, open_read
 
-ENGINE = "h5netcdf"
 SERIES_DIMS = {o.name: o.dims for o in schema.OUTPUTS if o.dims}
 KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches")
 
@@ -103,56 +100,6 @@ def _jsonable(v):
     return str(v)
 
 
-def publish(tmp: str | os.PathLike, path: Path) -> None:
-    """Move a finished temporary file into place, with the permissions a plain open() would
-    have given it (mkstemp makes files private)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o666 & ~mask)
-    os.replace(tmp, path)
-
-
-def temporary_beside(path: Path) -> str:
-    """A new temporary file in path's folder (same file system: os.replace is atomic)."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise StoreError(f"{path}: cannot write there ({exc.strerror or exc})") from None
-    os.close(fd)
-    return tmp
-
-
-def checksummed(ds: xr.Dataset) -> dict:
-    """Encoding that puts a Fletcher-32 checksum on every numeric array of ds."""
-    return {name: {"fletcher32": True} for name, v in ds.variables.items()
-            if v.ndim > 0 and v.dtype.kind in "fiub"}  # fmt: skip
-
-
-@contextmanager
-def written_whole(path: Path, what: str = ""):
-    """A temporary file beside path to write into: published to path when the block ends
-    (os.replace: path is written whole or not at all), removed if it fails; an OSError is one
-    StoreError line naming path ("cannot write{what}")."""
-    tmp = temporary_beside(path)
-    try:
-        yield tmp
-        publish(tmp, path)
-    except OSError as exc:
-        raise StoreError(f"{path}: cannot write{what} ({exc.strerror or exc})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
-def write_dataset(ds: xr.Dataset, path: str | os.PathLike) -> Path:
-    """Write ds to path atomically (temporary file in the same folder, then os.replace)."""
-    path = Path(path)
-    with written_whole(path) as tmp:
-        ds.to_netcdf(tmp, engine=ENGINE, invalid_netcdf=False, encoding=checksummed(ds))
-    return path
-
-
 def open_store(
     path: str | os.PathLike,
     kind: str | tuple[str, ...] | None = None,
@@ -168,14 +115,7 @@ def open_store(
         if path.is_dir():
             raise StoreError(f"{path}: is a folder, not a store")
         raise StoreError(f"{path}: no such file")
-    try:
-        with xr.open_dataset(path, engine=ENGINE, phony_dims="sort") as lazy:
-            ds = lazy.load()
-    except Exception as exc:  # h5py/h5netcdf raise many types for a bad file
-        text = str(exc).lower()
-        why = "damaged (a checksum does not match)" if "filter" in text or "checksum" in text \
-            else f"not a readable HDF5/netCDF file ({type(exc).__name__})"  # fmt: skip
-        raise StoreError(f"{path}: {why}") from None
+    ds = _read(path)
     found = ds.attrs.get("hmspipe_kind")
     if found is None:
         raise StoreError(f"{path}: not an hmspipe store (no 'hmspipe_kind' attribute)")
@@ -187,6 +127,35 @@ def open_store(
 
         ds = merge_records(ds, read_journal(path, ds.attrs.get("scene_hash")))
     return with_pattern_labels(ds)
+
+
+def _read(path: Path) -> xr.Dataset:
+    """Every variable of a file, read (chunk checksums verified) and its digest checked."""
+    try:
+        with xr.open_dataset(path, engine=ENGINE, phony_dims="sort") as lazy:
+            ds = lazy.load()
+        with open_read(path) as f:
+            check_digest(f, path)
+    except StoreError:
+        raise
+    except Exception as exc:  # h5py/h5netcdf raise many types for a bad file
+        text = str(exc).lower()
+        if "filter" in text or "checksum" in text:
+            why = "damaged (a checksum does not match)"
+        elif _has_hdf5_signature(path):
+            why = f"damaged (HDF5 cannot read it: {type(exc).__name__})"
+        else:
+            why = "not a readable HDF5/netCDF file"
+        raise StoreError(f"{path}: {why}") from None
+    return ds
+
+
+def _has_hdf5_signature(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        return False
 
 
 def with_pattern_labels(ds: xr.Dataset) -> xr.Dataset:

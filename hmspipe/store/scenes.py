@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -22,14 +24,20 @@ import xarray as xr
 from .. import runner, schema
 from ..config import Scene
 from ..errors import StoreError
-from .files import (
-    SERIES_DIMS,
-    case_var,
-    labelled,
-    open_store,
-    provenance,
+from .files import SERIES_DIMS, case_var, labelled, open_store, provenance
+from .guards import check_output, check_size, check_writable, shown, store_kind
+from .hdf import (
+    DiskFull,
+    add_variable,
+    free_text,
+    is_disk_full,
+    open_in_place,
     publish,
+    seal,
+    size_text,
     temporary_beside,
+    unraisable_as_errors,
+    verify,
 )
 from .journal import Journal, StoreLock, clean_temporaries, journal_path
 
@@ -43,6 +51,7 @@ TEXT_WIDTH = {
 }
 CHUNK_CASES = 1024  # cases per chunk of a scalar variable
 CHUNK_SERIES_BYTES = 1 << 18  # bytes per chunk of a series variable
+INTEGER = {"i": "i4", "b": "i1"}  # stored types of integer and flag outputs (0 where none)
 
 
 def parts_dir(store: Path) -> Path:
@@ -66,7 +75,8 @@ class Layout:
             ]
         else:
             outs = list(schema.steady_scalars())  # fmt: skip
-        self.numbers = [o.name for o in outs if o.dtype != "s"]
+        self.numbers = [o.name for o in outs if o.dtype == "f"]
+        self.integers = {o.name: INTEGER[o.dtype] for o in outs if o.dtype in INTEGER}
         self.texts = [o.name for o in outs if o.dtype == "s"]
         n_phase = scene.config["settle"]["n_phase"]
         self.extent = {"phase": n_phase, "s": schema.S_POINTS, "section": schema.SECTION_POINTS}
@@ -102,6 +112,7 @@ class Layout:
             "scene": sc.source,
             "config": json.dumps(sc.config, sort_keys=True, default=str),
             "scene_hash": sc.hash(),
+            "case_dims": json.dumps(self.dims),
             "numerics": json.dumps(sc.config["numerics"], sort_keys=True),
             "outputs": ",".join(sc.outputs),
         }
@@ -113,7 +124,7 @@ class Layout:
         """Bytes of one case in the file (before compression)."""
         text = sum(TEXT_WIDTH.get(t, 64) for t in self.texts)
         series = sum(8 * int(np.prod(self.series_shape(k))) for k in self.series)
-        return 8 * len(self.numbers) + text + series
+        return 8 * (len(self.numbers) + len(self.integers)) + text + series
 
 
 def _chunks(shape: tuple[int, ...], per_chunk: int) -> tuple[int, ...]:
@@ -131,7 +142,7 @@ def _chunks(shape: tuple[int, ...], per_chunk: int) -> tuple[int, ...]:
 
 
 class SweepFile:
-    """The store file of a scene, created whole and then written in place."""
+    """The store file of a scene, created whole and then written in place (store.hdf)."""
 
     def __init__(self, path: Path, layout: Layout):
         self.path, self.layout = Path(path), layout
@@ -141,97 +152,80 @@ class SweepFile:
         import h5netcdf
 
         lay = self.layout
+        if not lay.dims:
+            raise ValueError("a scene's store has case dimensions")
         tmp = temporary_beside(self.path)
         try:
-            with h5netcdf.File(tmp, "w", libver="latest") as f:
+            with unraisable_as_errors(), h5netcdf.File(tmp, "w", libver="latest") as f:
                 coords = lay.coords()
                 f.dimensions = {d: len(v) for d, v in coords.items()}
                 for name, values in coords.items():
-                    if values.dtype.kind == "U":
-                        v = f.create_variable(name, (name,), f"S{TEXT_WIDTH.get(name, 64)}",
-                                              data=np.char.encode(values))  # fmt: skip
-                        v.attrs["_Encoding"] = "utf-8"
-                    else:
-                        v = f.create_variable(name, (name,), values.dtype, data=values)
-                    v.attrs.update(schema.attrs_of(name) or {})
+                    add_variable(f, name, (name,), values, attrs=schema.attrs_of(name),
+                                 width=TEXT_WIDTH.get(name))  # fmt: skip
                 dims = tuple(lay.dims)
-                chunks = _chunks(lay.shape, CHUNK_CASES) if dims else None
-                filters = {"fletcher32": True} if dims else {}
+                chunks = _chunks(lay.shape, CHUNK_CASES)
+                case = {"chunks": chunks, "early": True}
                 for name in lay.numbers:
-                    v = f.create_variable(name, dims, "f8", fillvalue=np.nan, chunks=chunks,
-                                          **filters)  # fmt: skip
-                    v.attrs.update(schema.attrs_of(name))
+                    add_variable(f, name, dims, dtype="f8", attrs=schema.attrs_of(name), **case)
+                for name, dtype in lay.integers.items():
+                    extra = {"dtype": "bool"} if dtype == "i1" else {}
+                    add_variable(f, name, dims, dtype=dtype, attrs=schema.attrs_of(name) | extra,
+                                 **case)  # fmt: skip
                 for name in lay.texts:
-                    v = f.create_variable(name, dims, f"S{TEXT_WIDTH.get(name, 64)}",
-                                          chunks=chunks, compression="gzip" if dims else None,
-                                          shuffle=bool(dims), **filters)  # fmt: skip
-                    v.attrs.update(schema.attrs_of(name) | {"_Encoding": "utf-8"})
+                    add_variable(f, name, dims, dtype="S", attrs=schema.attrs_of(name),
+                                 width=TEXT_WIDTH.get(name, 64), **case)  # fmt: skip
                 for name, extra in lay.series.items():
                     ext = lay.series_shape(name)
                     per = max(1, CHUNK_SERIES_BYTES // (8 * int(np.prod(ext))))
-                    v = f.create_variable(name, dims + extra, "f8", fillvalue=np.nan,
-                                          chunks=_chunks(lay.shape, per) + ext,
-                                          fletcher32=True)  # fmt: skip
-                    v.attrs.update(schema.attrs_of(name))
+                    add_variable(f, name, dims + extra, dtype="f8", chunks=_chunks(lay.shape, per)
+                                 + ext, attrs=schema.attrs_of(name), early=True)  # fmt: skip
                 for name, (vdims, arr) in (linear or {}).items():
-                    if arr.dtype.kind in "UO":
-                        v = f.create_variable(name, tuple(vdims), f"S{TEXT_WIDTH.get(name, 64)}",
-                                              data=np.char.encode(arr.astype(str)))  # fmt: skip
-                        v.attrs["_Encoding"] = "utf-8"
-                    else:
-                        v = f.create_variable(name, tuple(vdims), "f8", data=arr)
-                    v.attrs.update(schema.attrs_of(name))
+                    add_variable(f, name, tuple(vdims), arr, attrs=schema.attrs_of(name),
+                                 width=TEXT_WIDTH.get(name))  # fmt: skip
                 inputs = json.dumps(lay.inputs(), sort_keys=True, default=str)
                 f.attrs.update(hmspipe_kind=lay.kind, inputs=inputs, **provenance(), **lay.attrs())
+            seal(Path(tmp))
             publish(tmp, self.path)
         except OSError as exc:
-            raise StoreError(f"{self.path}: cannot write ({exc.strerror or exc})") from None
+            if is_disk_full(exc):
+                raise DiskFull(f"{shown(self.path)}: cannot create the store: the disk is full "
+                               f"({free_text(self.path.parent)} free)") from None  # fmt: skip
+            raise StoreError(f"{shown(self.path)}: cannot write ({exc.strerror or exc})") from None
         finally:
             Path(tmp).unlink(missing_ok=True)
 
     def write(self, records: list[dict]) -> None:
-        """Write whole records into their slices of the file."""
+        """Write whole records into their slices of the file; OSError if the file cannot
+        take them (a full disk included), after which the file is not touched again."""
         if not records:
             return
-
         lay = self.layout
         records = sorted(records, key=lambda r: r["flat"])
         flats = np.array([r["flat"] for r in records])
         mask = np.zeros(lay.shape, dtype=bool)
         mask.flat[flats] = True
-        try:
-            f = _open_for_writing(self.path)
-            with f:
-                for name in lay.numbers:
-                    vals = np.array([_number(r["summary"].get(name)) for r in records])
-                    _put(f[name], mask, vals)
-                for name in lay.texts:
-                    width = TEXT_WIDTH.get(name, 64)
-                    vals = np.array([_text(r["summary"].get(name), width) for r in records],
-                                    dtype=f"S{width}")  # fmt: skip
-                    _put(f[name], mask, vals)
-                for name in lay.series:
-                    _put_series(f[name], lay.shape, [r for r in records if name in r["series"]],
-                                name)  # fmt: skip
-        except OSError as exc:
-            raise StoreError(f"{self.path}: cannot write ({exc})") from None
+        with open_in_place(self.path) as f:
+            for name in lay.numbers:
+                vals = np.array([_number(r["summary"].get(name)) for r in records])
+                f[name][mask] = vals
+            for name, dtype in lay.integers.items():
+                vals = np.array([_integer(r["summary"].get(name)) for r in records], dtype=dtype)
+                f[name][mask] = vals
+            for name in lay.texts:
+                width = TEXT_WIDTH.get(name, 64)
+                vals = np.array([_text(r["summary"].get(name), width) for r in records],
+                                dtype=f"S{width}")  # fmt: skip
+                f[name][mask] = vals
+            for name in lay.series:
+                _put_series(f[name], lay.shape, [r for r in records if name in r["series"]],
+                            name)  # fmt: skip
 
+    def holds_every_case(self) -> bool:
+        """Every case's text variable is written in the file itself (16 bytes a case)."""
+        from .hdf import open_read
 
-def _open_for_writing(path: Path):
-    """The file for in-place writes, whoever reads it: other processes' locks are ignored
-    (locking=False), and a Dataset this process still has open is closed first (HDF5 does
-    not open one file twice in one process with different modes)."""
-    import h5py
-
-    try:
-        return h5py.File(path, "r+", locking=False)
-    except OSError as exc:
-        if "already open" not in str(exc):
-            raise
-    from xarray.backends.file_manager import FILE_CACHE
-
-    FILE_CACHE.clear()
-    return h5py.File(path, "r+", locking=False)
+        with open_read(self.path) as f:
+            return bool(np.all(f[self.layout.count_var][...] != b""))
 
 
 def _put_series(dset, shape, records, name) -> None:
@@ -239,9 +233,6 @@ def _put_series(dset, shape, records, name) -> None:
     cases that differ in the last case index only (cases finish roughly in order, so a
     flush is a few writes, not one per case)."""
     if not records:
-        return
-    if not shape:
-        dset[()] = records[0]["series"][name]
         return
     idx = np.array(np.unravel_index([r["flat"] for r in records], shape)).T
     start = 0
@@ -255,17 +246,17 @@ def _put_series(dset, shape, records, name) -> None:
         start = k
 
 
-def _put(dset, mask, vals) -> None:
-    if mask.ndim == 0:
-        dset[()] = vals[0]
-    else:
-        dset[mask] = vals
-
-
 def _number(v) -> float:
     if v is None:
         return np.nan
     return float(v)
+
+
+def _integer(v) -> int:
+    """An integer or flag output as stored: 0 where the case has none."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return 0
+    return int(v)
 
 
 def _text(v, width: int) -> bytes:
@@ -273,17 +264,19 @@ def _text(v, width: int) -> bytes:
 
 
 class Table:
-    """Every case of a scene in memory (NaN / "" where not computed): a sink for the runner
-    when no file is wanted (maps printed by `hmspipe stability`, the library's maps)."""
+    """Every case of a scene in memory (NaN / 0 / "" where not computed): a sink for the
+    runner when no file is wanted (maps printed by `hmspipe stability`, the library's maps)."""
 
     def __init__(self, scene: Scene):
         self.scene = scene
         self.layout = lay = Layout(scene)
         shape = self.shape = lay.shape
         self.num = {k: np.full(shape, np.nan) for k in lay.numbers}
+        self.ints = {k: np.zeros(shape, dtype="i4") for k in lay.integers}
         self.txt = {k: np.full(shape, "", dtype=object) for k in lay.texts}
         self.series = {k: np.full(shape + lay.series_shape(k), np.nan) for k in lay.series}
         self.done_mask = np.zeros(shape, dtype=bool)
+        self.computed = 0
         self.linear = {}
         if "linear_ucr" in scene.outputs and not scene.stability_only:
             self.linear = runner.line_stability(scene)
@@ -299,17 +292,22 @@ class Table:
         for k, v in rec["summary"].items():
             if k in self.num:
                 self.num[k][idx] = _number(v)
+            elif k in self.ints:
+                self.ints[k][idx] = _integer(v)
             elif k in self.txt:
                 self.txt[k][idx] = "" if v is None else str(v)
         for k, v in rec["series"].items():
             if k in self.series:
                 self.series[k][idx] = v
         self.done_mask[idx] = True
+        self.computed += 1
 
     def dataset(self) -> xr.Dataset:
         lay = self.layout
         coords = lay.coords()
         data = {k: (lay.dims, v) for k, v in self.num.items()}
+        data.update({k: (lay.dims, v.astype(bool) if lay.integers[k] == "i1" else v)
+                     for k, v in self.ints.items()})  # fmt: skip
         data.update({k: (lay.dims, v.astype(str)) for k, v in self.txt.items()})
         for k, v in self.series.items():
             data[k] = (lay.dims + list(SERIES_DIMS[k]), v)
@@ -325,24 +323,6 @@ class Table:
         return _report(self.txt[self.layout.count_var], self.num, self.linear, self.done_mask)
 
 
-def verify(path: Path, block_bytes: int = 1 << 24) -> None:
-    """Read every dataset of a store in blocks (so memory stays O(block), not O(store)):
-    HDF5 checks each chunk's Fletcher-32 sum on reading. StoreError if one fails."""
-    import h5py
-
-    try:
-        with h5py.File(path, "r", locking=False) as f:
-            for dset in f.values():
-                if not isinstance(dset, h5py.Dataset) or dset.shape == ():
-                    continue
-                row = max(1, int(np.prod(dset.shape[1:])) * dset.dtype.itemsize)
-                step = max(1, block_bytes // row)
-                for i in range(0, dset.shape[0], step):
-                    dset[i : i + step]
-    except OSError as exc:
-        raise StoreError(f"{path}: damaged (a checksum does not match: {exc})") from None
-
-
 def _report(texts, num: dict, linear: dict, done) -> dict:
     """Counts by status (or kind of instability) and the largest truncation estimates."""
     counts: dict = {}
@@ -350,9 +330,12 @@ def _report(texts, num: dict, linear: dict, done) -> dict:
         if s:
             counts[s] = counts.get(s, 0) + 1
     out = {"counts": counts, "complete": bool(np.all(done))}
-    ucr = num.get("U_cr_truncation")
+    ucr, size = num.get("U_cr_truncation"), num.get("U_cr")
     if ucr is None and "U_cr_truncation" in linear:
-        ucr = linear["U_cr_truncation"][1]
+        ucr, size = linear["U_cr_truncation"][1], linear["U_cr"][1]
+    if ucr is not None:  # relative, as a target is
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ucr = np.asarray(ucr, dtype=float) / np.abs(np.asarray(size, dtype=float))
     for key, arr in (("truncation_max", num.get("truncation_error")), ("ucr_truncation_max", ucr)):
         finite = arr[np.isfinite(arr)] if arr is not None else np.empty(0)
         out[key] = float(finite.max()) if finite.size else None
@@ -363,17 +346,25 @@ class SweepSink:
     """The runner's sink for a scene's store file: journal first, then the file in place.
 
     Holds the store's lock from creation to close(); keeps in memory only what the summary
-    needs (which cases are done, their status, the truncation estimates)."""
+    needs (which cases are done, their status, the truncation estimates). A write that fails
+    (a full disk) stops the run with a DiskFull or StoreError naming the store; the file is
+    not touched again, the journal keeps every finished case, and --resume rewrites every
+    journaled case into the file (the file is only ever behind the journal)."""
 
-    def __init__(self, scene: Scene, store: Path, resume: bool = False, force: bool = False):
+    def __init__(self, scene: Scene, store: Path, resume: bool = False, force: bool = False,
+                 warn=None):  # fmt: skip
         self.scene, self.store = scene, Path(store)
         self.layout = Layout(scene)
         self.file = SweepFile(self.store, self.layout)
         self.lock = StoreLock(self.store)
+        self.warn = warn or (lambda text: print(text, file=sys.stderr))
         self.lock.acquire()
+        self.computed = 0
+        self.broken = False
         try:
             self._open(resume, force)
         except BaseException:
+            self.journal.close()
             self.lock.release()
             raise
         self.pending: list[dict] = []
@@ -383,16 +374,24 @@ class SweepSink:
     def _open(self, resume: bool, force: bool) -> None:
         store, scene, lay = self.store, self.scene, self.layout
         clean_temporaries(store)
-        journal = self.journal = Journal(journal_path(store), scene.hash())
+        journal = self.journal = Journal(journal_path(store), scene.hash(), lay.dims)
         legacy = parts_dir(store)
         exists = store.exists() or journal.path.exists() or legacy.exists()
         if exists and not (resume or force):
-            raise StoreError(f"{store}: exists; --resume to finish it, --force to start over")
+            raise StoreError(f"{shown(store)}: exists; --resume to finish it, --force to start "
+                             "over")  # fmt: skip
+        head = Journal.header_of(journal.path) if journal.path.exists() else None
+        ours = head is not None and head.get("scene_hash") == scene.hash()
+        if store.exists() and store_kind(store) is None and not ours:
+            # (with this scene's journal beside it, an unreadable store is ours, damaged by a
+            # write that failed: the journal rebuilds it)
+            raise StoreError(f"{shown(store)}: exists and is not an hmspipe store; hmspipe "
+                             "never replaces it (choose another name)")  # fmt: skip
         shape = lay.shape
         self.done_mask = np.zeros(shape, dtype=bool)
         self.texts = np.full(shape, "", dtype=object)
-        self.num = {k: np.full(shape, np.nan) for k in ("truncation_error", "U_cr_truncation")
-                    if k in lay.numbers}  # fmt: skip
+        self.num = {k: np.full(shape, np.nan) for k in ("truncation_error", "U_cr_truncation",
+                    "U_cr") if k in lay.numbers}  # fmt: skip
         self.linear = {}
         if force or not exists:
             for p in (store, journal.path):
@@ -400,9 +399,14 @@ class SweepSink:
             shutil.rmtree(legacy, ignore_errors=True)
             self._create()
             return
-        head = Journal.header_of(journal.path) if journal.path.exists() else None
-        if journal.path.exists() and (head is None or head.get("scene_hash") != scene.hash()):
-            raise StoreError(f"{journal.path}: journal of a different scene; --force to start over")
+        if head is not None and head.get("damaged"):
+            raise StoreError(f"{shown(journal.path)}: the journal's header is damaged (it names "
+                             "the scene); --force to start over")  # fmt: skip
+        if head is not None and head.get("scene_hash") != scene.hash():
+            raise StoreError(f"{shown(journal.path)}: journal of a different scene; --force to "
+                             "start over")  # fmt: skip
+        if journal.path.exists() and head is None:
+            raise StoreError(f"{shown(journal.path)}: not a journal; --force to start over")
         ds = None
         if store.exists():
             try:
@@ -411,7 +415,13 @@ class SweepSink:
                 if head is None:
                     raise
             if ds is not None and ds.attrs.get("scene_hash") != scene.hash():
-                raise StoreError(f"{store}: holds a different scene; --force to overwrite it")
+                raise StoreError(f"{shown(store)}: holds a different scene; --force to overwrite "
+                                 "it")  # fmt: skip
+            if ds is not None and list(ds[case_var(ds)].dims) != lay.dims:
+                raise StoreError(
+                    f"{shown(store)}: holds the scene's cases in another layout "
+                    f"({', '.join(ds[case_var(ds)].dims)}); --force to start over"
+                )
         if ds is None:  # a journal without a readable file: rebuild the file from it
             store.unlink(missing_ok=True)
             self._create(journal_exists=True)
@@ -421,17 +431,33 @@ class SweepSink:
             journal.create()
             journal.open_for_append()
             return
+        if head.get("dims") is not None and list(head["dims"]) != lay.dims:
+            raise StoreError(f"{shown(journal.path)}: holds the scene's cases in another layout "
+                             f"({', '.join(head['dims'])}); --force to start over")  # fmt: skip
+        self._replay()
+
+    def _replay(self) -> None:
+        """Every journaled case into the file (the file may hold fewer, or hold some only in
+        part where a write failed), then append after the last whole frame; damage in the
+        middle of the journal is reported, and the journal rewritten without it."""
+        journal = self.journal
         batch: list[dict] = []
-        end = None
-        for rec, end in journal.scan():  # noqa: B007  (end: where the whole records stop)
-            if not self.done(rec["flat"]):
-                self._note(rec)
-                batch.append(rec)
-                if len(batch) >= 4096:
-                    self.file.write(batch)
-                    batch = []
-        self.file.write(batch)
-        journal.open_for_append(end)
+        scan = journal.scan()
+        for rec in scan:
+            self._note(rec)
+            batch.append(rec)
+            if len(batch) >= 4096:
+                self._write(batch)
+                batch = []
+        self._write(batch)
+        seen = journal.last_scan
+        if seen.skipped:
+            self.warn(f"{shown(journal.path)}: {len(seen.skipped)} damaged stretch(es) skipped "
+                      f"(from byte {seen.skipped[0]}); their cases are computed again")  # fmt: skip
+            journal.rewrite()
+            journal.open_for_append()
+        else:
+            journal.open_for_append(seen.end)
 
     def _create(self, journal_exists: bool = False) -> None:
         if "linear_ucr" in self.scene.outputs and not self.scene.stability_only:
@@ -448,9 +474,9 @@ class SweepSink:
         for k in self.num:
             if k in ds:
                 self.num[k][have] = ds[k].values[have]
-        if "U_cr_truncation" in ds and "U_cr_truncation" not in self.num:
-            self.linear["U_cr_truncation"] = (ds["U_cr_truncation"].dims,
-                                              ds["U_cr_truncation"].values)  # fmt: skip
+        for k in ("U_cr_truncation", "U_cr"):
+            if k in ds and "U_cr_truncation" not in self.num:
+                self.linear[k] = (ds[k].dims, ds[k].values)
 
     def _note(self, rec: dict) -> None:
         idx = np.unravel_index(rec["flat"], self.layout.shape) if self.layout.shape else ()
@@ -465,92 +491,112 @@ class SweepSink:
     def n_done(self) -> int:
         return int(self.done_mask.sum())
 
+    def _stop(self, exc: OSError, what: str):
+        """A write failed: stop with one line naming the store and what it needs."""
+        self.broken = True
+        kept = f"the {self.n_done():,} finished cases are kept in {self.journal.path.name}"
+        if is_disk_full(exc):
+            from .guards import JOURNAL_BYTES
+
+            left = math.prod(self.layout.shape) - self.n_done()
+
+            series = sum(8 * int(np.prod(self.layout.series_shape(k))) for k in self.layout.series)
+            need = left * (JOURNAL_BYTES + series + self.layout.bytes_per_case())
+            raise DiskFull(
+                f"{shown(self.store)}: the disk is full ({free_text(self.store.parent)} "
+                f"free; the {left:,} cases left need about {size_text(need)}); "
+                f"stopped, {kept}; free some space and run again with --resume"
+            ) from None
+        raise StoreError(f"{shown(self.store)}: cannot write {what} ({exc.strerror or exc}); "
+                         f"stopped, {kept}; --resume when it can be written") from None  # fmt: skip
+
+    def _write(self, records: list[dict]) -> None:
+        if self.broken or not records:
+            return
+        try:
+            self.file.write(records)
+        except OSError as exc:
+            self._stop(exc, "the store file")
+
     def add(self, rec: dict) -> None:
+        if self.broken:
+            raise StoreError(f"{shown(self.store)}: the store stopped taking cases")
         t = time.perf_counter()
-        self.journal.append(rec)
+        try:
+            self.journal.append(rec)
+        except OSError as exc:
+            self._stop(exc, "the journal")
         self.journal_seconds += time.perf_counter() - t
         self._note(rec)
         self.pending.append(rec)
+        self.computed += 1
 
     def flush(self) -> None:
-        if not self.pending:
+        if not self.pending or self.broken:
             return
         t = time.perf_counter()
-        self.file.write(self.pending)
+        self._write(self.pending)
         self.write_log.append((len(self.pending), time.perf_counter() - t))
         self.pending = []
 
     def finish(self) -> dict:
+        """The summary; a complete store is verified (every chunk read back, its checksum and
+        digest holding, every case in the file itself) and made durable before its journal
+        is removed."""
         self.flush()
         out = _report(self.texts, self.num, self.linear, self.done_mask)
-        if out["complete"]:
-            verify(self.store)  # every chunk read back: its checksum holds
+        if out["complete"] and not self.broken:
+            verify(self.store)
+            if not self.file.holds_every_case():
+                raise StoreError(f"{shown(self.store)}: the file lacks cases its journal holds; "
+                                 "the journal is kept; --resume writes them")  # fmt: skip
+            _fsync(self.store)
             self.journal.remove()
         self.close()
-        return out | {"store": str(self.store)}
+        return out | {"store": str(self.store), "complete": out["complete"] and not self.broken}
 
     def close(self) -> None:
         self.journal.close()
         self.lock.release()
 
 
-# --------------------------------------------------------------------- guards and the entry
+def _fsync(path: Path) -> None:
+    """The file and its folder entry on disk (before the journal that backs it is removed)."""
+    for target, flags in ((path, os.O_RDONLY), (path.parent, os.O_RDONLY)):
+        try:
+            fd = os.open(target if str(target) else ".", flags)
+        except OSError:
+            continue
+        try:
+            os.fsync(fd)
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
 
 
-MAX_CASES = 2_000_000
-MAX_MEMORY = 2 << 30  # bytes the parent may plan to hold
+# --------------------------------------------------------------------- the entry
 
 
-def estimate(scene: Scene, in_memory: bool = False) -> dict:
-    """Cases, parent memory and file size a scene needs, from its shape alone."""
-    lay = Layout(scene)
-    cases = math.prod(lay.shape) if lay.shape else 1
-    per_case = 200 + (lay.bytes_per_case() if in_memory else 0)  # done mask, status, task
-    return {"cases": cases, "memory": cases * per_case, "file": cases * lay.bytes_per_case()}
-
-
-def check_size(scene: Scene, max_cases: int | None = None, in_memory: bool = False,
-               where: Path | None = None) -> dict:  # fmt: skip
-    """Refuse a scene too large to run before anything starts (one line naming the scene)."""
-    est = estimate(scene, in_memory)
-    limit = max_cases or MAX_CASES
-    name = scene.path or "the scene"
-    if est["cases"] > limit:
-        raise StoreError(f"{name}: {est['cases']:,} cases are more than the limit of "
-                         f"{limit:,} (--max-cases raises it)")  # fmt: skip
-    if est["memory"] > MAX_MEMORY * max(1, limit // MAX_CASES):
-        raise StoreError(f"{name}: {est['cases']:,} cases need about "
-                         f"{est['memory'] / 2**30:.1f} GiB of memory to run")  # fmt: skip
-    if where is not None:
-        free = shutil.disk_usage(where).free
-        if est["file"] > free:
-            raise StoreError(f"{name}: the store needs about {est['file'] / 2**30:.1f} GiB, "
-                             f"{free / 2**30:.1f} GiB are free in {where}")  # fmt: skip
-    return est
-
-
-def check_writable(path: Path) -> None:
-    """Refuse an output that cannot be written, before anything is computed: the folder is
-    made if missing and a temporary file is created in it (the only test that holds for
-    read-only file systems and for root alike)."""
-    import os
-    import tempfile
-
-    target = Path(path)
-    if target.is_dir():
-        raise StoreError(f"{path}: is a folder")
-    folder = target.parent if str(target.parent) else Path(".")
-    if folder.exists() and not folder.is_dir():
-        raise StoreError(f"{path}: cannot write there ({folder} is a file, not a folder)")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise StoreError(f"{path}: cannot write there ({exc.strerror or exc})") from None
-    if target.exists() and not os.access(target, os.W_OK):
-        raise StoreError(f"{path}: the file is not writable")
+def in_store_order(scene: Scene, store: Path) -> Scene:
+    """The scene with its axes in the order of the store (or journal) it resumes: the same
+    computation (scene_hash does not see the order of the axes) in the layout its finished
+    cases are filed in. Anything else is left for the sink to refuse."""
+    dims = None
+    head = Journal.header_of(journal_path(store))
+    if head and not head.get("damaged") and head.get("scene_hash") == scene.hash():
+        dims = head.get("dims")
+    if dims is None and store.exists():
+        try:
+            with xr.open_dataset(store, engine="h5netcdf", phony_dims="sort") as ds:
+                if ds.attrs.get("scene_hash") == scene.hash():
+                    dims = list(ds[case_var(ds)].dims)
+        except Exception:  # noqa: BLE001  (an unreadable file: the sink says why)
+            dims = None
+    axes = [d for d in (dims or []) if d != "direction"]
+    if not axes or axes == list(scene.axes) or sorted(axes) != sorted(scene.axes):
+        return scene
+    return scene.reordered(axes)
 
 
 def run_sweep(
@@ -568,13 +614,19 @@ def run_sweep(
     """Run (or finish) a scene into a store; returns a summary (counts by status, wall time).
 
     Before anything is computed or written: the target is checked writable, the scene's size
-    against the limits, and the executor reached (a Dask scheduler that does not answer is
-    a one-line error)."""
+    against the limits and the free disk, and the executor reached (a Dask scheduler that
+    does not answer is a one-line error). A scene resumed with its axes in another order is
+    run in the store's order."""
     store = Path(store)
     check_writable(store)
     if scene.config.get("method") == "continuation":
-        return run_continuation(scene, store, workers, scheduler, resume or force, quiet)
-    check_size(scene, max_cases, where=store.parent if str(store.parent) else Path("."))
+        return run_continuation(scene, store, workers, scheduler, resume, force, quiet)
+    if resume:
+        scene = in_store_order(scene, store)
+    layout = Layout(scene)
+    done = _cases_done(store) if resume else 0
+    check_size(layout, scene.path or "the scene", max_cases,
+               where=store.parent if str(store.parent) else Path("."), done=done)  # fmt: skip
     pool = runner.Pool(workers, scheduler, steady=not scene.stability_only)
     try:
         sink = SweepSink(scene, store, resume, force)
@@ -587,19 +639,49 @@ def run_sweep(
         pool.close()
 
 
-def run_continuation(scene: Scene, store: Path, workers: int = 1, scheduler: str | None = None,
-                     overwrite: bool = False, quiet: bool = False) -> dict:  # fmt: skip
+def _cases_done(store: Path) -> int:
+    """Cases a store's journal holds (0 without one): what a resume need not find room for."""
+    head = Journal.header_of(journal_path(store))
+    if not head or head.get("damaged"):
+        return 0
+    return sum(1 for _ in Journal(journal_path(store), "").scan())
+
+
+def run_continuation(
+    scene: Scene,
+    store: Path,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    force: bool = False,
+    quiet: bool = False,
+) -> dict:
     """A scene with `method: continuation`: each line (a combination of the axes other than
     U) continued over the U axis's range (hmspipe.orbits), the lines in parallel, into one
-    `branches` store. A line is one task: a killed run recomputes its lines (--force)."""
+    `branches` store, written whole at the end. A killed run leaves no store: it is run
+    again; --resume of a finished store of the same scene finds it complete."""
     import itertools
 
     from .branches import branches_dataset
-    from .files import write_dataset
+    from .hdf import write_dataset
 
     t0 = time.perf_counter()
-    if store.exists() and not overwrite:
-        raise StoreError(f"{store}: exists; --force to compute the branches again")
+    if resume and store.exists() and store_kind(store) == "branches":
+        try:
+            same = open_store(store, kind="branches").attrs.get("scene_hash") == scene.hash()
+        except StoreError:
+            same = False
+        if same:
+            return {
+                "store": str(store),
+                "cases": 0,
+                "computed": 0,
+                "counts": {},
+                "complete": True,
+                "wall_s": time.perf_counter() - t0,
+                "interrupted": False,
+            }
+    check_output(store, force)
     U = scene.axes["U"]
     axes = {k: v for k, v in scene.axes.items() if k != "U"}
     names = list(axes)
