@@ -7,4 +7,6 @@ ruff check .
 ruff format --check .
 echo "== pytest"
 export MPLBACKEND=Agg
-python -m pytest -q "$@"
+# both cores (pytest-xdist), a test module to a worker so that its fixtures are made once;
+# HMSPIPE_TEST_WORKERS=0 runs in one process
+python -m pytest -q -n "${HMSPIPE_TEST_WORKERS:-2}" --dist loadscope "$@"
