@@ -4,7 +4,8 @@ or classified; <= 40 s on 2 cores; periodic figures unchanged by the classificat
     python scripts/bench_motion.py [--workers 2] [--compare]
 
 Runs configs/motion.yaml (uniform, P = 40, N = 4, U = 12 to 16 in 33 steps, up and down with
-warm starts) and prints the wall time and the statuses. With --compare it runs the scene
+warm starts) and prints the wall time, as a multiple of the baseline case measured in the
+same run (scripts/_bench.py, with the CPU model), and the statuses. With --compare it runs the scene
 without warm starts (each case from the same start) with and without the classification
 (settle.classify_after beyond t_max) and checks that every case periodic in both has the
 same figures to the last digit. (With warm starts a case after one that was stopped early
@@ -41,9 +42,15 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--compare", action="store_true")
     a = ap.parse_args()
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from _bench import header
+
+    line, base = header()
+    print(line)
     with tempfile.TemporaryDirectory() as d:
         wall, summary, ds = run([], a.workers, Path(d) / "motion.h5")
-        print(f"classified: {wall:.1f} s on {a.workers} workers; {summary['counts']}")
+        print(f"classified: {wall:.1f} s on {a.workers} workers = {wall / base:.0f} baseline "
+              f"cases; {summary['counts']}")  # fmt: skip
         for i, U in enumerate(ds.U.values):
             for j, direction in enumerate(ds.direction.values):
                 st = str(ds.status.values[i, j])

@@ -353,7 +353,8 @@ def test_a_killed_dask_worker_is_survived(tmp_path, reference):
     scene = write(tmp_path, SCENE)
     store = tmp_path / "d.h5"
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:  # fmt: skip
+                                  dashboard_address=None,
+                                  worker_dashboard_address=None) as cluster:  # fmt: skip
         with distributed.Client(cluster) as client:
             pids = list(client.run(os.getpid).values())
             killed = []

@@ -61,7 +61,7 @@ def test_dask_local_cluster_gives_the_same_store(serial_store, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
-        processes=True,
+        worker_dashboard_address=None, processes=True,
     ) as cluster:  # fmt: skip
         scene = parse_scene(SMALL, "small.yaml")
         run_sweep(scene, tmp_path / "dask.h5", scheduler=cluster.scheduler_address, quiet=True)
