@@ -43,9 +43,30 @@ def compare_store(a: Path, b: Path) -> list[str]:
 
 
 def compare_json(a: Path, b: Path) -> list[str]:
-    ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
-    return [f"{k}: {v!r} -> {jb.get(k)!r}" for k, v in ja.items()
-            if k not in SKIP and isinstance(v, int | float | str) and jb.get(k) != v]  # fmt: skip
+    """Every value of BEFORE, at any depth, equal in AFTER (keys AFTER adds are allowed)."""
+    out: list[str] = []
+
+    def walk(x, y, where):
+        if isinstance(x, dict):
+            if not isinstance(y, dict):
+                out.append(f"{where}: {type(x).__name__} -> {type(y).__name__}")
+                return
+            for k, v in x.items():
+                if k not in SKIP:
+                    walk(v, y.get(k, "<missing>"), f"{where}.{k}" if where else k)
+        elif isinstance(x, list):
+            if not isinstance(y, list) or len(x) != len(y):
+                out.append(
+                    f"{where}: a list of {len(x)} -> {y if not isinstance(y, list) else len(y)}"
+                )
+                return
+            for i, (u, v) in enumerate(zip(x, y, strict=True)):
+                walk(u, v, f"{where}[{i}]")
+        elif x != y:
+            out.append(f"{where}: {x!r} -> {y!r}")
+
+    walk(json.loads(a.read_text()), json.loads(b.read_text()), "")
+    return out[:10] + ([f"... {len(out) - 10} more"] if len(out) > 10 else [])
 
 
 def main(before: str, after: str) -> int:

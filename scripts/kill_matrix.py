@@ -72,6 +72,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--moments", type=int, default=10)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--only", choices=("all", "kills", "faults"), default="all",
+                    help="the kills and signals, the other faults, or both")  # fmt: skip
     a = ap.parse_args()
     rng = random.Random(a.seed)
     from hmspipe.config import load_scene
@@ -99,6 +101,8 @@ def main() -> int:
     if cluster is not None:
         setups.append(("dask", "sweep", ["--scheduler", cluster.scheduler_address]))
     failures = n = 0
+    if a.only == "faults":
+        setups = []
     for label, kind, extra in setups:
         total = int(np.prod([len(v) for v in load_scene(scenes[kind]).axes.values()]))
         cuts = [("parent SIGKILL", rng.randint(1, total - 2)) for _ in range(a.moments)]
@@ -144,8 +148,9 @@ def main() -> int:
     if cluster is not None:
         client.close()
         cluster.close()
-    for label, run in (("dask scheduler", _scheduler_killed), ("reordered scene", _reordered),
-                       ("disk full", _disk_full)):  # fmt: skip
+    faults = [("dask scheduler", _scheduler_killed), ("reordered scene", _reordered),
+              ("disk full", _disk_full)] if a.only != "kills" else []  # fmt: skip
+    for label, run in faults:
         for _ in range(max(1, a.moments // 5)):
             n += 1
             total = int(np.prod([len(v) for v in load_scene(scenes["sweep"]).axes.values()]))

@@ -132,7 +132,7 @@ class Scheduler:
     so that the scheduler can be killed under a running sweep."""
 
     def __init__(self, work: Path, workers: int = 1):
-        self.file = work / "scheduler.json"
+        self.file = Path(tempfile.mkdtemp(prefix="scheduler-", dir=work)) / "scheduler.json"
         py = [sys.executable, "-m"]
         quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
         self.scheduler = subprocess.Popen(
