@@ -27,7 +27,7 @@ from .errors import HmspipeError  # noqa: E402
 from .plot import KINDS  # noqa: E402
 
 PIPE_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", "pattern.n",
-             "numerics.modes", "numerics.roots", "numerics.basis")  # fmt: skip
+             "pattern.lam", "numerics.modes", "numerics.roots", "numerics.basis")  # fmt: skip
 SIMULATE_KEYS = ("field.angle_deg", "numerics.rtol", "numerics.atol", "numerics.t_max",
                  "numerics.quadrature", "numerics.integrator", "settle.wall_limit",
                  "numerics.truncation", "numerics.target")  # fmt: skip
@@ -56,7 +56,7 @@ def _schema_options(keys, ranged: bool):
     def wrap(f):
         for key in reversed(keys):
             p = schema.FLOW if key == "U" else schema.BY_KEY[key]
-            f = _option(p, ranged and p.axis)(f)
+            f = _option(p, ranged and p.axis and p.kind != schema.LAM)(f)
         return f
 
     return wrap
@@ -82,16 +82,16 @@ def _split(given: dict, one_value: bool):
             sections[key] = raw
             continue
         try:
-            count = axis_count(raw)
+            count = axis_count(raw, p.axis_key)
         except ValueError as exc:
             raise ConfigError(f"{_flag(key)}: {exc}") from None
         if count > 1 and one_value:
             raise ConfigError(f"{_flag(key)}: one value only (use 'hmspipe sweep' for ranges)")
         if count > 1 or key == "U":
-            sweep[p.name] = raw
+            sweep[p.axis_key] = raw
             continue
         try:
-            (value,) = axis_values(raw, p.name)
+            (value,) = axis_values(raw, p.axis_key)
         except ValueError as exc:
             raise ConfigError(f"{_flag(key)}: {exc}") from None
         sections[key] = value
@@ -514,9 +514,10 @@ def _strict_json(obj) -> str:
 
 
 def _describe(config: dict, modes: int | None = None, basis: str | None = None) -> str:
+    from .config import case_objects
+
     p, f, num = config["pipe"], config["field"], config["numerics"]
-    n = config["pattern"]["n"]
-    lam = "uniform" if n == schema.UNIFORM else f"1 - s^{float(n):g}"
+    lam = case_objects(config, {})[2].label
     return (
         f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 {p['phi0']:g}, "
         f"P {f['P']:g}, lam = {lam}, N = {modes or num['modes']} "
@@ -647,6 +648,10 @@ def _run(argv) -> int:
     except KeyboardInterrupt as exc:
         code = signals.exit_code(exc)
         click.echo(signals.message(code), err=True)
+    except BrokenPipeError:  # the reader went away (| head): what it read was enough
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        code = 141
     finally:
         signals.raising(False)
     if signals.pending() is not None and code not in (130, 143):  # raised where it was dropped

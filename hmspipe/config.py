@@ -249,6 +249,8 @@ def parse_scene(text: str, name: str = "<scene>", overrides: list[str] | None = 
 
 def _merge(config, key, value, fail):
     default = DEFAULTS[key]
+    if key == "pattern" and isinstance(value, str | int | float) and not isinstance(value, bool):
+        value = {"n": value} if isinstance(value, int | float) else {"lam": value}
     if isinstance(default, dict) and key not in ("sweep",):
         if value is None:
             return
@@ -312,9 +314,12 @@ def _apply_override(config, item: str, name: str):
 _COUNT = re.compile(r"[0-9]+")
 
 
-def axis_count(raw) -> int:
+def axis_count(raw, axis: str = "") -> int:
     """How many values an axis has, from what it is written as alone (nothing is built):
-    a scene's size is known, and refused, before any of its values exists."""
+    a scene's size is known, and refused, before any of its values exists. A pattern axis
+    is a list (an expression may hold ',' and a table ':')."""
+    if axis == "pattern":
+        return len(raw) if isinstance(raw, list) else 1
     if isinstance(raw, str) and ":" in raw:
         parts = raw.split(":")
         if len(parts) != 3:
@@ -339,11 +344,13 @@ def axis_values(raw, axis: str, max_count: int | None = None) -> list:
     An axis of more than max_count values (schema.MAX_CASES by default) is refused from its
     count, before it is built."""
     param = schema.axis_param(axis)
-    count = axis_count(raw)
+    count = axis_count(raw, axis)
     limit = max_count or schema.MAX_CASES
     if count > limit:
         raise ValueError(f"{count:,} values are more than the limit of {limit:,}")
-    if isinstance(raw, str) and ":" in raw:
+    if axis == "pattern":
+        values = raw if isinstance(raw, list) else [raw]
+    elif isinstance(raw, str) and ":" in raw:
         parts = raw.split(":")
         a, b = (schema.Param("", 0.0).check(x.strip(), axis) for x in parts[:2])
         values = list(np.linspace(a, b, count))
@@ -384,7 +391,7 @@ def _check_counts(config, fail, max_cases: int | None) -> None:
     counts = {}
     for axis, raw in config["sweep"].items():
         try:
-            counts[axis] = axis_count(raw)
+            counts[axis] = axis_count(raw, axis)
         except ValueError as exc:
             fail(f"sweep.{axis}", str(exc))
     both = 2 if config["continuation"]["direction"] == "both" else 1
@@ -419,6 +426,7 @@ def _validate(config, fail, text, name, one_case: bool = False,
             fail(f"sweep.{axis}{exc.where}", exc.why)
         except ValueError as exc:
             fail(f"sweep.{axis}", str(exc))
+    _resolve_pattern(config, axes, fail, _folder(name))
     stability_only = "U" not in axes
     if config.get("method") == "continuation" and (stability_only or len(axes["U"]) < 2):
         fail("method", "continuation needs a U axis of two or more values (its range)")
@@ -460,6 +468,43 @@ def _real(x) -> float:
     return schema.Param("initial.state", 0.0).check(x, "initial.state")
 
 
+def _folder(name: str) -> Path:
+    """Where a scene's relative files (a pattern's CSV table) lie: beside the scene file,
+    or the current folder for the command line."""
+    return Path(name).parent if name and not name.startswith("<") else Path.cwd()
+
+
+def _resolve_pattern(config, axes: dict, fail, folder: Path) -> None:
+    """Check every pattern of the scene (the section's and an axis's values) as a Pattern,
+    and keep its code (a table's points, read here), so that the scene's hash holds the
+    patterns themselves. One of pattern.n and pattern.lam, and one pattern axis at most."""
+    sec = config["pattern"]
+    by_axis = [a for a in schema.PATTERN_AXES if a in axes]
+    if len(by_axis) > 1:
+        fail("sweep.pattern", "n and pattern are both axes; sweep one of them")
+    if sec["lam"] is not None and sec["n"] != schema.UNIFORM:
+        fail("pattern.lam", "n and lam both set the pattern; give one of them")
+    if by_axis and (sec["lam"] is not None or sec["n"] != schema.UNIFORM):
+        fail(f"sweep.{by_axis[0]}", "the pattern is set by the axis and by the pattern section; "
+             "give one of them")  # fmt: skip
+    if sec["lam"] is not None:
+        sec["lam"] = _pattern_code(sec["lam"], folder, fail, "pattern.lam")
+    if "pattern" in axes:
+        codes = [_pattern_code(v, folder, fail, f"sweep.pattern[{i}]")
+                 for i, v in enumerate(axes["pattern"])]  # fmt: skip
+        if len(set(codes)) != len(codes):
+            fail("sweep.pattern", "values repeat")
+        axes["pattern"] = codes
+
+
+def _pattern_code(value, folder: Path, fail, key: str) -> str | None:
+    try:
+        p = Pattern.parse(value, folder)
+    except ParameterError as exc:
+        fail(key, exc.text())
+    return None if p.uniform and key == "pattern.lam" else p.code
+
+
 def _n(v):
     return None if v in (schema.UNIFORM, None) or v == math.inf else float(v)
 
@@ -471,10 +516,12 @@ def case_objects(config: dict, values: dict):
     sec = {k: dict(config[k]) for k in ("pipe", "field", "pattern", "numerics", "settle")}
     for axis, v in values.items():
         if axis != "U":
-            sec[schema.axis_param(axis).section][axis] = v
+            p = schema.axis_param(axis)
+            sec[p.section][p.name] = v
     pipe = Pipe(**sec["pipe"])
     field_ = Field(P=sec["field"]["P"], angle=math.radians(sec["field"]["angle_deg"]))
-    pattern = Pattern(_n(sec["pattern"]["n"]))
+    lam = sec["pattern"]["lam"]
+    pattern = Pattern.parse(lam) if lam is not None else Pattern(_n(sec["pattern"]["n"]))
     num = {k: v for k, v in sec["numerics"].items() if k not in ("truncation", "target")}
     num["modes"] = int(num["modes"])
     return pipe, field_, pattern, Numerics(**num), SettleOptions(**sec["settle"])

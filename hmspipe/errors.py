@@ -18,7 +18,7 @@ class ParameterError(HmspipeError, ValueError):
 
     def text(self) -> str:
         """What is wrong with the value, without its name: "'abc' is not a number: U >= 0"."""
-        return f"{self.value!r} {self.problem}: {self.allowed}"
+        return f"{self.value!r} {self.problem}" + (f": {self.allowed}" if self.allowed else "")
 
 
 class StoreError(HmspipeError):

@@ -19,6 +19,9 @@ import numpy as np
 
 from . import schema
 from .errors import ParameterError
+from .pattern import Pattern
+
+__all__ = ["Field", "Material", "Numerics", "Pattern", "Pipe", "SettleOptions", "material"]
 
 PHI_MAX = 0.4  # the largest particle volume fraction of the material laws (Sec. 2)
 
@@ -70,44 +73,6 @@ class Field:
             raise ParameterError("angle", self.angle, "a real number (radians)") from None
         schema.BY_KEY["field.angle_deg"].check(deg, "angle_deg")
         object.__setattr__(self, "angle", float(self.angle))
-
-
-@dataclass(frozen=True)
-class Pattern:
-    """The magnetic polarity pattern lam(s) (Eq. 3): uniform (n = None) or lam = 1 - s^n.
-
-    Uniform magnetization is the limit n -> inf of 1 - s^n; n = inf and 'uniform' are accepted.
-    """
-
-    n: float | None = None
-
-    def __post_init__(self):
-        if self.n is None:
-            return
-        n = schema.BY_KEY["pattern.n"].check(self.n, "n")
-        object.__setattr__(self, "n", None if n == math.inf else n)
-
-    @property
-    def uniform(self) -> bool:
-        return self.n is None
-
-    @property
-    def label(self) -> str:
-        return "uniform" if self.n is None else f"1 - s^{self.n:g}"
-
-    def lam(self, s):
-        s = np.asarray(s, dtype=float)
-        if self.n is None:
-            return np.ones_like(s)
-        return 1.0 - s**self.n
-
-    def lam_integral_from(self, s):
-        """int_s^1 lam, in closed form."""
-        s = np.asarray(s, dtype=float)
-        if self.n is None:
-            return 1.0 - s
-        n = self.n
-        return (1.0 - s) - (1.0 - s ** (n + 1.0)) / (n + 1.0)
 
 
 def time_tolerances(rtol: float | None, atol: float | None, target: float | None):
@@ -212,22 +177,27 @@ def density(phi, density_ratio: float) -> np.ndarray:
 def material(pipe: Pipe, pattern: Pattern, s) -> Material:
     """Sample J, Gam, mu, T and lam at the points s (T in closed form: rho is linear in phi)."""
     s = np.asarray(s, dtype=float)
-    lam = pattern.lam(s)
+    lam = pattern.values(s)
     phi = pipe.phi0 * lam
     J = young_ratio(phi) / young_ratio(pipe.phi0)
     rho0 = density(pipe.phi0, pipe.density_ratio)
     Gam = density(phi, pipe.density_ratio) / rho0
     mu = pipe.beta + (1.0 - pipe.beta) * Gam
     r = pipe.density_ratio
-    int_gam = (r * (1.0 - s) + (1.0 - r) * pipe.phi0 * pattern.lam_integral_from(s)) / rho0
+    int_gam = (r * (1.0 - s) + (1.0 - r) * pipe.phi0 * pattern.integral_from(s)) / rho0
     T = pipe.beta * (1.0 - s) + (1.0 - pipe.beta) * int_gam
     return Material(s=s, J=J, Gam=Gam, mu=mu, T=T, lam=lam)
 
 
 def as_dict(*objs) -> dict:
-    """Flat dictionary of the fields of parameter objects, for records and attributes."""
+    """Flat dictionary of the fields of parameter objects, for records and attributes (a
+    pattern as its label, and n where it is one of 1 - s^n or uniform)."""
     out = {}
     for obj in objs:
-        for k, v in asdict(obj).items():
-            out[k] = "uniform" if (k == "n" and v is None) else v
+        if isinstance(obj, Pattern):
+            out["pattern"] = obj.label
+            if obj.kind in ("uniform", "power"):
+                out["n"] = schema.UNIFORM if obj.uniform else obj.n
+            continue
+        out.update(asdict(obj))
     return out

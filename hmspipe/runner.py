@@ -50,7 +50,12 @@ class Case:
     direction: str = ""
 
     def label(self) -> str:
-        parts = [f"{k}={'uniform' if v == math.inf else f'{v:g}'}" for k, v in self.values.items()]
+        def text(v):
+            if isinstance(v, str):
+                return v
+            return "uniform" if v == math.inf else f"{v:g}"
+
+        parts = [f"{k}={text(v)}" for k, v in self.values.items()]
         if self.direction:
             parts.append(f"direction={self.direction}")
         return ", ".join(parts)

@@ -31,12 +31,13 @@ U_LIMIT = 1000.0  # the largest flow velocity: U_cr is 6 to 35 for P from 0 to 1
 MAX_CASES = 2_000_000  # cases of a scene, unless raised (--max-cases)
 SCAN_POINTS = 10**6  # steps of the U_cr scan, U_max / dU, at most
 
-REAL, INT, CHOICE, BOOL, PATTERN, STATE, TEXT = (
+REAL, INT, CHOICE, BOOL, PATTERN, LAM, STATE, TEXT = (
     "real",
     "int",
     "choice",
     "bool",
     "n",
+    "lam",
     "state",
     "text",
 )
@@ -58,6 +59,7 @@ class Param:
     axis: bool = False
     choices: tuple = ()
     nullable: bool = False
+    axis_name: str = ""  # its name as a sweep axis, where that is not `name`
 
     @property
     def section(self) -> str:
@@ -66,6 +68,10 @@ class Param:
     @property
     def name(self) -> str:
         return self.key.rsplit(".", 1)[-1]
+
+    @property
+    def axis_key(self) -> str:
+        return self.axis_name or self.name
 
     def check(self, value, where: str | None = None):
         """The value typed and range-checked; ParameterError naming `where` (or the name)."""
@@ -93,6 +99,10 @@ def _typed(p: Param, value, name: str):
         if not isinstance(value, str):
             raise ParameterError(name, value, "a string", "is not a string")
         return value
+    if p.kind == LAM:  # the text of a pattern, checked as one by hmspipe.pattern
+        if isinstance(value, bool) or not isinstance(value, str | int | float):
+            raise ParameterError(name, value, p.allowed, "is not a pattern")
+        return str(value).strip()
     if p.kind == PATTERN:
         if isinstance(value, str) and value.strip().lower() in (UNIFORM, "inf"):
             return math.inf
@@ -158,6 +168,13 @@ PARAMS: tuple[Param, ...] = (
           allowed="n > 0, or 'uniform'", help="pattern lam = 1 - s^n, or 'uniform'",
           long_name="degree n of the polarity pattern 1 - s^n (inf: uniform)", flag="--n",
           axis=True),
+    Param("pattern.lam", None, kind=LAM, nullable=True,
+          allowed="uniform, an expression in s, a CSV file of s, lam, or table:s,lam;...",
+          help="any pattern lam(s): an expression in s such as 'exp(-3*s)' or "
+          "'min(1, 2*(1-s))' (numbers, s, pi, e, + - * / ^, exp log sqrt sin cos tanh abs "
+          "min max), a CSV file of s, lam, or 'uniform'",
+          long_name="polarity pattern lam(s)", flag="--pattern", axis=True,
+          axis_name="pattern", units=""),
     # the discretization (Eqs. 18-20) and the time integration
     Param("numerics.modes", 4, kind=INT, ok=lambda v: 1 <= v <= MAX_MODES,
           allowed=f"an integer 1 <= modes <= {MAX_MODES}", help="Galerkin modes N",
@@ -247,13 +264,15 @@ SEARCH = (
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
 BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS if p.section} | {"U": FLOW}
+BY_NAME |= {p.axis_key: p for p in PARAMS if p.axis}
 SECTIONS: dict[str, tuple[str, ...]] = {}
 for _p in PARAMS:
     if _p.section:
         SECTIONS.setdefault(_p.section, ())
         SECTIONS[_p.section] += (_p.name,)
 # the axes a sweep may take: U first, then the parameters marked as axes
-AXES: tuple[str, ...] = ("U",) + tuple(p.name for p in PARAMS if p.axis)
+AXES: tuple[str, ...] = ("U",) + tuple(p.axis_key for p in PARAMS if p.axis)
+PATTERN_AXES = ("n", "pattern")  # the axes that set the pattern (one of them at most)
 
 
 def default(key: str):

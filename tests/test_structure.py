@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "hmspipe"
 
 LAYERS = {
     "errors": 0, "schema": 0, "scipy_core": 0, "sources": 0, "signals": 0,
-    "params": 1,
+    "params": 1, "pattern": 1,
     "basis": 2, "galerkin": 2,
     "rhs": 3, "integrate": 3, "kernels": 3,
     "steady": 4, "stability": 4, "motion": 4, "orbits": 4, "convergence": 4,

@@ -16,6 +16,7 @@ from .errors import SelectError
 # order of parameters in a legend label, and how each is named
 PARAM_ORDER = (
     "n",
+    "pattern",
     "P",
     "U",
     "beta",
@@ -175,6 +176,11 @@ def _label(params: dict, keys) -> str:
         text = _fmt(k, v)
         if k == "n":
             parts.append(text if text == "uniform" else f"n = {text}")
+        elif k == "pattern":
+            from ..params import Pattern
+
+            label = Pattern.parse(text).label if text else text
+            parts.append(label if label == "uniform" else f"lam = {label}")
         elif k == "direction":
             parts.append(f"sweep {text}")
         elif k == "mode":

@@ -160,12 +160,19 @@ def _has_hdf5_signature(path: Path) -> bool:
 
 def with_pattern_labels(ds: xr.Dataset) -> xr.Dataset:
     """A second index along n, `pattern`, whose labels ds.sel accepts: 'uniform' for n = inf,
-    '1 - s^5' for n = 5 (ds.sel(pattern='uniform'); the n coordinate stays numeric)."""
-    if "n" not in ds.dims or "pattern" in ds.coords:
+    '1 - s^5' for n = 5 (ds.sel(pattern='uniform'); the n coordinate stays numeric). The
+    labels are in the file (store.scenes.pattern_labels); a store of an earlier version gets
+    them here."""
+    if "n" not in ds.dims:
         return ds
-    labels = [schema.UNIFORM if np.isinf(v) else f"1 - s^{v:g}" for v in ds["n"].values]
-    ds = ds.assign_coords(pattern=("n", labels))
-    ds["pattern"].attrs.update(long_name="polarity pattern lam(s) (uniform: lam = 1)", units="")
+    if "pattern" not in ds.coords:
+        from ..params import Pattern
+
+        labels = [Pattern(n=float(v)).label for v in ds["n"].values]
+        ds = ds.assign_coords(pattern=("n", labels))
+        ds["pattern"].attrs.update(schema.attrs_of("pattern") or {})
+    if "pattern" in ds.indexes:
+        return ds
     return ds.set_xindex("pattern")
 
 

@@ -340,13 +340,19 @@ def write_dataset(ds, path: str | os.PathLike) -> Path:
     import h5netcdf
 
     path = Path(path)
+    beside = [c for c in ds.coords if c not in ds.dims]  # coordinates that are not axes
     with written_whole(path) as tmp:
         with h5netcdf.File(tmp, "w", libver=LIBVER) as f:
             f.dimensions = {str(d): int(n) for d, n in ds.sizes.items()}
             for name in list(ds.coords) + list(ds.data_vars):
                 var = ds[name].variable
+                attrs = dict(var.attrs)
+                if name in ds.data_vars:  # CF: the coordinates that label it
+                    mine = [c for c in beside if set(ds[c].dims) <= set(var.dims)]
+                    if mine:
+                        attrs["coordinates"] = " ".join(str(c) for c in mine)
                 add_variable(f, str(name), tuple(str(d) for d in var.dims), var.values,
-                             attrs=var.attrs)  # fmt: skip
+                             attrs=attrs)  # fmt: skip
             f.attrs.update({k: _attr(v) for k, v in ds.attrs.items()})
         seal(Path(tmp))
     return path

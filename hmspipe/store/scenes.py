@@ -85,7 +85,8 @@ class Layout:
 
     def coords(self) -> dict:
         sc = self.scene
-        out = {k: np.asarray(v, dtype=float if k != "modes" else int) for k, v in sc.axes.items()}
+        kinds = {"modes": int, "pattern": str}
+        out = {k: np.asarray(v, dtype=kinds.get(k, float)) for k, v in sc.axes.items()}
         if sc.directions:
             out["direction"] = np.array(sc.directions, dtype=str)
         if any("phase" in d for d in self.series.values()):
@@ -95,6 +96,12 @@ class Layout:
         if any("section" in d for d in self.series.values()):
             out["section"] = np.arange(schema.SECTION_POINTS)
         return out
+
+    def labels(self) -> dict:
+        """Coordinates beside a pattern axis (name -> (dim, values)): along n the patterns'
+        labels ('uniform', '1 - s^5'), along pattern the n of those in the paper's family
+        (inf: uniform; NaN: another pattern), so that a plain netCDF reader sees both."""
+        return pattern_labels(self.scene.axes)
 
     def inputs(self) -> dict:
         c = self.scene.config
@@ -141,6 +148,19 @@ def _chunks(shape: tuple[int, ...], per_chunk: int) -> tuple[int, ...]:
     return tuple(out)
 
 
+def pattern_labels(axes: dict) -> dict:
+    """See Layout.labels."""
+    from ..params import Pattern
+
+    if "n" in axes:
+        pats = [Pattern(n=v) for v in axes["n"]]
+        return {"pattern": ("n", np.array([p.label for p in pats], dtype=str))}
+    if "pattern" in axes:
+        pats = [Pattern.parse(v) for v in axes["pattern"]]
+        return {"n": ("pattern", np.array([p.degree for p in pats], dtype=float))}
+    return {}
+
+
 class SweepFile:
     """The store file of a scene, created whole and then written in place (store.hdf)."""
 
@@ -162,25 +182,34 @@ class SweepFile:
                 for name, values in coords.items():
                     add_variable(f, name, (name,), values, attrs=schema.attrs_of(name),
                                  width=TEXT_WIDTH.get(name))  # fmt: skip
+                labels = lay.labels()
+                for name, (dim, values) in labels.items():
+                    add_variable(f, name, (dim,), values, attrs=schema.attrs_of(name))
                 dims = tuple(lay.dims)
                 chunks = _chunks(lay.shape, CHUNK_CASES)
                 case = {"chunks": chunks, "early": True}
+
+                def attrs(name, vdims=dims, extra=None):  # with the labels beside its axes
+                    beside = [n for n, (d, _) in labels.items() if d in vdims]
+                    return (schema.attrs_of(name) or {}) | (extra or {}) | (
+                        {"coordinates": " ".join(beside)} if beside else {})  # fmt: skip
+
                 for name in lay.numbers:
-                    add_variable(f, name, dims, dtype="f8", attrs=schema.attrs_of(name), **case)
+                    add_variable(f, name, dims, dtype="f8", attrs=attrs(name), **case)
                 for name, dtype in lay.integers.items():
                     extra = {"dtype": "bool"} if dtype == "i1" else {}
-                    add_variable(f, name, dims, dtype=dtype, attrs=schema.attrs_of(name) | extra,
+                    add_variable(f, name, dims, dtype=dtype, attrs=attrs(name, extra=extra),
                                  **case)  # fmt: skip
                 for name in lay.texts:
-                    add_variable(f, name, dims, dtype="S", attrs=schema.attrs_of(name),
+                    add_variable(f, name, dims, dtype="S", attrs=attrs(name),
                                  width=TEXT_WIDTH.get(name, 64), **case)  # fmt: skip
                 for name, extra in lay.series.items():
                     ext = lay.series_shape(name)
                     per = max(1, CHUNK_SERIES_BYTES // (8 * int(np.prod(ext))))
                     add_variable(f, name, dims + extra, dtype="f8", chunks=_chunks(lay.shape, per)
-                                 + ext, attrs=schema.attrs_of(name), early=True)  # fmt: skip
+                                 + ext, attrs=attrs(name), early=True)  # fmt: skip
                 for name, (vdims, arr) in (linear or {}).items():
-                    add_variable(f, name, tuple(vdims), arr, attrs=schema.attrs_of(name),
+                    add_variable(f, name, tuple(vdims), arr, attrs=attrs(name, tuple(vdims)),
                                  width=TEXT_WIDTH.get(name))  # fmt: skip
                 inputs = json.dumps(lay.inputs(), sort_keys=True, default=str)
                 f.attrs.update(hmspipe_kind=lay.kind, inputs=inputs, **provenance(), **lay.attrs())
@@ -304,7 +333,7 @@ class Table:
 
     def dataset(self) -> xr.Dataset:
         lay = self.layout
-        coords = lay.coords()
+        coords = lay.coords() | lay.labels()
         data = {k: (lay.dims, v) for k, v in self.num.items()}
         data.update({k: (lay.dims, v.astype(bool) if lay.integers[k] == "i1" else v)
                      for k, v in self.ints.items()})  # fmt: skip
