@@ -21,8 +21,8 @@ _LAZY = {
     "critical_flow_velocity": "stability",
     "simulate": "steady",
     "SteadyState": "steady",
-    "stability_map": "store",
-    "eigenvalue_loci": "store",
+    "stability_map": "runner",
+    "eigenvalue_loci": "runner",
 }
 
 

@@ -245,7 +245,8 @@ LOCI_POINTS = 100_000  # U values of an Argand diagram
 
 def _argand(scene, U_range, u_max, as_json, output):
     from .config import case_objects
-    from .store import eigenvalue_loci, write_dataset
+    from .runner import eigenvalue_loci
+    from .store import write_dataset
 
     try:
         Us = axis_values(U_range or f"0:{u_max}:301", "U", max_count=LOCI_POINTS)
@@ -408,8 +409,7 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet, ma
     from pathlib import Path
 
     from .config import load_scene
-    from .runner import ExecutorLost
-    from .store import run_sweep
+    from .runner import ExecutorLost, run_sweep
 
     sc = load_scene(scene, list(overrides), max_cases)
     if workers is None:

@@ -509,6 +509,12 @@ def _n(v):
     return None if v in (schema.UNIFORM, None) or v == math.inf else float(v)
 
 
+def linear_search(config: dict) -> tuple[float, float]:
+    """U_max and dU of the U_cr scan (hmspipe stability's flags; defaults for scenes)."""
+    lin = config.get("linear", {})
+    return (lin.get("U_max", schema.SEARCH[0].default), lin.get("dU", schema.SEARCH[1].default))
+
+
 def case_objects(config: dict, values: dict):
     """The parameter objects of one case: the resolved scene's sections with the case's axis
     values (the one place where a configuration becomes Pipe, Field, Pattern, Numerics and

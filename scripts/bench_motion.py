@@ -29,7 +29,8 @@ FIGURES = ("period", "theta_tip_max_deg", "theta_tip_min_deg", "eta_tip_max", "e
 
 def run(overrides, workers, out):
     from hmspipe.config import load_scene
-    from hmspipe.store import open_store, run_sweep
+    from hmspipe.runner import run_sweep
+    from hmspipe.store import open_store
 
     scene = load_scene(ROOT / "configs" / "motion.yaml", overrides)
     t = time.perf_counter()

@@ -28,7 +28,7 @@ def main() -> int:
     a = ap.parse_args()
     from hmspipe import runner
     from hmspipe.config import parse_scene
-    from hmspipe.store import SweepSink, check_size
+    from hmspipe.store import Layout, SweepSink, check_size
 
     nu = 1000
     npv = max(1, math.ceil(a.cases / nu))
@@ -40,7 +40,7 @@ sweep: {{U: 0:4:{nu}, P: 0:20:{npv}}}
 outputs: [envelope]
 """
     scene = parse_scene(text, "store-bench.yaml")
-    check_size(scene)
+    check_size(Layout(scene), "store-bench.yaml")
     with tempfile.TemporaryDirectory() as d:
         store = Path(d) / "bench.h5"
         t0 = time.perf_counter()

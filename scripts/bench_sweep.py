@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from hmspipe.config import load_scene, parse_scene
-from hmspipe.store import open_store, run_sweep
+from hmspipe.runner import run_sweep
+from hmspipe.store import open_store
 
 ROOT = Path(__file__).resolve().parents[1]
 

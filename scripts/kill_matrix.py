@@ -77,7 +77,8 @@ def main() -> int:
     a = ap.parse_args()
     rng = random.Random(a.seed)
     from hmspipe.config import load_scene
-    from hmspipe.store import journal_path, open_store, read_journal, run_sweep
+    from hmspipe.runner import run_sweep
+    from hmspipe.store import journal_path, open_store, read_journal
 
     work = Path(tempfile.mkdtemp(prefix="kill-matrix-"))
     scenes = {"sweep": work / "sweep.yaml", "map": work / "map.yaml"}

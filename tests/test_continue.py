@@ -68,7 +68,7 @@ def test_hysteresis_sweeps_jump_at_the_continued_hopf_point_and_fold(tmp_path):
     the fold; both within the sweep's step."""
     from hmspipe import orbits
     from hmspipe.config import load_scene
-    from hmspipe.store import run_sweep
+    from hmspipe.runner import run_sweep
 
     br = orbits.continue_branch(Pipe(), Field(P=80.0), Pattern(), Numerics(), (12.0, 12.6))
     assert br.hopf["criticality"] == "subcritical"

@@ -196,7 +196,7 @@ def test_a_resume_with_the_axes_in_another_order_finishes_the_same_store(tmp_pat
         assert main(["sweep", str(first), "-o", str(store), "--workers", "1", "--quiet"]) == 130
     assert len(read_journal(store, None)) == 7
     from hmspipe.config import load_scene
-    from hmspipe.store import run_sweep
+    from hmspipe.runner import run_sweep
 
     summary = run_sweep(load_scene(second), store, resume=True, quiet=True)
     assert summary["complete"] and summary["computed"] == 24 - 7
@@ -326,7 +326,7 @@ def test_a_damaged_journal_frame_costs_its_case_only_and_says_so(tmp_path, monke
     blob[starts[5] + 40] ^= 0x01
     jp.write_bytes(bytes(blob))
     from hmspipe.config import load_scene
-    from hmspipe.store import run_sweep
+    from hmspipe.runner import run_sweep
 
     summary = run_sweep(load_scene(scene), store, resume=True, quiet=True)
     err = capsys.readouterr().err

@@ -161,7 +161,7 @@ def test_a_map_is_journaled_parallel_and_resumable(tmp_path, reference):
     assert 32 <= before < 480
     summary = {}
     from hmspipe.config import load_scene
-    from hmspipe.store import run_sweep
+    from hmspipe.runner import run_sweep
 
     summary = run_sweep(load_scene(scene), store, workers=2, resume=True, quiet=True)
     assert summary["computed"] == 480 - before  # nothing computed twice
@@ -313,8 +313,8 @@ def test_torn_temporaries_are_cleaned_and_damage_is_refused(tmp_path, capsys, re
 
 def test_the_store_is_written_in_place_and_carries_provenance(tmp_path):
     from hmspipe.config import load_scene
+    from hmspipe.runner import run_sweep
     from hmspipe.sources import kernels_fingerprint
-    from hmspipe.store import run_sweep
 
     scene = write(tmp_path, SCENE)
     store = tmp_path / "s.h5"
@@ -348,7 +348,7 @@ def test_a_killed_dask_worker_is_survived(tmp_path, reference):
     import threading
 
     from hmspipe.config import load_scene
-    from hmspipe.store import run_sweep
+    from hmspipe.runner import run_sweep
 
     scene = write(tmp_path, SCENE)
     store = tmp_path / "d.h5"
@@ -380,7 +380,7 @@ def test_a_killed_dask_worker_is_survived(tmp_path, reference):
 
 def test_uniform_magnetization_has_a_label_that_sel_accepts(tmp_path):
     from hmspipe.config import parse_scene
-    from hmspipe.store import run_sweep
+    from hmspipe.runner import run_sweep
 
     scene = parse_scene("numerics: {modes: 2, truncation: false}\nsweep: {U: [4, 8], n: "
                         "[uniform, 5]}\n", "n.yaml")  # fmt: skip

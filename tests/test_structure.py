@@ -1,6 +1,6 @@
 """The package's layers: each module imports only modules of its own layer or below.
 
-params -> model -> numerics -> analysis -> runner -> store -> plot -> cli (DESIGN of the
+params -> model -> numerics -> analysis -> config -> store -> runner -> plot -> cli (DESIGN of the
 project, docs in README "How it is built"). Imports are read from the sources (every
 `import` and `from ... import` of hmspipe, at any depth), so a lazy import inside a function
 counts as much as one at the top.
@@ -18,10 +18,11 @@ LAYERS = {
     "rhs": 3, "integrate": 3, "kernels": 3,
     "steady": 4, "stability": 4, "motion": 4, "orbits": 4, "convergence": 4,
     "orbit_kernels": 3,
-    "config": 5, "runner": 5,
+    "config": 5,
     "store": 6,
-    "plot": 7,
-    "cli": 8, "__init__": 8,
+    "runner": 7,
+    "plot": 8,
+    "cli": 9, "__init__": 9,
 }  # fmt: skip
 
 

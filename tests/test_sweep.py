@@ -14,7 +14,8 @@ from store_checks import checksum, values_equal, write
 
 from hmspipe.cli import main
 from hmspipe.config import ConfigError, load_scene, parse_scene
-from hmspipe.store import journal_path, open_store, read_journal, run_sweep
+from hmspipe.runner import run_sweep
+from hmspipe.store import journal_path, open_store, read_journal
 
 ROOT = Path(__file__).resolve().parents[1]
 

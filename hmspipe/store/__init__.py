@@ -1,13 +1,14 @@
 """The results store: every file layout of hmspipe, the journal of a running sweep, its lock,
-checksums and provenance (docs/STORE.md).
+checksums and provenance (docs/STORE.md). It receives records and results and writes them;
+it computes nothing (hmspipe.runner does).
 
-- files: labels, provenance, atomic writes, checksums, `open_store`, the one-case layout;
-- journal: the append-only record of finished cases, the store lock, clean-up of torn files;
 - hdf: the one file format (checksums everywhere, the digest), written whole or in place;
+- files: labels, provenance, `open_store`, the one-case and loci layouts;
+- journal: the append-only record of finished cases, the store lock, clean-up of torn files;
+- scenes: the layout of a scene's store, the file written in place, its sinks;
+- branches: the layout of continued branches;
 - guards: what is checked before anything is computed (writable, replaceable, size, disk);
-- scenes: the layout of a scene's store, the file written in place, `run_sweep`;
-- info: what a store holds, verified (`hmspipe info`);
-- library: `stability_map` and `eigenvalue_loci` as Datasets.
+- info: what a store holds, verified (`hmspipe info`).
 """
 
 from .branches import branches_dataset, branches_json
@@ -15,16 +16,17 @@ from .files import (
     KINDS,
     SERIES_DIMS,
     case_dataset,
+    case_inputs,
     labelled,
+    loci_dataset,
     merge_records,
     open_store,
     provenance,
 )
-from .guards import check_output, check_size, check_writable, estimate
+from .guards import check_output, check_size, check_writable, estimate, store_kind
 from .hdf import ENGINE, DiskFull, publish, verify, write_dataset
 from .journal import StoreLock, journal_path, read_journal
-from .library import case_inputs, eigenvalue_loci, stability_map
-from .scenes import Layout, SweepSink, Table, parts_dir, run_sweep
+from .scenes import Layout, SweepSink, Table, journaled_cases, parts_dir, stored_dims
 
 __all__ = [
     "branches_dataset",
@@ -42,18 +44,19 @@ __all__ = [
     "check_output",
     "check_size",
     "check_writable",
-    "eigenvalue_loci",
     "estimate",
     "journal_path",
+    "journaled_cases",
     "labelled",
+    "loci_dataset",
     "merge_records",
     "open_store",
     "parts_dir",
     "provenance",
     "publish",
     "read_journal",
-    "run_sweep",
+    "store_kind",
+    "stored_dims",
     "verify",
-    "stability_map",
     "write_dataset",
 ]

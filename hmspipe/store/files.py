@@ -233,3 +233,23 @@ def case_dataset(result, inputs: dict | None = None) -> xr.Dataset:
         if "s" in dims:
             coords["s"] = result.s
     return labelled(xr.Dataset(data, coords=coords), kind="steady_state", inputs=inputs)
+
+
+def loci_dataset(U, Omega, inputs: dict) -> xr.Dataset:
+    """Eigenvalue branches Omega (len(U), N) of the upper half plane as an eigenvalue_loci
+    store (the Argand diagram, mode = 1..N)."""
+    Omega = np.asarray(Omega)
+    ds = xr.Dataset(
+        {"Omega_real": (("U", "mode"), Omega.real), "Omega_imag": (("U", "mode"), Omega.imag)},
+        coords={"U": np.asarray(U, dtype=float), "mode": np.arange(1, Omega.shape[1] + 1)},
+    )
+    return labelled(ds, kind="eigenvalue_loci", inputs=inputs)
+
+
+def case_inputs(config: dict, values: dict) -> dict:
+    """The inputs attribute of a one-case store: the parameters as run."""
+    from ..config import case_objects
+    from ..params import as_dict
+
+    pipe, field, pattern, numerics, _ = case_objects(config, values)
+    return as_dict(pipe, field, pattern, numerics) | {"U": values["U"]}

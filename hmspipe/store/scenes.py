@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from .. import runner, schema
-from ..config import Scene
+from .. import schema
+from ..config import Scene, linear_search
 from ..errors import StoreError
 from .files import SERIES_DIMS, case_var, labelled, open_store, provenance
-from .guards import check_output, check_size, check_writable, shown, store_kind
+from .guards import shown, store_kind
 from .hdf import (
     DiskFull,
     add_variable,
@@ -109,7 +109,7 @@ class Layout:
         out.update(dict(c["numerics"]))
         out = {k: v for k, v in out.items() if k not in self.scene.axes}
         if self.scene.stability_only:
-            U_max, dU = runner.linear_search(c)
+            U_max, dU = linear_search(c)
             out |= {"U_max": U_max, "dU": dU}
         return out
 
@@ -296,7 +296,7 @@ class Table:
     """Every case of a scene in memory (NaN / 0 / "" where not computed): a sink for the
     runner when no file is wanted (maps printed by `hmspipe stability`, the library's maps)."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, linear: dict | None = None):
         self.scene = scene
         self.layout = lay = Layout(scene)
         shape = self.shape = lay.shape
@@ -306,9 +306,7 @@ class Table:
         self.series = {k: np.full(shape + lay.series_shape(k), np.nan) for k in lay.series}
         self.done_mask = np.zeros(shape, dtype=bool)
         self.computed = 0
-        self.linear = {}
-        if "linear_ucr" in scene.outputs and not scene.stability_only:
-            self.linear = runner.line_stability(scene)
+        self.linear = linear or {}  # the U_cr of each line (output linear_ucr), if asked for
 
     def done(self, flat: int) -> bool:
         return bool(self.done_mask.flat[flat])
@@ -381,8 +379,11 @@ class SweepSink:
     journaled case into the file (the file is only ever behind the journal)."""
 
     def __init__(self, scene: Scene, store: Path, resume: bool = False, force: bool = False,
-                 warn=None):  # fmt: skip
+                 warn=None, linear=None):  # fmt: skip
+        """linear: a function giving the U_cr of each line (output linear_ucr), called when
+        the store is created."""
         self.scene, self.store = scene, Path(store)
+        self.linear_of = linear
         self.layout = Layout(scene)
         self.file = SweepFile(self.store, self.layout)
         self.lock = StoreLock(self.store)
@@ -489,8 +490,8 @@ class SweepSink:
             journal.open_for_append(seen.end)
 
     def _create(self, journal_exists: bool = False) -> None:
-        if "linear_ucr" in self.scene.outputs and not self.scene.stability_only:
-            self.linear = runner.line_stability(self.scene)
+        if self.linear_of is not None:
+            self.linear = self.linear_of()
         self.file.create(self.linear)
         if not journal_exists:
             self.journal.create()
@@ -604,139 +605,28 @@ def _fsync(path: Path) -> None:
             os.close(fd)
 
 
-# --------------------------------------------------------------------- the entry
+# ------------------------------------------------------------------- what a store holds
 
 
-def in_store_order(scene: Scene, store: Path) -> Scene:
-    """The scene with its axes in the order of the store (or journal) it resumes: the same
-    computation (scene_hash does not see the order of the axes) in the layout its finished
-    cases are filed in. Anything else is left for the sink to refuse."""
-    dims = None
+def stored_dims(scene: Scene, store: Path) -> list | None:
+    """The case dimensions, in their order, of the store (or its journal) that holds this
+    scene's computation (its hash), or None."""
     head = Journal.header_of(journal_path(store))
     if head and not head.get("damaged") and head.get("scene_hash") == scene.hash():
-        dims = head.get("dims")
-    if dims is None and store.exists():
+        return head.get("dims")
+    if store.exists():
         try:
             with xr.open_dataset(store, engine="h5netcdf", phony_dims="sort") as ds:
                 if ds.attrs.get("scene_hash") == scene.hash():
-                    dims = list(ds[case_var(ds)].dims)
+                    return list(ds[case_var(ds)].dims)
         except Exception:  # noqa: BLE001  (an unreadable file: the sink says why)
-            dims = None
-    axes = [d for d in (dims or []) if d != "direction"]
-    if not axes or axes == list(scene.axes) or sorted(axes) != sorted(scene.axes):
-        return scene
-    return scene.reordered(axes)
+            return None
+    return None
 
 
-def run_sweep(
-    scene: Scene,
-    store: str | Path,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    force: bool = False,
-    quiet: bool = False,
-    stream=None,
-    write_every: float = 2.0,
-    max_cases: int | None = None,
-) -> dict:
-    """Run (or finish) a scene into a store; returns a summary (counts by status, wall time).
-
-    Before anything is computed or written: the target is checked writable, the scene's size
-    against the limits and the free disk, and the executor reached (a Dask scheduler that
-    does not answer is a one-line error). A scene resumed with its axes in another order is
-    run in the store's order."""
-    store = Path(store)
-    check_writable(store)
-    if scene.config.get("method") == "continuation":
-        return run_continuation(scene, store, workers, scheduler, resume, force, quiet)
-    if resume:
-        scene = in_store_order(scene, store)
-    layout = Layout(scene)
-    done = _cases_done(store) if resume else 0
-    check_size(layout, scene.path or "the scene", max_cases,
-               where=store.parent if str(store.parent) else Path("."), done=done)  # fmt: skip
-    pool = runner.Pool(workers, scheduler, steady=not scene.stability_only)
-    try:
-        sink = SweepSink(scene, store, resume, force)
-        try:
-            return runner.run(scene, sink, pool=pool, quiet=quiet, stream=stream,
-                              write_every=write_every)  # fmt: skip
-        finally:
-            sink.close()
-    finally:
-        pool.close()
-
-
-def _cases_done(store: Path) -> int:
-    """Cases a store's journal holds (0 without one): what a resume need not find room for."""
+def journaled_cases(store: Path) -> int:
+    """Cases a store's journal holds (0 without one)."""
     head = Journal.header_of(journal_path(store))
     if not head or head.get("damaged"):
         return 0
     return sum(1 for _ in Journal(journal_path(store), "").scan())
-
-
-def run_continuation(
-    scene: Scene,
-    store: Path,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    force: bool = False,
-    quiet: bool = False,
-) -> dict:
-    """A scene with `method: continuation`: each line (a combination of the axes other than
-    U) continued over the U axis's range (hmspipe.orbits), the lines in parallel, into one
-    `branches` store, written whole at the end. A killed run leaves no store: it is run
-    again; --resume of a finished store of the same scene finds it complete."""
-    import itertools
-
-    from .branches import branches_dataset
-    from .hdf import write_dataset
-
-    t0 = time.perf_counter()
-    if resume and store.exists() and store_kind(store) == "branches":
-        try:
-            same = open_store(store, kind="branches").attrs.get("scene_hash") == scene.hash()
-        except StoreError:
-            same = False
-        if same:
-            return {
-                "store": str(store),
-                "cases": 0,
-                "computed": 0,
-                "counts": {},
-                "complete": True,
-                "wall_s": time.perf_counter() - t0,
-                "interrupted": False,
-            }
-    check_output(store, force)
-    U = scene.axes["U"]
-    axes = {k: v for k, v in scene.axes.items() if k != "U"}
-    names = list(axes)
-    jobs = {idx: {k: axes[k][i] for k, i in zip(names, idx, strict=True)}
-            for idx in itertools.product(*(range(len(v)) for v in axes.values()))}  # fmt: skip
-    pool = runner.Pool(workers, scheduler, steady=True)
-    lines = {}
-    with StoreLock(store):
-        try:
-            if pool.serial:
-                for idx, values in jobs.items():
-                    lines[idx] = runner.continuation_result(scene.config, values, (min(U), max(U)))
-            else:
-                ex = pool.start()
-                span = (min(U), max(U))
-                futures = {ex.submit(runner.continuation_result, scene.config, values, span): idx
-                           for idx, values in jobs.items()}  # fmt: skip
-                for fut, idx in futures.items():
-                    lines[idx] = fut.result()
-        finally:
-            pool.close()
-        inputs = Layout(scene).inputs() | {"U_range": [min(U), max(U)]}
-        ds = branches_dataset(lines, axes, inputs, runner.n_multipliers(scene))
-        ds.attrs.update(Layout(scene).attrs())
-        write_dataset(ds, store)
-    bifs = sum(len(b.bifurcations) for b in lines.values())
-    return {"store": str(store), "cases": len(lines), "computed": len(lines),
-            "counts": {"branch lines": len(lines), "bifurcations": bifs}, "complete": True,
-            "wall_s": time.perf_counter() - t0, "interrupted": False}  # fmt: skip

@@ -1,0 +1,117 @@
+"""One case, from a scene's configuration to a result and a record (the worker's side).
+
+A finished case is a record, `{"flat": index, "summary": scalars, "series": arrays}`, which
+a sink keeps (hmspipe.store writes them). Nothing here knows of files or executors.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .. import schema
+from ..config import Scene, case_objects, linear_search
+from .cases import Case
+
+
+def steady_record(flat: int, res, groups) -> dict:
+    """A steady state as a record: its scalars (schema order) and the series asked for."""
+    series = {}
+    for o in schema.series_of(groups):
+        if o.name in res.series:
+            series[o.name] = np.asarray(res.series[o.name], dtype=float)
+    return {"flat": flat, "summary": res.summary(strict=False), "series": series}
+
+
+def linear_result(config: dict, values: dict, U_max: float | None = None, truncation=None):
+    """U_cr of one case (stability.StabilityResult), or None for an inclined field (the
+    hanging state is then not an equilibrium)."""
+    from ..stability import LinearStability
+
+    pipe, field, pattern, numerics, _ = case_objects(config, values)
+    if field.angle != 0.0:
+        return None
+    u_max, dU = linear_search(config)
+    ls = LinearStability(pipe, field, pattern, numerics)
+    if config["numerics"]["target"] is not None:
+        return ls.converged(config["numerics"]["target"], U_max=U_max or u_max, dU=dU)
+    if truncation is None:
+        truncation = config["numerics"]["truncation"]
+    return ls.critical_flow_velocity(U_max=U_max or u_max, dU=dU, truncation=truncation)
+
+
+def linear_record(flat: int, r) -> dict:
+    if r is None:
+        summary = {"kind": "n/a (inclined field)"}
+    else:
+        summary = {o.name: getattr(r, _LINEAR_FIELD.get(o.name, o.name)) for o in
+                   schema.linear_outputs()}  # fmt: skip
+    return {"flat": flat, "summary": summary, "series": {}}
+
+
+_LINEAR_FIELD = {"U_cr_truncation": "truncation"}
+
+
+def initial_state(config: dict) -> np.ndarray | None:
+    init = config["initial"]["state"]
+    return np.asarray(init, dtype=float) if init is not None else None
+
+
+def steady_result(config: dict, values: dict, groups=(), initial=None, progress=None):
+    """The steady state of one case (steady.SteadyState) from `initial` (the scene's
+    initial.state, a warm start along U, or None for the first-mode start)."""
+    from ..steady import simulate
+
+    pipe, field, pattern, numerics, settle = case_objects(config, values)
+    wanted = tuple(g for g in groups if g in schema.SERIES_GROUPS)
+    return simulate(pipe, field, pattern, numerics, U=values["U"], initial=initial,
+                    outputs=wanted, settle=settle, truncation=config["numerics"]["truncation"],
+                    target=config["numerics"]["target"], progress=progress)  # fmt: skip
+
+
+def continuation_result(config: dict, values: dict, U_range: tuple[float, float],
+                        progress=None):  # fmt: skip
+    """The branches of one pipe over U_range by continuation (orbits.Branches)."""
+    from ..orbits import continue_branch
+
+    pipe, field, pattern, numerics, _ = case_objects(config, values)
+    return continue_branch(pipe, field, pattern, numerics, U_range=U_range, progress=progress)
+
+
+def n_multipliers(scene: Scene) -> int:
+    """Floquet multipliers per point of a branch: 2N for the largest N of the scene."""
+    return 2 * max(int(m) for m in scene.axes.get("modes", [scene.config["numerics"]["modes"]]))
+
+
+def run_task(config: dict, task: list[Case], groups: tuple, stability_only: bool) -> list[dict]:
+    """Worker entry: run one task (a case, or a line along U with warm starts)."""
+    if stability_only:
+        return [linear_record(c.flat, linear_result(config, c.values)) for c in task]
+    warm = config["continuation"]["direction"] != "none"
+    state = initial_state(config)
+    records = []
+    for case in task:
+        res = steady_result(config, case.values, groups, initial=state)
+        records.append(steady_record(case.flat, res, groups))
+        if warm and res.modes == case_objects(config, case.values)[3].modes:
+            state = res.warm_start(config["settle"]["perturbation_deg"])
+    return records
+
+
+def line_stability(scene: Scene) -> dict:
+    """The linear U_cr of each line along U (output linear_ucr): name -> (dims, array)."""
+    names = [k for k in scene.axes if k != "U"]
+    shape = tuple(len(scene.axes[k]) for k in names)
+    outs = schema.linear_outputs()
+    arrays = {o.name: np.full(shape, "" if o.dtype == "s" else np.nan, dtype=object if
+              o.dtype == "s" else float) for o in outs}  # fmt: skip
+    U_max = max(30.0, 1.5 * max(scene.axes["U"]))
+    for idx in itertools.product(*(range(n) for n in shape)):
+        values = {k: scene.axes[k][i] for k, i in zip(names, idx, strict=True)}
+        rec = linear_record(0, linear_result(scene.config, values, U_max, truncation=True))
+        for k, v in rec["summary"].items():
+            arrays[k][idx] = v
+    keep = ("U_cr", "frequency", "kind", "U_cr_truncation")
+    return {k: (names, a.astype(str) if a.dtype == object else a) for k, a in arrays.items()
+            if k in keep}  # fmt: skip
