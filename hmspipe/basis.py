@@ -125,7 +125,7 @@ def make_basis(name: str, modes: int, roots: str = "exact"):
 
 
 @lru_cache(maxsize=32)
-def _panel_rule(order: int):
+def panel_rule(order: int):
     """Gauss-Legendre nodes, weights on [-1, 1] and the cumulative matrix L[k, j] = int_-1^x_k l_j
     of the Lagrange polynomials l_j (exact for polynomials of degree < order)."""
     x, w = legendre.leggauss(order)
@@ -156,7 +156,7 @@ class QuadratureGrid:
         order = min(points, 24) if order is None else order
         panels = max(1, -(-points // order))
         edges = np.linspace(0.0, 1.0, panels + 1)
-        x, w, L = _panel_rule(order)
+        x, w, L = panel_rule(order)
         h = np.diff(edges)
         s = (edges[:-1, None] + 0.5 * h[:, None] * (x[None, :] + 1.0)).ravel()
         ww = (0.5 * h[:, None] * w[None, :]).ravel()
@@ -175,7 +175,7 @@ class QuadratureGrid:
         the Legendre interpolant of each panel, evaluated and integrated in closed form."""
         points = np.asarray(points, dtype=float)
         m = self.order
-        x, w, _ = _panel_rule(m)
+        x, w, _ = panel_rule(m)
         coef = (2 * np.arange(m)[:, None] + 1) / 2.0 * legendre.legvander(x, m - 1).T * w[None, :]
         h = np.diff(self.edges)
         V = np.zeros((points.size, self.size))
@@ -203,6 +203,16 @@ class QuadratureGrid:
         fp = f.reshape(f.shape[:-1] + (-1, m))
         h = np.diff(self.edges)
         local = 0.5 * h[:, None] * np.einsum("kj,...pj->...pk", self.cumulative, fp)
-        totals = 0.5 * h * np.einsum("j,...pj->...p", _panel_rule(m)[1], fp)
+        totals = 0.5 * h * np.einsum("j,...pj->...p", panel_rule(m)[1], fp)
         offsets = np.cumsum(totals, axis=-1) - totals
         return (local + offsets[..., None]).reshape(f.shape)
+
+
+STIFF_LEGENDRE = 8  # from this N the Legendre space is stiff (damped outlier eigenvalues)
+
+
+def stiff_space(numerics) -> bool:
+    """The Galerkin space has damped outlier eigenvalues that bind an explicit step (the
+    Legendre basis from STIFF_LEGENDRE modes), or the implicit path was asked for."""
+    legendre = numerics.basis == "legendre" and numerics.modes >= STIFF_LEGENDRE
+    return legendre or numerics.integrator == "radau"

@@ -113,9 +113,9 @@ class PipeModel:
         A = self.pipe.gamma * m.T + P * m.lam * np.cos(ang)
         B = -P * m.lam * np.sin(ang)
         lin = self.linear
-        from .basis import _panel_rule
+        from .basis import panel_rule
 
-        wref = _panel_rule(g.order)[1]
+        wref = panel_rule(g.order)[1]
         scal = np.array([U * U, 2.0 * U * np.sqrt(self.pipe.beta)])
         full = g.size <= FULL_CUMULATIVE_MAX
         return (

@@ -56,7 +56,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from . import orbit_kernels
+from .basis import stiff_space
 from .integrate import base
+from .observe import Observer, observe, periodic_extrema
 
 EPS = float(np.finfo(float).eps)
 FD_STEP = EPS ** (1.0 / 3.0)  # central differences of first derivatives: ~6e-6
@@ -189,15 +191,8 @@ class ContinuationOptions:
 def _generic_observe(system, Y, T, U) -> dict:
     """Figures of a generic system: the extrema of c . y over one period (Fourier-refined)."""
     e = Y @ system.section
-    hi, lo = _periodic_extrema(e)
+    hi, lo = periodic_extrema(e)
     return {"period": T, "max": float(hi), "min": float(lo), "amplitude": 0.5 * float(hi - lo)}
-
-
-def _periodic_extrema(x: np.ndarray):
-    """max and min of periodic samples by Fourier interpolation, as steady does."""
-    from .steady import _periodic_extrema as extrema
-
-    return extrema(x)
 
 
 class System:
@@ -384,15 +379,6 @@ class System:
                             None, U)  # fmt: skip
 
 
-def stiff_space(numerics) -> bool:
-    """The Galerkin space has damped outlier eigenvalues that bind an explicit step (the
-    Legendre basis from steady.STIFF_LEGENDRE modes), or the implicit path was asked for."""
-    from .steady import STIFF_LEGENDRE
-
-    legendre = numerics.basis == "legendre" and numerics.modes >= STIFF_LEGENDRE
-    return legendre or numerics.integrator == "radau"
-
-
 def pipe_system(pipe=None, field=None, pattern=None, numerics=None) -> System:
     """The pipe of hmspipe.galerkin as a System: y = [p, p'] (half = N), U the flow velocity,
     the section the tip rotation theta_tip = phi(1) . p (the one hmspipe.steady uses), the
@@ -439,24 +425,15 @@ def pipe_system(pipe=None, field=None, pattern=None, numerics=None) -> System:
 
 
 def _pipe_observe(system, Y, T, U) -> dict:
-    """The figures of hmspipe.steady from samples of one period (or of an equilibrium)."""
-    from . import steady
-
-    obs = steady._Observer.of(system.model)
-    res = steady.SteadyState("periodic", U=U)
+    """The figures of hmspipe.steady (hmspipe.observe) from samples of one period, or of an
+    equilibrium (T None: its state, repeated)."""
+    obs = Observer.of(system.model)
     if T is None:
-        th, eta, zeta = obs.tip(Y[:1])
-        sig = obs.stress(Y[:1])[0]
-        deg = float(np.rad2deg(th[0]))
-        out = dict.fromkeys(("theta_tip_max_deg", "theta_tip_min_deg", "theta_tip_mean_deg"), deg)
-        out |= {"eta_tip_max": float(eta[0]), "eta_tip_min": float(eta[0])}
-        out |= {"zeta_tip_max": float(zeta[0]), "zeta_tip_min": float(zeta[0])}
-        out |= {"sigma_max": float(sig.max()), "sigma_min": float(sig.min()), "period": None}
-        return {k: out[k] for k in steady.FIGURES}
-    if not steady._cycle_figures(res, obs, Y, ()):
+        return observe(obs, Y[:1], EQUILIBRIUM).figures | {"period": None}
+    seen = observe(obs, Y, CYCLE)
+    if not seen.finite:
         raise OrbitError("non-finite figures")
-    res.period = T
-    return {k: res.values[k] for k in steady.FIGURES}
+    return seen.figures | {"period": T}
 
 
 # --- Floquet multipliers -------------------------------------------------------------------

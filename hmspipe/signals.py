@@ -56,6 +56,10 @@ def raising(on: bool = True) -> None:
     _STATE["raising"] = on
 
 
+def is_raising() -> bool:
+    return _STATE["raising"]
+
+
 def pending() -> int | None:
     return _STATE["signal"]
 

@@ -20,9 +20,11 @@ import time
 import numpy as np
 
 from . import kernels, schema
+from .basis import STIFF_LEGENDRE
 from .convergence import tail_estimate, target_numerics
 from .galerkin import PipeModel
 from .integrate import base, sections
+from .observe import CYCLE, EQUILIBRIUM, MOTION, Observer, observe
 from .params import Field, Numerics, Pattern, Pipe, SettleOptions
 
 OUTPUTS = schema.SERIES_GROUPS
@@ -101,93 +103,6 @@ class SteadyState:
         if self.status in ("stable", "static"):
             y[0] += np.deg2rad(perturbation_deg) / self.tip_phi[0]
         return y
-
-
-def _periodic_extrema(x: np.ndarray, axis: int = -1, factor: int = 16):
-    """max and min of periodic samples along axis, by Fourier interpolation."""
-    n = x.shape[axis]
-    X = np.fft.rfft(x, axis=axis)
-    fine = np.fft.irfft(X, n=n * factor, axis=axis) * factor
-    return fine.max(axis=axis), fine.min(axis=axis)
-
-
-class _Observer:
-    """Figures of the pipe from sampled states y = [p, p'] (rows).
-
-    Tip values use the Gauss rule of the model's grid; the stress and the shapes are taken
-    on `points` equally spaced s in [0, 1] (the stress maximum lies inside the pipe, so the
-    quadrature nodes alone would under-resolve it).
-    """
-
-    def __init__(self, model: PipeModel, points: int = 201):
-        from .params import material
-
-        self.model = model
-        self.s = np.linspace(0.0, 1.0, points)
-        vals = model.basis(self.s)
-        self.J = material(model.pipe, model.pattern, self.s).J
-        self.dphi = vals.dphi
-        self.phi_tip = model.tip.phi[:, 0]
-        self.n = model.modes
-        self._cumul = None
-
-    @classmethod
-    def of(cls, model: PipeModel) -> _Observer:
-        """The observer of a model, made once."""
-        obs = model.__dict__.get("_observer")
-        if obs is None:
-            obs = model.__dict__["_observer"] = cls(model)
-        return obs
-
-    def tip(self, Y):
-        n, m = self.n, self.model
-        th = Y[:, :n] @ m.values.phi
-        theta_tip = Y[:, :n] @ self.phi_tip
-        eta = np.sin(th) @ m.grid.w
-        zeta = np.cos(th) @ m.grid.w - 1.0
-        return theta_tip, eta, zeta
-
-    def stress(self, Y):
-        """sigma(s, phase) = J theta_s + alpha theta_st (Eq. 28) on self.s."""
-        n = self.n
-        return self.J[None, :] * (Y[:, :n] @ self.dphi) + self.model.pipe.alpha * (
-            Y[:, n:] @ self.dphi
-        )
-
-    def shapes(self, Y):
-        """Centreline X(s) = int_0^s cos theta, Y(s) = int_0^s sin theta on self.s (Eq. 4)."""
-        if self._cumul is None:
-            self._cumul = self.model.grid.transfer_matrices(self.s)[1]
-        th = Y[:, : self.n] @ self.model.values.phi
-        return np.cos(th) @ self._cumul.T, np.sin(th) @ self._cumul.T
-
-
-def _stress_extrema(sig, full: bool):
-    """Max and min over the phase at each s (Fourier-refined), as envelopes along s. Unless
-    the full envelope is asked for, only the columns around the discrete extrema are refined
-    (the others keep their sampled values, which bound them from below)."""
-    if full:
-        return _periodic_extrema(sig, axis=0)
-    smax, smin = sig.max(axis=0), sig.min(axis=0)
-    for k, pick in ((int(np.argmax(smax)), 0), (int(np.argmin(smin)), 1)):
-        cols = slice(max(k - 1, 0), min(k + 2, sig.shape[1]))
-        hi, lo = _periodic_extrema(sig[:, cols], axis=0)
-        if pick == 0:
-            smax[cols] = hi
-        else:
-            smin[cols] = lo
-    return smax, smin
-
-
-def _refined_peak(s, v):
-    """Largest value of v(s) on a uniform grid, refined by the parabola through its neighbours."""
-    k = int(np.argmax(v))
-    if 0 < k < v.size - 1:
-        a, b, c = v[k - 1], v[k], v[k + 1]
-        den = a - 2 * b + c
-        if den < 0:
-            return float(b - 0.125 * (a - c) ** 2 / den)
-    return float(v[k])
 
 
 def _first_mode_start(model: PipeModel, deg: float) -> np.ndarray:
@@ -350,9 +265,6 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
     return worst
 
 
-STIFF_LEGENDRE = 8  # from this N the Legendre space is stiff (damped outlier eigenvalues)
-
-
 def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
     """The same case with N + 2 modes, started from res's cycle (zeros for the new modes)."""
     from dataclasses import replace
@@ -446,7 +358,7 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         res.status = "failed"
         res.reason = f"wall-time limit {opts.wall_limit:g} s reached at tau = {t:.4g}"
         return
-    obs = _Observer.of(model)
+    obs = Observer.of(model)
     ev, nev = run.ev, run.nev
     if "poincare" in outputs:
         res.series["section_theta_deg"] = _section_series(ev, nev)
@@ -483,9 +395,12 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         return
     scale = np.max(np.abs(Y), axis=0) + 1e-300
     res.closure_error = float(np.max(np.abs(Y[-1] - Y[0]) / scale))
-    if not _cycle_figures(res, obs, Y[:-1], outputs):
+    seen = observe(obs, Y[:-1], CYCLE, outputs)
+    if not seen.finite:
         res.status, res.reason = "failed", "non-finite figures from the final period"
         return
+    res.values.update(seen.figures)
+    res.series.update(seen.series)
     if res.status != "not_settled":
         res.status = "periodic"
         m = res.multiplicity
@@ -624,21 +539,12 @@ def _motion_figures(res, run, watch, obs, args, num, outputs) -> bool:
     if Y is None:
         res.status, res.reason = "failed", "could not sample the motion's envelope"
         return True
-    th, eta, zeta = obs.tip(Y)
-    sig = obs.stress(Y)
-    th_all = np.concatenate([watch.x, th])
-    res.theta_tip_max_deg = float(np.rad2deg(th_all.max()))
-    res.theta_tip_min_deg = float(np.rad2deg(th_all.min()))
-    res.theta_tip_mean_deg = float(np.rad2deg(th_all.mean()))
-    res.eta_tip_max, res.eta_tip_min = float(eta.max()), float(eta.min())
-    res.zeta_tip_max, res.zeta_tip_min = float(zeta.max()), float(zeta.min())
-    res.sigma_max, res.sigma_min = float(sig.max()), float(sig.min())
+    seen = observe(obs, Y, MOTION, outputs, theta_seen=watch.x)
+    res.values.update(seen.figures)
+    res.series.update(seen.series)
     res.period = None
     res.state = run.y.copy()
     res.s = obs.s
-    if "envelope" in outputs:
-        res.series["sigma_env_max"] = sig.max(axis=0)
-        res.series["sigma_env_min"] = sig.min(axis=0)
     return True
 
 
@@ -647,7 +553,6 @@ def _equilibrium_figures(res, model, obs, args, p_end, outputs):
     n = model.modes
     p_eq = _equilibrium(model, args, p_end)
     Y = np.concatenate([p_eq, np.zeros(n)])[None, :]
-    th, eta, zeta = obs.tip(Y)
     res.status = "stable" if np.max(np.abs(p_eq)) < 1e-7 else "static"
     res.reason = (
         "decays to the hanging state"
@@ -655,47 +560,11 @@ def _equilibrium_figures(res, model, obs, args, p_end, outputs):
         else "settles to a deflected equilibrium"
     )
     res.period = None
-    deg = float(np.rad2deg(th[0]))
-    res.theta_tip_max_deg = res.theta_tip_min_deg = res.theta_tip_mean_deg = deg
-    res.eta_tip_max = res.eta_tip_min = float(eta[0])
-    res.zeta_tip_max = res.zeta_tip_min = float(zeta[0])
-    sig = obs.stress(Y)[0]
-    res.sigma_max, res.sigma_min = float(sig.max()), float(sig.min())
+    seen = observe(obs, Y, EQUILIBRIUM, outputs)
+    res.values.update(seen.figures)
+    res.series.update(seen.series)
     res.state = Y[0]
     res.settle_error = 0.0
     res.motion, res.motion_confident = "static", True
     if "envelope" in outputs:
         res.s = obs.s
-        res.series["sigma_env_max"] = sig
-        res.series["sigma_env_min"] = sig
-
-
-def _cycle_figures(res, obs, Yp, outputs) -> bool:
-    """The figures of one resolved period (phases Yp, the closing sample excluded); False if
-    they are not finite."""
-    th, eta, zeta = obs.tip(Yp)
-    sig = obs.stress(Yp)
-    (thx, thn), (ex, en), (zx, zn) = (_periodic_extrema(v) for v in (th, eta, zeta))
-    smax, smin = _stress_extrema(sig, full="envelope" in outputs)
-    if not all(np.isfinite(v) for v in (thx, thn, ex, en, zx, zn)):
-        return False
-    res.theta_tip_max_deg, res.theta_tip_min_deg = float(np.rad2deg(thx)), float(np.rad2deg(thn))
-    res.theta_tip_mean_deg = float(np.rad2deg(th.mean()))
-    res.eta_tip_max, res.eta_tip_min = float(ex), float(en)
-    res.zeta_tip_max, res.zeta_tip_min = float(zx), float(zn)
-    res.sigma_max = _refined_peak(obs.s, smax)
-    res.sigma_min = -_refined_peak(obs.s, -smin)
-    if "envelope" in outputs:
-        res.series["sigma_env_max"] = smax
-        res.series["sigma_env_min"] = smin
-    if "traces" in outputs or "trajectory" in outputs:
-        res.series["theta_tip_deg"] = np.rad2deg(th)
-        res.series["eta_tip"] = eta
-        res.series["zeta_tip"] = zeta
-    if "shapes" in outputs:
-        xs, ys = obs.shapes(Yp)
-        res.series["shape_x"] = xs
-        res.series["shape_y"] = ys
-    if "stress_field" in outputs:
-        res.series["sigma"] = sig
-    return True

@@ -38,7 +38,7 @@ CASES = [(P, n) for n in (None, 5.0) for P in (0.0, 40.0)]
 U_RANGE = (6.0, 16.0)
 
 
-def _label(P, n) -> str:
+def label_of(P, n) -> str:
     return f"{'uniform' if n is None else f'n = {n:g}'}, P = {P:g}"
 
 
@@ -192,7 +192,7 @@ def main(argv=None) -> int:
     for r in serial:
         bifs = "; ".join(f"{k} {U:.6f} {c:.4f}" for k, U, c in r["bifurcations"] if k != "hopf")
         st = f"{r['stable_to']:.4f}" if r["stable_to"] is not None else "-"
-        print(f"| {_label(*r['case']):<20} | {r['hopf']['U']:10.6f} | {r['hopf']['l1']:10.3e} "
+        print(f"| {label_of(*r['case']):<20} | {r['hopf']['U']:10.6f} | {r['hopf']['l1']:10.3e} "
               f"| {r['cycles']:6d} | {r['wall_s']:7.2f} | {st:>11} | {bifs or 'none'}")  # fmt: skip
     cases = ", ".join(f"{r['wall_s']:.2f}" for r in parallel)
     print(f"whole diagram: serial {t_serial:.2f} s; on {args.workers} processes "
@@ -200,7 +200,7 @@ def main(argv=None) -> int:
           f"cases {cases} s)")  # fmt: skip
     for a, b in zip(serial, parallel, strict=True):
         if [x[:2] for x in a["bifurcations"]] != [x[:2] for x in b["bifurcations"]]:
-            print(f"  note: {_label(*a['case'])} differs between the serial and parallel runs")
+            print(f"  note: {label_of(*a['case'])} differs between the serial and parallel runs")
     ok = t_par < 10.0
     missed += not ok
     print(f"target < 10 s on {args.workers} cores: {'yes' if ok else 'NO'}")

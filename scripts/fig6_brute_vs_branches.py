@@ -40,7 +40,7 @@ TOP = Path(__file__).resolve().parents[1]
 SCENE = TOP / "configs" / "fig6.yaml"
 
 
-def _label(P, n) -> str:
+def label_of(P, n) -> str:
     return f"{'uniform' if n is None else f'n = {n:g}'}, P = {P:g}"
 
 
@@ -233,7 +233,7 @@ def main(argv=None) -> int:
         worst_a = max((x["d_amp"] for x in per), default=math.nan)
         worst_T = max((x["d_T"] for x in per), default=math.nan)
         bifs = ", ".join(f"{k} at U = {u:.5f}" for k, u in r["bifurcations"]) or "none"
-        lines += [f"## {_label(P, n)}", "",
+        lines += [f"## {label_of(P, n)}", "",
                   f"Hopf point U = {r['hopf']['U']:.7f} ({r['hopf']['criticality']}); "
                   f"bifurcations on the cycles: {bifs}. Continuation {r['t_cont']:.2f} s.", "",
                   f"{len(ok)} of {len(per)} periodic brute-force points on a stable continued "

@@ -85,6 +85,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hmspipe import kernels, steady  # noqa: E402
+from hmspipe.basis import STIFF_LEGENDRE  # noqa: E402
 from hmspipe.galerkin import PipeModel, default_quadrature  # noqa: E402
 from hmspipe.integrate import radau, sections  # noqa: E402
 from hmspipe.integrate.base import TIME_LIMIT  # noqa: E402
@@ -260,16 +261,11 @@ def scipy_steady_state(case, method, rtol, atol, *, settle=None, cap=300.0, t_ma
     if Y is None:
         return _record("failed", time.perf_counter() - t0, problem.nfev, steps,
                        note="could not resolve the final period")  # fmt: skip
-    obs = steady._Observer.of(model)
-    Yp = Y[:-1]
-    th = obs.tip(Yp)[0]
-    thx, _ = steady._periodic_extrema(th)
-    smax, _ = steady._stress_extrema(obs.stress(Yp), full=False)
-    figs = {
-        "theta_tip_max_deg": float(np.rad2deg(thx)),
-        "period": T,
-        "sigma_max": steady._refined_peak(obs.s, smax),
-    }
+    from hmspipe import observe
+
+    seen = observe.observe(observe.Observer.of(model), Y[:-1], observe.CYCLE)
+    figs = {"theta_tip_max_deg": seen.figures["theta_tip_max_deg"], "period": T,
+            "sigma_max": seen.figures["sigma_max"]}  # fmt: skip
     note = f"multiplicity {int(out[0])}" if out[0] > 1 else ""
     return _record("periodic", time.perf_counter() - t0, problem.nfev, steps, figs, note)
 
@@ -381,7 +377,7 @@ def task_converged(kind, value, repeat):
     else:
         basis, N = ("legendre", value) if kind == "reference" else value
         rtol = CONV_REF[1] if kind == "reference" else None
-        integ = "radau" if basis == "legendre" and N >= steady.STIFF_LEGENDRE else "auto"
+        integ = "radau" if basis == "legendre" and N >= STIFF_LEGENDRE else "auto"
         num = Numerics(modes=N, basis=basis, integrator=integ, rtol=rtol,
                        atol=None if rtol is None else 1e-2 * rtol)  # fmt: skip
 

@@ -16,6 +16,7 @@ LAYERS = {
     "params": 1, "pattern": 1,
     "basis": 2, "galerkin": 2,
     "rhs": 3, "integrate": 3, "kernels": 3,
+    "observe": 3,
     "steady": 4, "stability": 4, "motion": 4, "orbits": 4, "convergence": 4,
     "orbit_kernels": 3,
     "config": 5,
@@ -128,3 +129,48 @@ def test_a_new_process_loads_every_entry_point_from_numba_s_cache():
                              check=True).stdout.split()  # fmt: skip
     misses, hits = int(out[0]), int(out[1])
     assert misses == 0 and hits >= 8, out
+
+
+def _hmspipe_imports(path: Path):
+    """(module, name) for every `from <hmspipe module> import name` of path, and (module,
+    attribute) for every attribute of an imported hmspipe module it reads."""
+    here = path.relative_to(PACKAGE).parent.parts
+    tree = ast.parse(path.read_text())
+    modules = {}  # local name -> hmspipe module
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                if not (node.module or "").startswith("hmspipe"):
+                    continue
+                parts = node.module.split(".")[1:]
+            else:
+                parts = list(here[: len(here) - (node.level - 1)])
+                parts += node.module.split(".") if node.module else []
+            for a in node.names:
+                yield ".".join(parts), a.name
+                modules[a.asname or a.name] = ".".join([*parts, a.name])
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+            if node.value.id in modules:
+                yield modules[node.value.id], node.attr
+
+
+def test_no_module_takes_another_module_s_private_names():
+    """What a module keeps to itself (a leading underscore) no other module reads: the
+    figures of a state were computed by orbits through steady's _Observer and _cycle_figures
+    (issue 19)."""
+    bad = []
+    for path in PACKAGE.rglob("*.py"):
+        for module, name in _hmspipe_imports(path):
+            if name.startswith("_") and not name.startswith("__"):
+                bad.append(f"{path.relative_to(PACKAGE)}: {module}.{name}")
+    assert not bad, bad
+
+
+def test_every_figure_of_the_schema_is_observed_once():
+    """The one observation of a state (hmspipe.observe) fills every figure output of the
+    schema but the period, and nothing else: a new figure is its schema line and its rule."""
+    from hmspipe import observe, schema
+
+    figures = {o.name for o in schema.OUTPUTS if o.figure} - {"period"}
+    assert figures == set(observe.FIGURES)

@@ -22,10 +22,19 @@ import math
 import numpy as np
 
 from ..errors import StoreError
-from .cases import _as_number, _combos, _finite_any, _fixed, _fmt, _labels, _params, _status
-from .frame import _frame, _legend, _legend_rows, _proxy
+from .cases import (
+    as_number,
+    combos,
+    finite_any,
+    fixed_params,
+    fmt_value,
+    labels_of,
+    params_of,
+    status_of,
+)
+from .frame import add_legend, legend_row_count, new_frame, proxy
 from .quantities import BIFURCATION_PANELS, axis_label
-from .style import LABELS, MARK_GREY, UCR_DASH, _style_of
+from .style import LABELS, MARK_GREY, UCR_DASH, style_of
 
 # marked statuses of a bifurcation diagram: legend text, marker, filled
 STATUS_MARKS = {
@@ -51,13 +60,13 @@ CLOUD_TEXT = "section maxima"
 NARROW_COLUMNS = 2  # legend columns of a one-panel figure with those motions
 
 
-def _has_u_axis(ds, var: str) -> bool:
-    return var in ds and "U" in ds[var].dims and _finite_any(ds[var])
+def has_u_axis(ds, var: str) -> bool:
+    return var in ds and "U" in ds[var].dims and finite_any(ds[var])
 
 
 def has_bifurcation(ds) -> bool:
     """Whether ds holds tip or stress extrema over a U axis."""
-    return any(_has_u_axis(ds, v) for p in BIFURCATION_PANELS for v in p[1:])
+    return any(has_u_axis(ds, v) for p in BIFURCATION_PANELS for v in p[1:])
 
 
 def _series(ds, names: list[str], kind: str, cloud: bool = False):
@@ -66,7 +75,7 @@ def _series(ds, names: list[str], kind: str, cloud: bool = False):
     case (NaN values for a name a line lacks). StoreError naming kind when none has. And,
     per line, its section maxima over (U, section) where cloud is asked for and the line
     has some for a CLOUD_STATUSES case (NaN elsewhere), else None."""
-    ref = ds[next(v for v in names if _has_u_axis(ds, v))]
+    ref = ds[next(v for v in names if has_u_axis(ds, v))]
     sdims = [d for d in ref.dims if d != "U"]
     ucr = ds["U_cr"] if "U_cr" in ds and "U" not in ds["U_cr"].dims else None
     U_all = np.asarray(ds["U"].values, dtype=float)
@@ -74,9 +83,9 @@ def _series(ds, names: list[str], kind: str, cloud: bool = False):
     needed = [v for v in names if v in ds] + (["status"] if "status" in ds else [])
     base = ds[needed]
     series, clouds = [], []
-    for idx in _combos(ds, sdims):
+    for idx in combos(ds, sdims):
         sub = base.isel(idx) if idx else base
-        st = _status(sub, U_all.size)
+        st = status_of(sub, U_all.size)
         vals = {}
         for v in names:
             if v in sub and sub[v].dims == ("U",):
@@ -90,8 +99,8 @@ def _series(ds, names: list[str], kind: str, cloud: bool = False):
             continue  # a line with no case computed yet: absent
         u = math.nan
         if ucr is not None and all(d in idx for d in ucr.dims):
-            u = _as_number(ucr.isel({d: idx[d] for d in ucr.dims}).values.item())
-        series.append((_params(ds, idx), st, vals, u))
+            u = as_number(ucr.isel({d: idx[d] for d in ucr.dims}).values.item())
+        series.append((params_of(ds, idx), st, vals, u))
         clouds.append(_cloud(ds, idx, st) if cloud else None)
     if not series:
         raise StoreError(f"no {kind} plot: no case of the store has been computed")
@@ -118,10 +127,10 @@ def _styles(series) -> list[tuple]:
     colour_keys: list[tuple] = []
     styles = []
     for params, *_ in series:
-        key = tuple((k, _fmt(k, v)) for k, v in params.items() if k != "direction")
+        key = tuple((k, fmt_value(k, v)) for k, v in params.items() if k != "direction")
         if key not in colour_keys:
             colour_keys.append(key)
-        colour, ls = _style_of(colour_keys.index(key))
+        colour, ls = style_of(colour_keys.index(key))
         if params.get("direction") == "down":
             ls = "--" if ls == "-" else ":"
         styles.append((colour, ls, key))
@@ -134,14 +143,14 @@ def _handles(series, labels, styles, clouds=()) -> tuple[list, list[str]]:
     present = [s for s in STATUS_MARKS if any((st == s).any() for _, st, _, _ in series)]
     has_ucr = any(math.isfinite(u) for *_, u in series)
     handles = [
-        _proxy(lab, color=c, ls=ls, marker="o")
+        proxy(lab, color=c, ls=ls, marker="o")
         for lab, (c, ls, _) in zip(labels, styles, strict=True)
     ]
     for s in present:
         text, marker, filled = STATUS_MARKS[s]
         size = {"ms": MARK_SIZES[s]} if s in MARK_SIZES else {}
         handles.append(
-            _proxy(
+            proxy(
                 text,
                 color=MARK_GREY,
                 ls="none",
@@ -151,9 +160,9 @@ def _handles(series, labels, styles, clouds=()) -> tuple[list, list[str]]:
             )
         )
     if any(c is not None for c in clouds):
-        handles.append(_proxy(CLOUD_TEXT, color=MARK_GREY, ls="none", marker=".", ms=2.0))
+        handles.append(proxy(CLOUD_TEXT, color=MARK_GREY, ls="none", marker=".", ms=2.0))
     if has_ucr:
-        handles.append(_proxy(r"linear $U_{cr}$", color=MARK_GREY, ls=UCR_DASH, lw=0.8))
+        handles.append(proxy(r"linear $U_{cr}$", color=MARK_GREY, ls=UCR_DASH, lw=0.8))
     return handles, present
 
 
@@ -227,7 +236,7 @@ def _draw(ax, U_all, series, styles, present, names, gids, clouds=None) -> None:
             ax.axvline(u, color=colour, ls=UCR_DASH, lw=0.8, gid="U_cr", zorder=1)
 
 
-def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=None,
+def over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=None,
             overlay=None):  # fmt: skip
     """A figure of panels (label, variables) over U, a line per variable and series; cloud:
     the variable whose panel also draws the section maxima of a torus or chaos (None: no
@@ -235,7 +244,7 @@ def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=N
     names = [v for _, vs in panels for v in vs]
     in_panels = cloud is not None and any(cloud in vs for _, vs in panels)
     U_all, series, clouds = _series(ds, names, kind, cloud=in_panels)
-    labels = _labels([p for p, *_ in series], _fixed(ds))
+    labels = labels_of([p for p, *_ in series], fixed_params(ds))
     styles = _styles(series)
     handles, present = _handles(series, labels, styles, clouds)
     over = None
@@ -250,8 +259,8 @@ def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=N
         any(s in ENVELOPE for s in present) or any(c is not None for c in clouds)
     )
     ncols = NARROW_COLUMNS if narrow else None
-    rows = _legend_rows(len(handles), ncols) if ncols else _legend_rows(len(handles))
-    fig, axes = _frame(len(panels), row_height=row_height, legend_rows=rows)
+    rows = legend_row_count(len(handles), ncols) if ncols else legend_row_count(len(handles))
+    fig, axes = new_frame(len(panels), row_height=row_height, legend_rows=rows)
     for ax, (label, vs) in zip(axes, panels, strict=True):
         gids = ("series", "series_min")[: len(vs)]
         _draw(ax, U_all, series, styles, present, vs, gids, clouds if cloud in vs else None)
@@ -259,7 +268,7 @@ def _over_u(ds, panels, kind: str, row_height: float = 2.0, ylabel=None, cloud=N
             over.draw(ax, vs)
         ax.set_xlabel(LABELS["U"])
         ax.set_ylabel(label)
-    _legend(fig, handles, ncols=ncols)
+    add_legend(fig, handles, ncols=ncols)
     return fig
 
 
@@ -270,6 +279,6 @@ def bifurcation(ds, overlay=None):
     panels = [
         (LABELS[name] if name in LABELS else axis_label(ds, vmax, strip="maximum "), (vmax, vmin))
         for name, vmax, vmin in BIFURCATION_PANELS
-        if any(_has_u_axis(ds, v) for v in (vmax, vmin))
+        if any(has_u_axis(ds, v) for v in (vmax, vmin))
     ]
-    return _over_u(ds, panels, "bifurcation", cloud=CLOUD_PANEL, overlay=overlay)
+    return over_u(ds, panels, "bifurcation", cloud=CLOUD_PANEL, overlay=overlay)

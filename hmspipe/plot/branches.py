@@ -32,9 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import StoreError
-from .cases import _as_number, _combos, _fixed, _inputs, _label, _labels, _params
+from .cases import as_number, combos, fixed_params, inputs_of, label_of, labels_of, params_of
 from .errors import OverlayError
-from .frame import _frame, _legend, _legend_rows, _proxy
+from .frame import add_legend, legend_row_count, new_frame, proxy
 from .quantities import axis_label
 from .style import LABELS, MARK_GREY, OKABE_ITO
 
@@ -144,7 +144,7 @@ def _lines(ds, names) -> list[Line]:
     """The lines of a branches store (names: the figures to read), those with points."""
     sdims = _scene_dims(ds)
     out = []
-    for idx in _combos(ds, sdims):
+    for idx in combos(ds, sdims):
         sub = ds.isel(idx) if idx else ds
         U = np.asarray(sub["U_point"].values, dtype=float)
         ok = np.isfinite(U)
@@ -168,7 +168,7 @@ def _lines(ds, names) -> list[Line]:
             kind = EQUILIBRIUM if (pk == EQUILIBRIUM).all() else "cycle"
             branches.append(Branch(b, kind, U[m], pk, stable[m], {v: y[m] for v, y in
                                    vals.items()}, mult[m]))  # fmt: skip
-        out.append(Line(_params(ds, idx), branches, _events(sub)))
+        out.append(Line(params_of(ds, idx), branches, _events(sub)))
     return out
 
 
@@ -188,7 +188,7 @@ def _events(sub) -> list[Event]:
     """The Hopf point (from hopf_U) and the located bifurcations of one line, a Hopf point
     listed among the bifurcations too drawn once."""
     out = []
-    hopf_U = _as_number(sub["hopf_U"].values.item()) if "hopf_U" in sub else math.nan
+    hopf_U = as_number(sub["hopf_U"].values.item()) if "hopf_U" in sub else math.nan
     crit = str(sub["hopf_criticality"].values.item()) if "hopf_criticality" in sub else ""
     if math.isfinite(hopf_U):
         out.append(Event("hopf", hopf_U, -1, crit))
@@ -412,7 +412,7 @@ def _event_handle(key: str):
     if crit:
         text = f"{text} ({crit})"
     face = "none" if crit == "subcritical" else MARK_GREY
-    return _proxy(text, color=MARK_GREY, ls="none", marker=marker, ms=MARK_SIZE,
+    return proxy(text, color=MARK_GREY, ls="none", marker=marker, ms=MARK_SIZE,
                   mec=MARK_EDGE, mew=0.6, mfc=face)  # fmt: skip
 
 
@@ -424,7 +424,7 @@ def _stability_handles(drawn: set, prefix: str = "", marks=(), **kw) -> list:
         return out
     for st, text, ls in ((True, "stable", SOLID), (False, "unstable", DASHED)):
         mk = {"marker": marks[0 if st else 1], "ms": 3.0} if marks else {}
-        out.append(_proxy(f"{prefix}{text}", color=STABILITY_KEY, ls=ls, **mk, **kw))
+        out.append(proxy(f"{prefix}{text}", color=STABILITY_KEY, ls=ls, **mk, **kw))
     return out
 
 
@@ -440,22 +440,22 @@ def branches(ds):
     panels = _panels(ds)
     names = [v for _, vs in panels for v in vs]
     lines = _read(ds, names, "branches")
-    labels = _labels([ln.params for ln in lines], _fixed(ds))
+    labels = labels_of([ln.params for ln in lines], fixed_params(ds))
     colours, entries = _branch_styles(lines, labels)
-    handles = [_proxy(lab, color=c, ls=SOLID) for lab, c in entries]
+    handles = [proxy(lab, color=c, ls=SOLID) for lab, c in entries]
     if any(b.kind == EQUILIBRIUM for ln in lines for b in ln.branches):
         text = "hanging state" if _hanging(lines) else "equilibria"
-        handles.append(_proxy(text, color=MARK_GREY, ls=SOLID))
+        handles.append(proxy(text, color=MARK_GREY, ls=SOLID))
     drawn = {bool(s) for ln in lines for b in ln.branches for s in b.stable}
     handles += _stability_handles(drawn)
     handles += [_event_handle(k) for k in _event_keys(lines)]
-    fig, axes = _frame(len(panels), legend_rows=_legend_rows(len(handles)))
+    fig, axes = new_frame(len(panels), legend_rows=legend_row_count(len(handles)))
     for ax, (label, vs) in zip(axes, panels, strict=True):
         _draw_branches(ax, lines, colours, vs, ("branch", "branch_min"))
         _draw_events(ax, lines, colours, vs)
         ax.set_xlabel(LABELS["U"])
         ax.set_ylabel(label)
-    _legend(fig, handles)
+    add_legend(fig, handles)
     return fig
 
 
@@ -486,17 +486,17 @@ def multipliers(ds):
     lines = [ln for ln in lines if ln.branches]
     if not lines:
         raise StoreError("no multipliers plot: the store holds no continued cycle")
-    labels = _labels([ln.params for ln in lines], _fixed(ds))
+    labels = labels_of([ln.params for ln in lines], fixed_params(ds))
     colours, entries = _branch_styles(lines, labels)
     for ln in lines:  # the bifurcations of the cycles (and the Hopf point that opens them)
         ids = {b.id for b in ln.branches}
         ln.events = [ev for ev in ln.events if ev.kind == "hopf" or ev.branch in ids]
-    handles = [_proxy(lab, color=c, ls=SOLID) for lab, c in entries]
+    handles = [proxy(lab, color=c, ls=SOLID) for lab, c in entries]
     drawn = {bool(s) for ln in lines for b in ln.branches for s in b.stable}
     handles += _stability_handles(drawn, marks=("o", "x"))
     handles += [_event_handle(k) for k in _event_keys(lines)]
-    fig, (ax, cx) = _frame(2, row_height=MULTIPLIER_HEIGHT, width_ratios=MULTIPLIER_RATIOS,
-                           legend_rows=_legend_rows(len(handles)))  # fmt: skip
+    fig, (ax, cx) = new_frame(2, row_height=MULTIPLIER_HEIGHT, width_ratios=MULTIPLIER_RATIOS,
+                           legend_rows=legend_row_count(len(handles)))  # fmt: skip
 
     U_all = np.concatenate([b.U for ln in lines for b in ln.branches])
     norm = Normalize(float(U_all.min()), float(U_all.max()))
@@ -555,7 +555,7 @@ def multipliers(ds):
 
     cb = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=cx, shrink=0.9)
     cb.set_label(LABELS["U"])
-    _legend(fig, handles)
+    add_legend(fig, handles)
     return fig
 
 
@@ -580,7 +580,7 @@ def as_overlay(overlay):
 
 
 def _same(a, b) -> bool:
-    x, y = _as_number(a), _as_number(b)
+    x, y = as_number(a), as_number(b)
     if math.isnan(x) or math.isnan(y):
         return str(a).strip().lower() == str(b).strip().lower()
     if math.isinf(x) or math.isinf(y):
@@ -619,7 +619,7 @@ def overlay_plan(overlay, ds, series, styles, names) -> Overlay:
     keys = [d for d in dict.fromkeys(k for p, *_ in series for k in p) if d != "direction"]
     keys += [k for k in _scene_dims(overlay) if k not in keys]
     keys += [k for k in MATCH_KEYS if k not in keys]
-    s_in, o_in = _inputs(ds), _inputs(overlay)
+    s_in, o_in = inputs_of(ds), inputs_of(overlay)
     sweep = [_described(p, s_in, keys) for p, *_ in series]
     matched = []  # (overlay line, colour, what differs)
     for ln in lines:
@@ -636,8 +636,8 @@ def overlay_plan(overlay, ds, series, styles, names) -> Overlay:
                    and not _same(mine[k], desc[k])}  # fmt: skip
         matched.append((ln, styles[0][0], differs))
     if not matched:
-        have = "; ".join(_label(d, list(d)) for d in sweep[:4]) or "one line"
-        held = "; ".join(_label(m, list(m)) for m in
+        have = "; ".join(label_of(d, list(d)) for d in sweep[:4]) or "one line"
+        held = "; ".join(label_of(m, list(m)) for m in
                          (_described(ln.params, o_in, keys) for ln in lines[:4]))  # fmt: skip
         raise OverlayError(f"no line of the overlay ({held}) matches a line of the sweep "
                            f"({have})")  # fmt: skip
@@ -649,7 +649,7 @@ def overlay_plan(overlay, ds, series, styles, names) -> Overlay:
     differs = [d for *_, d in matched if d]
     name = "continuation"
     if differs:
-        name += " (" + ", ".join(_label({k: v}, [k]) for k, v in differs[0].items()) + ")"
+        name += " (" + ", ".join(label_of({k: v}, [k]) for k, v in differs[0].items()) + ")"
     st = {bool(s) for ln in drawn_lines for b in ln.branches for s in b.stable}
     handles = _stability_handles(st, f"{name}, ", lw=OVERLAY_WIDTH, alpha=OVERLAY_ALPHA)
     handles += [_event_handle(k) for k in _event_keys(drawn_lines)]

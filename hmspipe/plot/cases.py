@@ -43,7 +43,7 @@ CASE_DIMS_EXCLUDED = ("phase", "s", "section")  # dims within a case, never case
 MAX_CASES = 8  # series of one-period figures per figure
 
 
-def _inputs(ds) -> dict:
+def inputs_of(ds) -> dict:
     try:
         out = json.loads(ds.attrs.get("inputs", "{}") or "{}")
     except (TypeError, ValueError):
@@ -51,7 +51,7 @@ def _inputs(ds) -> dict:
     return out if isinstance(out, dict) else {}
 
 
-def _as_number(v) -> float:
+def as_number(v) -> float:
     """A store or input value as float (n 'uniform' is inf); NaN for anything else."""
     if isinstance(v, str):
         if v.strip().lower() in ("uniform", "inf"):
@@ -66,12 +66,12 @@ def _as_number(v) -> float:
         return math.nan
 
 
-def _fmt(key: str, v) -> str:
+def fmt_value(key: str, v) -> str:
     if isinstance(v, bytes):
         v = v.decode()
     if isinstance(v, str | np.str_):
         return str(v)
-    x = _as_number(v)
+    x = as_number(v)
     if key == "n" and math.isinf(x):
         return "uniform"
     if key in ("modes", "mode") and math.isfinite(x) and x.is_integer():
@@ -80,7 +80,7 @@ def _fmt(key: str, v) -> str:
 
 
 def _holds(key: str, values) -> str:
-    vals = [_fmt(key, v) for v in values]
+    vals = [fmt_value(key, v) for v in values]
     if len(vals) > 8:
         return f"{key} = {vals[0]} .. {vals[-1]} ({len(vals)} values)"
     return f"{key} = {', '.join(vals)}"
@@ -112,7 +112,7 @@ def _match(coord: np.ndarray, key: str, tok: str) -> int:
         if tok.lower() in low:
             return low.index(tok.lower())
         raise SelectError(f"{key} = {tok} is not in the store (it holds {_holds(key, names)})")
-    v = _as_number(tok)
+    v = as_number(tok)
     if math.isnan(v):
         raise SelectError(f"{key} = {tok!r} is not a number")
     c = coord.astype(float)
@@ -142,7 +142,7 @@ def select(ds, spec: str | None):
     want = _parse_spec(spec)
     if not want:
         return ds
-    inputs = _inputs(ds)
+    inputs = inputs_of(ds)
     for key, toks in want.items():
         if key in ds.dims and key in ds.coords:
             coord = np.asarray(ds[key].values)
@@ -154,7 +154,7 @@ def select(ds, spec: str | None):
             ds = ds.isel({key: idx})
         elif key in inputs or (key in ds.variables and ds[key].ndim == 0):
             held = inputs[key] if key in inputs else ds[key].values.item()
-            number = _as_number(held)
+            number = as_number(held)
             coord = np.asarray([str(held)] if math.isnan(number) else [number])
             for tok in toks:
                 _match(coord, key, tok)
@@ -166,14 +166,14 @@ def select(ds, spec: str | None):
     return ds
 
 
-def _label(params: dict, keys) -> str:
+def label_of(params: dict, keys) -> str:
     ordered = [k for k in PARAM_ORDER if k in keys] + sorted(
         k for k in keys if k not in PARAM_ORDER
     )
     parts = []
     for k in ordered:
         v = params[k]
-        text = _fmt(k, v)
+        text = fmt_value(k, v)
         if k == "n":
             parts.append(text if text == "uniform" else f"n = {text}")
         elif k == "pattern":
@@ -190,46 +190,46 @@ def _label(params: dict, keys) -> str:
     return ", ".join(parts)
 
 
-def _labels(plist: list[dict], fallback: dict | None = None) -> list[str]:
+def labels_of(plist: list[dict], fallback: dict | None = None) -> list[str]:
     """Legend labels naming only the parameters that vary among plist; a lone series is
     named by all its parameters (or the store's fixed n and P)."""
     keys = []
     for p in plist:
         keys += [k for k in p if k not in keys]
-    vary = [k for k in keys if len({_fmt(k, p.get(k, "-")) for p in plist}) > 1]
+    vary = [k for k in keys if len({fmt_value(k, p.get(k, "-")) for p in plist}) > 1]
     if vary:
-        return [_label(p, [k for k in vary if k in p]) for p in plist]
+        return [label_of(p, [k for k in vary if k in p]) for p in plist]
     out = []
     for p in plist:
         if p:
-            out.append(_label(p, list(p)))
+            out.append(label_of(p, list(p)))
         elif fallback:
-            out.append(_label(fallback, list(fallback)))
+            out.append(label_of(fallback, list(fallback)))
         else:
             out.append("")
     return out
 
 
-def _fixed(ds) -> dict:
+def fixed_params(ds) -> dict:
     """n and P of the store's fixed inputs, for naming a lone series."""
-    inputs = _inputs(ds)
+    inputs = inputs_of(ds)
     return {k: inputs[k] for k in ("n", "P") if k in inputs}
 
 
-def _finite_any(da) -> bool:
+def finite_any(da) -> bool:
     try:
         return bool(np.isfinite(np.asarray(da.values, dtype=float)).any())
     except (TypeError, ValueError):
         return False
 
 
-def _combos(ds, dims):
+def combos(ds, dims):
     """{dim: index} for every combination of the dims, in store order."""
     for idx in itertools.product(*(range(ds.sizes[d]) for d in dims)):
         yield dict(zip(dims, idx, strict=True))
 
 
-def _params(ds, idx: dict) -> dict:
+def params_of(ds, idx: dict) -> dict:
     out = {}
     for d, i in idx.items():
         if d in ds.coords:
@@ -240,7 +240,7 @@ def _params(ds, idx: dict) -> dict:
     return out
 
 
-def _status(sub, n: int) -> np.ndarray:
+def status_of(sub, n: int) -> np.ndarray:
     if "status" not in sub:
         return np.full(n, "periodic", dtype=object)
     return np.asarray(sub["status"].values).astype(str).reshape(-1)
@@ -249,7 +249,7 @@ def _status(sub, n: int) -> np.ndarray:
 def _scalar(sub, name: str) -> float:
     if name not in sub or sub[name].ndim != 0:
         return math.nan
-    return _as_number(sub[name].values.item())
+    return as_number(sub[name].values.item())
 
 
 @dataclass
@@ -262,7 +262,9 @@ class DrawnCase:
     period: float
 
 
-def _cases(ds, names: tuple[str, ...], need_period: bool = False, keep=None) -> list[DrawnCase]:
+def select_cases(
+    ds, names: tuple[str, ...], need_period: bool = False, keep=None
+) -> list[DrawnCase]:
     """Cases with finite data in any of names (all of names must be variables), and for
     which keep(slice) holds when keep is given, thinned to MAX_CASES: with more, only two U
     values are kept, the largest and the one nearest the middle of the U values with data."""
@@ -273,22 +275,22 @@ def _cases(ds, names: tuple[str, ...], need_period: bool = False, keep=None) -> 
     out = []
     fixed = _steady_params(ds) if not cdims else None
     base = ds[present + [v for v in ("period", "status") if v in ds and v not in present]]
-    for idx in _combos(ds, cdims):
+    for idx in combos(ds, cdims):
         sub = base.isel(idx) if idx else base
-        if not any(_finite_any(sub[v]) for v in present):
+        if not any(finite_any(sub[v]) for v in present):
             continue
         period = _scalar(sub, "period")
         if need_period and not (math.isfinite(period) and period > 0):
             continue
         if keep is not None and not keep(sub):
             continue
-        st = _status(sub, 1)[0] if "status" in sub and sub["status"].ndim == 0 else "periodic"
-        out.append(DrawnCase(fixed if fixed is not None else _params(ds, idx), sub, st, period))
+        st = status_of(sub, 1)[0] if "status" in sub and sub["status"].ndim == 0 else "periodic"
+        out.append(DrawnCase(fixed if fixed is not None else params_of(ds, idx), sub, st, period))
     if len(out) > MAX_CASES and "U" in cdims:
-        Us = sorted({_as_number(c.params["U"]) for c in out})
+        Us = sorted({as_number(c.params["U"]) for c in out})
         mid = min(Us, key=lambda u: abs(u - 0.5 * (Us[0] + Us[-1])))
         keep = {Us[-1], mid}
-        out = [c for c in out if _as_number(c.params["U"]) in keep]
+        out = [c for c in out if as_number(c.params["U"]) in keep]
     if len(out) > MAX_CASES:
         raise StoreError(
             f"{len(out)} cases hold {', '.join(names)}; one figure draws at most {MAX_CASES}: "
@@ -299,20 +301,20 @@ def _cases(ds, names: tuple[str, ...], need_period: bool = False, keep=None) -> 
 
 def _steady_params(ds) -> dict:
     """U, P and n of a single-case store, from its inputs (or its U variable)."""
-    inputs = _inputs(ds)
+    inputs = inputs_of(ds)
     out = {}
     if "U" in ds and ds["U"].ndim == 0:
-        out["U"] = _as_number(ds["U"].values.item())
+        out["U"] = as_number(ds["U"].values.item())
     elif "U" in inputs:
         out["U"] = inputs["U"]
     for k in ("P", "n"):
         if k in inputs:
-            out[k] = _as_number(inputs[k])
+            out[k] = as_number(inputs[k])
     return out
 
 
-def _case_labels(cases: list[DrawnCase], ds) -> list[str]:
-    labels = _labels([c.params for c in cases], _fixed(ds))
+def case_labels(cases: list[DrawnCase], ds) -> list[str]:
+    labels = labels_of([c.params for c in cases], fixed_params(ds))
     return [
         lab + (" (not settled)" if c.status == "not_settled" else "")
         for lab, c in zip(labels, cases, strict=True)

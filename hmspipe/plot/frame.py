@@ -14,7 +14,7 @@ def _grid(n: int) -> tuple[int, int]:
     )
 
 
-def _frame(
+def new_frame(
     n: int,
     row_height: float = 2.0,
     legend_rows: int = 0,
@@ -43,18 +43,18 @@ def _frame(
     return fig, axes
 
 
-def _legend(fig, handles: list, ncols: int | None = None) -> None:
+def add_legend(fig, handles: list, ncols: int | None = None) -> None:
     if not handles:
         return
     ncols = ncols or min(len(handles), 4)
     fig.legend(handles=handles, loc="outside upper center", ncols=ncols)
 
 
-def _legend_rows(n: int, ncols: int = 4) -> int:
+def legend_row_count(n: int, ncols: int = 4) -> int:
     return math.ceil(n / ncols) if n else 0
 
 
-def _proxy(label: str, **kw):
+def proxy(label: str, **kw):
     from matplotlib.lines import Line2D
 
     return Line2D([], [], label=label, **kw)

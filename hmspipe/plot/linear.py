@@ -13,9 +13,18 @@ import math
 import numpy as np
 
 from ..errors import StoreError
-from .cases import _as_number, _combos, _finite_any, _fixed, _fmt, _inputs, _labels, _params
-from .frame import _frame, _legend, _legend_rows, _proxy
-from .style import LABELS, MARK_GREY, UCR_DASH, _style_of
+from .cases import (
+    as_number,
+    combos,
+    finite_any,
+    fixed_params,
+    fmt_value,
+    inputs_of,
+    labels_of,
+    params_of,
+)
+from .frame import add_legend, legend_row_count, new_frame, proxy
+from .style import LABELS, MARK_GREY, UCR_DASH, style_of
 
 # Argand branches drawn when a store holds more than twice as many (not schema.MAX_MODES,
 # the Galerkin limit)
@@ -26,7 +35,7 @@ MAP_X_ORDER = ("beta", "P", "gamma", "alpha", "phi0", "density_ratio", "modes", 
 
 def _ucr_source(ds):
     """U_cr over map axes (not over U), or None."""
-    if "U_cr" not in ds or "U" in ds["U_cr"].dims or not _finite_any(ds["U_cr"]):
+    if "U_cr" not in ds or "U" in ds["U_cr"].dims or not finite_any(ds["U_cr"]):
         return None
     return ds["U_cr"]
 
@@ -68,7 +77,7 @@ def has_ucr_beta(ds) -> bool:
 def has_argand(ds) -> bool:
     """Whether ds holds eigenvalue loci over U."""
     return all(v in ds and "U" in ds[v].dims for v in ("Omega_real", "Omega_imag")) and (
-        _finite_any(ds["Omega_real"])
+        finite_any(ds["Omega_real"])
     )
 
 
@@ -77,7 +86,7 @@ def _lines_over(ds, da, x: str, kinds=None):
     others = [d for d in da.dims if d != x]
     xv = np.asarray(ds[x].values, dtype=float)
     out = []
-    for idx in _combos(ds, others):
+    for idx in combos(ds, others):
         line = da.isel(idx).transpose(x)
         y = np.asarray(line.values, dtype=float)
         if not np.isfinite(y).any():
@@ -85,14 +94,14 @@ def _lines_over(ds, da, x: str, kinds=None):
         div = np.zeros(y.size, bool)
         if kinds is not None:
             div = np.asarray(kinds.isel(idx).transpose(x).values).astype(str) == "divergence"
-        out.append((_params(ds, idx), xv, y, div))
+        out.append((params_of(ds, idx), xv, y, div))
     return out
 
 
 def _draw_lines(ax, lines, labels, colours=None) -> list:
     handles = []
     for i, ((_, xv, y, div), lab) in enumerate(zip(lines, labels, strict=True)):
-        colour, ls = colours[i] if colours else _style_of(i)
+        colour, ls = colours[i] if colours else style_of(i)
         ax.plot(xv, y, color=colour, ls=ls, marker="o", gid="series")
         if div.any():
             ax.plot(
@@ -105,7 +114,7 @@ def _draw_lines(ax, lines, labels, colours=None) -> list:
                 ms=5,
                 gid="status:divergence",
             )
-        handles.append(_proxy(lab, color=colour, ls=ls, marker="o"))
+        handles.append(proxy(lab, color=colour, ls=ls, marker="o"))
     return handles
 
 
@@ -139,7 +148,7 @@ def stability_map(ds):
         fields = [("U_cr", Z)]
         if i0 is not None and y == "P":
             fields.append(("dU_cr", Z - Z[i0][None, :]))
-        fig, axes = _frame(len(fields), row_height=2.4)
+        fig, axes = new_frame(len(fields), row_height=2.4)
         for ax, (name, F) in zip(axes, fields, strict=True):
             M = np.ma.masked_invalid(F)
             if not (np.nanmax(F) > np.nanmin(F)):
@@ -166,7 +175,7 @@ def stability_map(ds):
 
     x = xs[0]
     lines = _lines_over(ds, da, x, kinds)
-    labels = _labels([p for p, *_ in lines], _fixed(ds))
+    labels = labels_of([p for p, *_ in lines], fixed_params(ds))
     panels = [("U_cr", lines, labels)]
     if i0 is not None:
         if x == "P":
@@ -174,21 +183,21 @@ def stability_map(ds):
             panels.append(("dU_cr", dlines, labels))
         else:
             base = {
-                tuple((k, _fmt(k, v)) for k, v in p.items() if k != "P"): y
+                tuple((k, fmt_value(k, v)) for k, v in p.items() if k != "P"): y
                 for p, _, y, _ in lines
-                if abs(_as_number(p.get("P"))) <= 1e-12
+                if abs(as_number(p.get("P"))) <= 1e-12
             }
             dl, dlab = [], []
             for (p, xv, y, _), lab in zip(lines, labels, strict=True):
-                key = tuple((k, _fmt(k, v)) for k, v in p.items() if k != "P")
-                if abs(_as_number(p.get("P"))) > 1e-12 and key in base:
+                key = tuple((k, fmt_value(k, v)) for k, v in p.items() if k != "P")
+                if abs(as_number(p.get("P"))) > 1e-12 and key in base:
                     dl.append((p, xv, y - base[key], np.zeros(y.size, bool)))
                     dlab.append(lab)
             if dl:
                 panels.append(("dU_cr", dl, dlab))
-    colours = {lab: _style_of(i) for i, lab in enumerate(labels)}
+    colours = {lab: style_of(i) for i, lab in enumerate(labels)}
     extra = any(d.any() for *_, d in lines)
-    fig, axes = _frame(len(panels), legend_rows=_legend_rows(len(labels) + extra))
+    fig, axes = new_frame(len(panels), legend_rows=legend_row_count(len(labels) + extra))
     handles = []
     for ax, (name, ls_, labs) in zip(axes, panels, strict=True):
         h = _draw_lines(ax, ls_, labs, [colours[lab] for lab in labs])
@@ -197,8 +206,8 @@ def stability_map(ds):
         ax.set_xlabel(LABELS.get(x, x))
         ax.set_ylabel(LABELS[name])
     if extra:
-        handles.append(_proxy("divergence", color=MARK_GREY, ls="none", marker="s", mfc="none"))
-    _legend(fig, handles if len(lines) > 1 or extra else [])
+        handles.append(proxy("divergence", color=MARK_GREY, ls="none", marker="s", mfc="none"))
+    add_legend(fig, handles if len(lines) > 1 or extra else [])
     if len(lines) == 1 and not extra and labels[0]:
         axes[0].set_title(labels[0])
     return fig
@@ -213,12 +222,16 @@ def ucr_beta(ds):
         P = np.asarray(ds["P"].values, dtype=float)
         picks = list(range(P.size)) if P.size <= 4 else [int(np.argmin(P)), int(np.argmax(P))]
         views = [
-            (f"P = {_fmt('P', P[i])}", da.isel(P=i), None if kinds is None else kinds.isel(P=i))
+            (
+                f"P = {fmt_value('P', P[i])}",
+                da.isel(P=i),
+                None if kinds is None else kinds.isel(P=i),
+            )
             for i in picks
         ]
     else:
-        p = _inputs(ds).get("P")
-        views = [(f"P = {_fmt('P', p)}" if p is not None else "", da, kinds)]
+        p = inputs_of(ds).get("P")
+        views = [(f"P = {fmt_value('P', p)}" if p is not None else "", da, kinds)]
     panels = []
     for title, v, k in views:
         lines = _lines_over(ds, v, "beta", k)
@@ -231,9 +244,9 @@ def ucr_beta(ds):
         for p, *_ in lines:
             if p not in allp:
                 allp.append(p)
-    labels = _labels(allp, _fixed(ds))
-    colours = [_style_of(i) for i in range(len(allp))]
-    fig, axes = _frame(len(panels), legend_rows=_legend_rows(len(allp)))
+    labels = labels_of(allp, fixed_params(ds))
+    colours = [style_of(i) for i in range(len(allp))]
+    fig, axes = new_frame(len(panels), legend_rows=legend_row_count(len(allp)))
     extra = False
     for ax, (title, lines) in zip(axes, panels, strict=True):
         idx = [allp.index(p) for p, *_ in lines]
@@ -244,12 +257,11 @@ def ucr_beta(ds):
         ax.set_xlabel(LABELS["beta"])
         ax.set_ylabel(LABELS["U_cr"])
     handles = [
-        _proxy(lab, color=c, ls=ls, marker="o")
-        for lab, (c, ls) in zip(labels, colours, strict=True)
+        proxy(lab, color=c, ls=ls, marker="o") for lab, (c, ls) in zip(labels, colours, strict=True)
     ]
     if extra:
-        handles.append(_proxy("divergence", color=MARK_GREY, ls="none", marker="s", mfc="none"))
-    _legend(fig, handles)
+        handles.append(proxy("divergence", color=MARK_GREY, ls="none", marker="s", mfc="none"))
+    add_legend(fig, handles)
     return fig
 
 
@@ -268,9 +280,9 @@ def argand(ds):
     keep = [j for j in range(R.shape[1]) if np.isfinite(R[:, j]).any()]
     if len(keep) > 2 * ARGAND_BRANCHES:
         keep = keep[:ARGAND_BRANCHES]
-    labels = _labels([{"mode": modes[j]} for j in keep])
+    labels = labels_of([{"mode": modes[j]} for j in keep])
     if len(keep) == 1:
-        labels = [f"mode {_fmt('mode', modes[keep[0]])}"]
+        labels = [f"mode {fmt_value('mode', modes[keep[0]])}"]
     # linear U_cr: the first crossing of the largest growth rate through zero
     g = np.nanmax(np.where(np.isfinite(R[:, keep]), R[:, keep], -np.inf), axis=1)
     ucr, jcr = math.nan, None
@@ -279,16 +291,16 @@ def argand(ds):
             ucr = U[i - 1] + (U[i] - U[i - 1]) * (-g[i - 1]) / (g[i] - g[i - 1])
             jcr = int(np.nanargmax(R[i, keep]))
             break
-    fig, axes = _frame(3, legend_rows=_legend_rows(len(keep) + 1))
+    fig, axes = new_frame(3, legend_rows=legend_row_count(len(keep) + 1))
     handles = []
     for k, (j, lab) in enumerate(zip(keep, labels, strict=True)):
-        colour, ls = _style_of(k)
+        colour, ls = style_of(k)
         axes[0].plot(
             R[:, j], I_[:, j], color=colour, ls=ls, marker="o", markevery=[0], gid="series"
         )
         axes[1].plot(U, R[:, j], color=colour, ls=ls, gid="series")
         axes[2].plot(U, I_[:, j], color=colour, ls=ls, gid="series")
-        handles.append(_proxy(lab, color=colour, ls=ls))
+        handles.append(proxy(lab, color=colour, ls=ls))
     axes[0].axvline(0.0, color=MARK_GREY, lw=0.5, zorder=0)
     axes[1].axhline(0.0, color=MARK_GREY, lw=0.5, zorder=0)
     axes[0].set_xlabel(LABELS["re"])
@@ -297,10 +309,10 @@ def argand(ds):
         ax.set_xlabel(LABELS["U"])
         ax.set_ylabel(LABELS[name])
     if math.isfinite(ucr):
-        colour = _style_of(jcr)[0]
+        colour = style_of(jcr)[0]
         for ax in axes[1:]:
             ax.axvline(ucr, color=colour, ls=UCR_DASH, lw=0.8, gid="U_cr")
-        handles.append(_proxy(r"$U_{cr}$", color=MARK_GREY, ls=UCR_DASH, lw=0.8))
-    handles.append(_proxy(r"$U = 0$", color=MARK_GREY, ls="none", marker="o"))
-    _legend(fig, handles, ncols=min(len(handles), 6))
+        handles.append(proxy(r"$U_{cr}$", color=MARK_GREY, ls=UCR_DASH, lw=0.8))
+    handles.append(proxy(r"$U = 0$", color=MARK_GREY, ls="none", marker="o"))
+    add_legend(fig, handles, ncols=min(len(handles), 6))
     return fig

@@ -8,10 +8,10 @@ import math
 import numpy as np
 
 from ..errors import StoreError
-from .cases import DrawnCase, _case_labels, _cases, _finite_any, _fmt
-from .frame import _frame, _legend, _legend_rows, _proxy
+from .cases import DrawnCase, case_labels, finite_any, fmt_value, select_cases
+from .frame import add_legend, legend_row_count, new_frame, proxy
 from .quantities import axis_label, symbol, tip_series
-from .style import LABELS, LINESTYLES, OKABE_ITO, _style_of
+from .style import LABELS, LINESTYLES, OKABE_ITO, style_of
 
 # (label key, variable) of the tip series, from the schema: ((theta, theta_tip_deg), ...)
 TIP_SERIES = tuple((symbol(v), v) for v in tip_series())
@@ -19,7 +19,7 @@ SNAPSHOTS = 12  # deformed shapes per cycle
 
 
 def _series_ok(ds, var: str, dims: tuple[str, ...]) -> bool:
-    return var in ds and all(d in ds[var].dims for d in dims) and _finite_any(ds[var])
+    return var in ds and all(d in ds[var].dims for d in dims) and finite_any(ds[var])
 
 
 def has_traces(ds) -> bool:
@@ -29,7 +29,7 @@ def has_traces(ds) -> bool:
 
 def has_phase_planes(ds) -> bool:
     """Whether ds holds a tip series over phase, and a period."""
-    return has_traces(ds) and "period" in ds and _finite_any(ds["period"])
+    return has_traces(ds) and "period" in ds and finite_any(ds["period"])
 
 
 def has_trajectory(ds) -> bool:
@@ -73,7 +73,7 @@ def _derivative(phase: np.ndarray, y: np.ndarray, period: float) -> np.ndarray:
 def _tip_cases(ds, need_period=False):
     """The tip series the store holds, and the cases with data in any of them."""
     names = [v for _, v in TIP_SERIES if _series_ok(ds, v, ("phase",))]
-    return names, (_cases(ds, tuple(names), need_period) if names else [])
+    return names, (select_cases(ds, tuple(names), need_period) if names else [])
 
 
 # what the two kinds need (the registry's texts)
@@ -90,10 +90,10 @@ def traces(ds, phase_plane: bool = False):
     kind = "phase_planes" if phase_plane else "traces"
     if not cases:
         raise StoreError(f"no {kind} plot: no case holds {NEEDS[kind].split(' (')[0]}")
-    labels = _case_labels(cases, ds)
+    labels = case_labels(cases, ds)
     panels = [(n, v) for n, v in TIP_SERIES if v in names]
     by_tau = all(math.isfinite(c.period) and c.period > 0 for c in cases)
-    fig, axes = _frame(len(panels), legend_rows=_legend_rows(len(cases)))
+    fig, axes = new_frame(len(panels), legend_rows=legend_row_count(len(cases)))
     handles = []
     for c, lab, (colour, ls) in zip(cases, labels, _case_styles(cases), strict=True):
         for ax, (_, v) in zip(axes, panels, strict=True):
@@ -111,7 +111,7 @@ def traces(ds, phase_plane: bool = False):
                 if by_tau:
                     xs = xs * c.period
             ax.plot(xs, ys, color=colour, ls=ls, gid="case")
-        handles.append(_proxy(lab, color=colour, ls=ls))
+        handles.append(proxy(lab, color=colour, ls=ls))
     for ax, (name, v) in zip(axes, panels, strict=True):
         label = LABELS[name] if name in LABELS else axis_label(ds, v)
         if phase_plane:
@@ -120,7 +120,7 @@ def traces(ds, phase_plane: bool = False):
         else:
             ax.set_xlabel(LABELS["tau"] if by_tau else LABELS["phase"])
             ax.set_ylabel(label)
-    _legend(fig, handles)
+    add_legend(fig, handles)
     return fig
 
 
@@ -133,26 +133,26 @@ def trajectory(ds):
     """The tip's path (eta, zeta) over one period, a line per case."""
     cases = [
         c
-        for c in _cases(ds, ("eta_tip", "zeta_tip"))
-        if _finite_any(c.data["eta_tip"]) and _finite_any(c.data["zeta_tip"])
+        for c in select_cases(ds, ("eta_tip", "zeta_tip"))
+        if finite_any(c.data["eta_tip"]) and finite_any(c.data["zeta_tip"])
     ]
     if not cases:
         raise StoreError("no trajectory plot: no case holds both eta_tip and zeta_tip")
-    labels = _case_labels(cases, ds)
-    fig, (ax,) = _frame(1, row_height=2.6, legend_rows=_legend_rows(len(cases), 2))
+    labels = case_labels(cases, ds)
+    fig, (ax,) = new_frame(1, row_height=2.6, legend_rows=legend_row_count(len(cases), 2))
     handles = []
     for c, lab, (colour, ls) in zip(cases, labels, _case_styles(cases), strict=True):
         eta = np.asarray(c.data["eta_tip"].transpose("phase").values, dtype=float)
         zeta = np.asarray(c.data["zeta_tip"].transpose("phase").values, dtype=float)
         ax.plot(np.append(eta, eta[:1]), np.append(zeta, zeta[:1]), color=colour, ls=ls, gid="case")
-        handles.append(_proxy(lab, color=colour, ls=ls))
+        handles.append(proxy(lab, color=colour, ls=ls))
     ax.set_xlabel(LABELS["eta"])
     ax.set_ylabel(LABELS["zeta"])
-    _legend(fig, handles, ncols=min(len(handles), 2))
+    add_legend(fig, handles, ncols=min(len(handles), 2))
     return fig
 
 
-def _titled(ax, i: int, lab: str, tagged: bool) -> None:
+def titled(ax, i: int, lab: str, tagged: bool) -> None:
     """A per-case panel's title: its tag and its case, wrapped to fit a narrow panel."""
     text = (f"({chr(ord('a') + i)}) " if tagged else "") + lab
     lines, line = [], ""
@@ -170,19 +170,19 @@ def _titled(ax, i: int, lab: str, tagged: bool) -> None:
 def _case_styles(cases: list[DrawnCase]) -> list[tuple[str, str]]:
     """(colour, line style) per case: when U varies, colour names the other parameters and
     the line style the U value (solid for the largest); else a colour per case."""
-    Us = sorted({_fmt("U", c.params["U"]) for c in cases if "U" in c.params}, key=float)
+    Us = sorted({fmt_value("U", c.params["U"]) for c in cases if "U" in c.params}, key=float)
     if len(Us) < 2 or len(Us) > len(LINESTYLES):
-        return [_style_of(i) for i in range(len(cases))]
+        return [style_of(i) for i in range(len(cases))]
     keys: list[tuple] = []
     out = []
     for c in cases:
-        key = tuple((k, _fmt(k, v)) for k, v in c.params.items() if k != "U")
+        key = tuple((k, fmt_value(k, v)) for k, v in c.params.items() if k != "U")
         if key not in keys:
             keys.append(key)
-        rank = len(Us) - 1 - Us.index(_fmt("U", c.params.get("U")))
+        rank = len(Us) - 1 - Us.index(fmt_value("U", c.params.get("U")))
         out.append((OKABE_ITO[keys.index(key) % len(OKABE_ITO)], LINESTYLES[rank]))
     if len(keys) > len(OKABE_ITO):
-        return [_style_of(i) for i in range(len(cases))]
+        return [style_of(i) for i in range(len(cases))]
     return out
 
 
@@ -191,11 +191,11 @@ def shapes(ds):
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
 
-    cases = _cases(ds, ("shape_x", "shape_y"))
+    cases = select_cases(ds, ("shape_x", "shape_y"))
     if not cases:
         raise StoreError("no shapes plot: no case holds shape_x and shape_y")
-    labels = _case_labels(cases, ds)
-    fig, axes = _frame(len(cases), row_height=2.1, tags=False)
+    labels = case_labels(cases, ds)
+    fig, axes = new_frame(len(cases), row_height=2.1, tags=False)
     norm = Normalize(0.0, 1.0)
     cmap = "viridis"
     from matplotlib import colormaps
@@ -214,7 +214,7 @@ def shapes(ds):
         ax.invert_yaxis()  # the pipe hangs: X points down
         ax.set_xlabel(LABELS["Y"])
         ax.set_ylabel(LABELS["X"])
-        _titled(ax, i, lab, len(cases) > 1)
+        titled(ax, i, lab, len(cases) > 1)
     cb = fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes, shrink=0.8)
     cb.set_label(LABELS["phase"])
     return fig
@@ -224,10 +224,10 @@ def stress_field(ds):
     """The stress sigma over (s, phase), a panel per case on one symmetric colour scale."""
     from matplotlib.colors import Normalize
 
-    cases = _cases(ds, ("sigma",))
+    cases = select_cases(ds, ("sigma",))
     if not cases:
         raise StoreError("no stress_field plot: no case holds sigma")
-    labels = _case_labels(cases, ds)
+    labels = case_labels(cases, ds)
     fields = []
     for c in cases:
         ph = _phase(c.data)
@@ -236,7 +236,7 @@ def stress_field(ds):
         fields.append((np.append(ph, 1.0), s, np.vstack([F, F[:1]])))
     vmax = max(float(np.nanmax(np.abs(F))) for *_, F in fields) or 1.0
     norm = Normalize(-vmax, vmax)
-    fig, axes = _frame(len(cases), row_height=2.0, tags=False)
+    fig, axes = new_frame(len(cases), row_height=2.0, tags=False)
     mesh = None
     for i, (ax, (ph, s, F), lab) in enumerate(zip(axes, fields, labels, strict=True)):
         mesh = ax.pcolormesh(
@@ -251,7 +251,7 @@ def stress_field(ds):
         mesh.set_gid("sigma")
         ax.set_xlabel(LABELS["s"])
         ax.set_ylabel(LABELS["phase"])
-        _titled(ax, i, lab, len(cases) > 1)
+        titled(ax, i, lab, len(cases) > 1)
     cb = fig.colorbar(mesh, ax=axes, shrink=0.9)
     cb.set_label(LABELS["sigma"])
     return fig

@@ -15,8 +15,8 @@ import math
 import numpy as np
 
 from ..errors import StoreError
-from .cases import _cases, _fixed, _labels
-from .period import _titled
+from .cases import fixed_params, labels_of, select_cases
+from .period import titled
 from .style import DOUBLE, LABELS, MARK_GREY, OKABE_ITO, SINGLE
 
 SECTION = "section_theta_deg"
@@ -76,17 +76,17 @@ def _limits(v: np.ndarray) -> tuple[float, float]:
 
 
 def poincare(ds):
-    """A panel per case (at most MAX_CASES, see cases._cases) with MIN_POINTS or more finite
+    """A panel per case (at most MAX_CASES, see cases.select_cases) with MIN_POINTS or more finite
     section maxima: its return map, and its maxima against k below."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    cases = _cases(ds, (SECTION,), keep=_enough)
+    cases = select_cases(ds, (SECTION,), keep=_enough)
     if not cases:
         raise StoreError(
             f"no poincare plot: no case holds {MIN_POINTS} or more section maxima ({SECTION})"
         )
-    labels = _labels([c.params for c in cases], _fixed(ds))
+    labels = labels_of([c.params for c in cases], fixed_params(ds))
     n = len(cases)
     ncols = min(n, COLUMNS)
     nrows = math.ceil(n / ncols)
@@ -114,7 +114,7 @@ def poincare(ds):
         ax.set_xlabel(LABELS["theta_k"])
         ax.set_ylabel(LABELS["theta_k1"])
         status = STATUS_TEXT.get(c.status, c.status)
-        _titled(ax, i, f"{lab}, {status}" if lab else status, n > 1)
+        titled(ax, i, f"{lab}, {status}" if lab else status, n > 1)
         ms = 2.5 if fin.sum() <= 4 * FEW else 1.5
         strip.plot(
             k[fin], v[fin], ls="none", marker=".", ms=ms, mew=0.0, color=colour, gid="section"

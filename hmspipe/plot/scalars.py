@@ -9,7 +9,7 @@ Nothing here names an output: a figure declared in hmspipe.schema is drawn as it
 
 from __future__ import annotations
 
-from .bifurcation import _has_u_axis, _over_u
+from .bifurcation import has_u_axis, over_u
 from .quantities import axis_label, figure_outputs
 
 ROW_HEIGHT = 1.8  # inches per row of panels
@@ -18,7 +18,7 @@ LABEL_WIDTH = 28  # characters per line of a y label
 
 def _held(ds) -> list[str]:
     """The figures of the schema that ds holds over a U axis with a finite value."""
-    return [o.name for o in figure_outputs() if _has_u_axis(ds, o.name)]
+    return [o.name for o in figure_outputs() if has_u_axis(ds, o.name)]
 
 
 def has_figures(ds) -> bool:
@@ -29,7 +29,7 @@ def has_figures(ds) -> bool:
 def figures(ds):
     """A panel per figure the store holds over U, a line per combination of the other
     sweep axes that has a computed case."""
-    return _over_u(
+    return over_u(
         ds,
         [(axis_label(ds, v, LABEL_WIDTH), (v,)) for v in _held(ds)],
         "figures",

@@ -85,6 +85,6 @@ def style() -> dict:
     }
 
 
-def _style_of(i: int) -> tuple[str, str]:
+def style_of(i: int) -> tuple[str, str]:
     """(colour, line style) of the i-th series: the palette first, then the line styles."""
     return OKABE_ITO[i % len(OKABE_ITO)], LINESTYLES[(i // len(OKABE_ITO)) % len(LINESTYLES)]

@@ -88,7 +88,7 @@ def run(
     interrupted, terminated, lost, stopped = False, False, [], None
     main_thread = threading.current_thread() is threading.main_thread()
     previous = {}
-    was_raising = signals._STATE["raising"]
+    was_raising = signals.is_raising()
     if main_thread:
         previous = {sig: signal.getsignal(sig) for sig in signals.EXIT}
         signals.install()
