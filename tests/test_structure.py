@@ -174,3 +174,27 @@ def test_every_figure_of_the_schema_is_observed_once():
 
     figures = {o.name for o in schema.OUTPUTS if o.figure} - {"period"}
     assert figures == set(observe.FIGURES)
+
+
+def test_a_bifurcation_kind_is_named_in_one_place():
+    """The kinds are rows of hmspipe.orbits.kinds (their names constants of orbits.base):
+    no other module spells a kind's name, so no if-chain on kind strings can grow back
+    (issue 19: five such chains, a description in the store, marks in the plots)."""
+    from hmspipe.orbits import kinds
+
+    names = {k.name for k in kinds.KINDS} - {"hopf"}  # "hopf" also names the Hopf point
+    own = {PACKAGE / "orbits" / "base.py", PACKAGE / "orbits" / "kinds.py"}
+    bad = []
+    for path in PACKAGE.rglob("*.py"):
+        if path in own:
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and node.value in names:
+                bad.append(f"{path.relative_to(PACKAGE)}:{node.lineno}: {node.value!r}")
+    assert not bad, bad
+    # the store and the plots read the table
+    from hmspipe.plot.branches import BIFURCATION_MARKS
+    from hmspipe.store.branches import ATTRS
+
+    assert set(BIFURCATION_MARKS) == names | {"hopf"}
+    assert all(n in ATTRS["bifurcation_kind"][1] for n in names)

@@ -32,20 +32,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import StoreError
+from ..orbits.base import HOPF
+from ..orbits.kinds import KINDS
 from .cases import as_number, combos, fixed_params, inputs_of, label_of, labels_of, params_of
 from .errors import OverlayError
 from .frame import add_legend, legend_row_count, new_frame, proxy
 from .quantities import axis_label
 from .style import LABELS, MARK_GREY, OKABE_ITO
 
-# the bifurcations of a branch: legend text and marker, by bifurcation_kind
-BIFURCATION_MARKS = {
-    "hopf": ("Hopf", "P"),
-    "fold": ("fold", "v"),
-    "period_doubling": ("period doubling", "p"),
-    "torus": ("torus", "X"),
-    "branch_point": ("branch point", "h"),
-}
+# the bifurcations of a branch: legend text and marker, by bifurcation_kind, from the one
+# table of kinds; the legend lists the Hopf point (the onset) first
+BIFURCATION_MARKS = {k.name: (k.label, k.mark) for k in sorted(KINDS, key=lambda k: k.name != HOPF)}
 MARK_SIZE = 5.5
 MARK_EDGE = "k"
 STABILITY_KEY = "k"  # the legend's solid / dashed (the equilibria are grey)

@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from .. import schema
+from ..orbits.kinds import KINDS
 from .files import labelled
 
 POINT_FIGURES = ("period",) + tuple(o.name for o in schema.steady_scalars() if o.figure
@@ -29,7 +30,7 @@ ATTRS = {
     "multiplier_real": ("1", "Floquet multipliers (cycles) or eigenvalues (equilibria), real"),
     "multiplier_imag": ("1", "Floquet multipliers (cycles) or eigenvalues (equilibria), imag"),
     "trivial_error": ("1", "distance of the trivial Floquet multiplier from 1 (accuracy)"),
-    "bifurcation_kind": ("", "fold, period_doubling, torus, branch_point or hopf"),
+    "bifurcation_kind": ("", ", ".join(k.name for k in KINDS[:-1]) + f" or {KINDS[-1].name}"),
     "bifurcation_U": ("1", "U of a located bifurcation"),
     "bifurcation_branch": ("1", "branch a bifurcation lies on"),
     "hopf_U": ("1", "U of the Hopf point (the onset of flutter)"),

@@ -1,0 +1,220 @@
+"""What a continuation found (Branches), and the continuation of a system or of the pipe
+from its Hopf point, from an orbit, or along its equilibria."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .base import (
+    CYCLE,
+    EQUILIBRIUM,
+    HOPF,
+    HOPF_POINT,
+    SUPERCRITICAL,
+    ContinuationOptions,
+    OrbitError,
+    OrbitOptions,
+    default_options,
+)
+from .equilibria import Equilibrium, equilibrium
+from .hopf_point import Hopf, hopf
+from .pipe import pipe_system
+from .run import Branch, Run
+from .shooting import Orbit, shoot
+from .spectra import by_modulus
+from .system import System
+
+
+@dataclass
+class Branches:
+    """What a continuation found.
+
+    hopf: the Hopf point the cycles start from (dict: U, frequency, criticality, l1, l1_error,
+        slope, period), or None.
+    bifurcations: dicts kind (fold, branch_point, period_doubling, torus, hopf), U, branch,
+        index (of its record in that branch's points), period, critical (multiplier or
+        eigenvalue), y0.
+    points: the points of every branch, branch after branch and in order along each; every
+        one has the keys U, period (None for equilibria), the figures (hmspipe.steady's
+        FIGURES for the pipe: theta_tip_max_deg ... sigma_min; max, min, amplitude of c . y
+        for a generic system), stable, multipliers (the n - 1 non-trivial ones; None for
+        equilibria), trivial_error, eigenvalues (equilibria and the Hopf point), y0 (the
+        orbit's start on the section, or the equilibrium), segments, kind ('cycle',
+        'equilibrium', or 'hopf' for the Hopf point that opens a cycle branch), branch,
+        label (the bifurcation a point is, else ''), iterations.
+    branches: dicts id, kind, parent, origin, stop, period_multiple, points, rejected.
+    """
+
+    hopf: dict | None
+    bifurcations: list
+    points: list
+    branches: list
+    wall_s: float = 0.0
+    evaluations: int = 0
+
+    def branch_points(self, branch: int) -> list:
+        return [p for p in self.points if p["branch"] == branch]
+
+    def cycles_at(self, system: System, U: float, options: OrbitOptions | None = None):
+        """The cycles of the continued branches at exactly U: wherever two consecutive cycle
+        points of a branch bracket U, the orbit shot at U (Newton at fixed U) from their
+        interpolated start and period. A list of (branch id, both neighbours stable,
+        Orbit), one per bracket where Newton converged (a branch that folds back gives
+        several)."""
+        found = []
+        by_branch: dict = {}
+        for p in self.points:
+            if p["kind"] == CYCLE:
+                by_branch.setdefault(p["branch"], []).append(p)
+        for bid, pts in by_branch.items():
+            for a, b in zip(pts, pts[1:], strict=False):
+                if a["U"] == b["U"] or not min(a["U"], b["U"]) <= U <= max(a["U"], b["U"]):
+                    continue
+                w = (U - a["U"]) / (b["U"] - a["U"])
+                y0 = (1.0 - w) * a["y0"] + w * b["y0"]
+                T = (1.0 - w) * a["period"] + w * b["period"]
+                try:
+                    orbit = shoot(system, y0, T, U, options=options)
+                except OrbitError:
+                    continue
+                found.append((bid, bool(a["stable"] and b["stable"]), orbit))
+        return found
+
+
+def continuation(
+    system: System,
+    U_range,
+    *,
+    start=None,
+    y_eq=None,
+    kind: str = CYCLE,
+    options: OrbitOptions | None = None,
+    continuation_options: ContinuationOptions | None = None,
+    progress=None,
+) -> Branches:
+    """Continue a branch of cycles or equilibria of `system` over U_range = (U0, U1);
+    progress (optional) is called with every point as it is recorded.
+
+    kind 'cycle' with start None: from the Hopf point (hopf(system, ...), near the system's
+    linear U_cr or found on the branch of equilibria through y_eq from U0), first its branch
+    of equilibria from U0 to the Hopf point, then the cycles off it; start an Orbit (from
+    shoot) or a Hopf: from there, towards U1. kind 'equilibrium': the equilibria through
+    y_eq (or start, an Equilibrium) from U0 to U1, and the cycles off its first Hopf point
+    if any (and kind == 'cycle'). Period doublings start the doubled branch (up to
+    max_branches branches)."""
+    t0 = time.perf_counter()
+    ev0 = system.evaluations
+    oo = options or default_options(system)
+    co = continuation_options or ContinuationOptions()
+    U0, U1 = float(U_range[0]), float(U_range[1])
+    direction = 1.0 if U1 >= U0 else -1.0
+    run = Run(system, (U0, U1), oo, co, progress)
+    h = None
+
+    def equilibria(first, last, y, detect) -> Branch:
+        sub = Run(system, (first, last), oo, replace(co, detect=detect), progress)
+        sub.branches = run.branches
+        problem, pt = sub.first_equilibrium(first, y, 1.0 if last >= first else -1.0)
+        b = sub.new_branch(EQUILIBRIUM, origin=f"equilibrium at U = {first:g}")
+        sub.run_branch(problem, pt, b, co.ds_max, 1.0)
+        return b
+
+    if isinstance(start, Hopf):
+        h = start
+    elif isinstance(start, Orbit):
+        problem, pt = run.cycle_from_orbit(start, direction)
+        b = run.new_branch(CYCLE, origin=f"orbit at U = {start.U:g}")
+        run.run_branch(problem, pt, b, co.ds, start.period)
+    elif kind == EQUILIBRIUM or isinstance(start, Equilibrium) or system.linear_hopf is None:
+        y = start.y if isinstance(start, Equilibrium) else y_eq
+        line = equilibria(U0, U1, y, co.detect)
+        hops = [b for b in line.bifurcations if b.kind == HOPF]
+        if kind == CYCLE and hops:
+            h = hopf(system, hops[0].U, hops[0].y0, options=oo)
+    else:
+        h = hopf(system, None, y_eq, options=oo)
+        if min(U0, U1) < h.U:  # the hanging state up to the Hopf point, for the diagram
+            equilibria(min(U0, U1), h.U, h.y, False)
+    if h is not None and kind == CYCLE:
+        # a Hopf point outside the range: the cycles are followed from it into the range
+        run.lo, run.hi = min(run.lo, h.U), max(run.hi, h.U)
+        problem, pt, T0 = run.first_cycle_from_hopf(h)
+        b = run.new_branch(CYCLE, origin=f"{h.criticality} Hopf point at U = {h.U:.9g}")
+        hrec = hopf_record(system, h, b.id)
+        b.points.append(hrec)
+        run.run_branch(problem, pt, b, co.ds, T0)
+    # branch switching at the located bifurcations that start branches (kinds.Kind.switch)
+    while run.queue and len(run.branches) < co.max_branches:
+        sw = run.queue.pop(0)
+        sw.kind.switch(run, sw)
+    points = [p for br in run.branches for p in br.points]
+    bifs = [bf.to_dict() for br in run.branches for bf in br.bifurcations]
+    summary = [
+        {"id": br.id, "kind": br.kind, "parent": br.parent, "origin": br.origin,
+         "stop": br.stop, "period_multiple": br.period_multiple, "points": len(br.points),
+         "rejected": dict(br.rejected)}
+        for br in run.branches
+    ]  # fmt: skip
+    return Branches(
+        hopf=h.to_dict() if h is not None else None, bifurcations=bifs, points=points,
+        branches=summary, wall_s=time.perf_counter() - t0,
+        evaluations=system.evaluations - ev0,
+    )  # fmt: skip
+
+
+def hopf_record(system: System, h: Hopf, branch: int) -> dict:
+    T = 2.0 * math.pi / h.frequency
+    figs = system.equilibrium_figures(h.y, h.U) | {"period": T}
+    mu = np.exp(h.eigenvalues * T)
+    k = int(np.argmin(np.abs(h.eigenvalues - 1j * h.frequency)))
+    mu = np.delete(mu, k)
+    mu = mu[by_modulus(mu)]
+    return {"U": h.U} | figs | {
+        "stable": h.criticality == SUPERCRITICAL, "multipliers": mu, "trivial_error": 0.0,
+        "y0": h.y.copy(), "kind": HOPF_POINT, "branch": branch, "label": HOPF, "iterations": 0,
+        "segments": 1, "eigenvalues": h.eigenvalues.copy(),
+    }  # fmt: skip
+
+
+def continue_branch(
+    pipe=None,
+    field=None,
+    pattern=None,
+    numerics=None,
+    U_range=(6.0, 16.0),
+    *,
+    start=None,
+    kind: str = CYCLE,
+    options: OrbitOptions | None = None,
+    continuation_options: ContinuationOptions | None = None,
+    progress=None,
+) -> Branches:
+    """The bifurcation diagram of one pipe over U_range by continuation: the hanging state up
+    to the Hopf point (U_cr of hmspipe.stability, refined on the nonlinear kernel), the
+    cycles off it (or off `start`: an Orbit, or a periodic hmspipe.steady.SteadyState), and
+    the branches that period doublings on them start. kind 'equilibrium' continues the
+    equilibria (start: a state y, e.g. a deflected one of P < 0 or an inclined field). A
+    branch that starts at a Hopf point outside U_range keeps its points on the way into it.
+    For an inclined field (no linear U_cr) the Hopf point is found on the continued branch
+    of deflected equilibria from U_range[0]."""
+    system = pipe_system(pipe, field, pattern, numerics)
+    oo = options or default_options(system)
+    if start is not None and hasattr(start, "status"):  # a SteadyState
+        if start.status != "periodic" or start.state is None:
+            raise OrbitError(f"a periodic steady state is needed, not {start.status!r}")
+        start = shoot(system, start.state, start.period, start.U, options=oo)
+    if kind == EQUILIBRIUM and start is not None and not isinstance(start, Equilibrium):
+        start = equilibrium(system, U_range[0], start, options=oo)
+    return continuation(
+        system,
+        U_range,
+        start=start,
+        kind=kind,
+        options=oo,
+        continuation_options=continuation_options,
+        progress=progress,
+    )

@@ -1,0 +1,229 @@
+"""Pseudo-arclength continuation of one problem (cycles or equilibria): the tangent
+predictor, the quasi-Newton corrector with its fresh linearizations, Newton at fixed U, and
+the locator of a bifurcation between two points (after BifurcationKit's Contbase)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kinds
+from .base import CYCLE, ContinuationOptions, OrbitError, solve
+from .spectra import eigen, floquet
+
+
+@dataclass
+class Point:
+    """A converged point of a branch (internal)."""
+
+    z: np.ndarray
+    DF: np.ndarray
+    info: dict
+    tangent: np.ndarray
+    iterations: tuple  # (Broyden iterations, linearizations) of its corrector
+    data: dict  # floquet / eigenvalues and the tests
+
+
+def weights_of(problem, T_scale):
+    w = problem.weights()
+    if problem.kind == CYCLE:
+        w = np.concatenate([w, [1.0 / max(T_scale, 1e-12)]])
+    return np.concatenate([w, [1.0]])
+
+
+class Continuer:
+    """Pseudo-arclength continuation of one problem (cycles or equilibria)."""
+
+    def __init__(self, problem, opts: ContinuationOptions, T_scale: float = 1.0):
+        self.p, self.o = problem, opts
+        self.sys = problem.sys
+        self.W2 = weights_of(problem, T_scale) ** 2
+
+    # the tangent: null vector of DF, oriented along `prev`
+    def tangent(self, DF, prev):
+        A = np.vstack([DF, prev * self.W2])
+        b = np.zeros(A.shape[0])
+        b[-1] = 1.0
+        t = solve(A, b)
+        t /= math.sqrt(float(t @ (self.W2 * t)))
+        if t @ (self.W2 * prev) < 0:
+            t = -t
+        return t
+
+    def null_tangent(self, DF, hint):
+        """Tangent of the branch at a first point: the null vector of DF closest to hint."""
+        Wi = 1.0 / np.sqrt(self.W2)
+        _, _, Vt = np.linalg.svd(DF * Wi[None, :])
+        t = Wi * Vt[-1]
+        t /= math.sqrt(float(t @ (self.W2 * t)))
+        if t @ (self.W2 * hint) < 0:
+            t = -t
+        return t
+
+    def analyse(self, z, R, DF, info, it, prev_tangent) -> Point:
+        """The converged point with its tangent, its stability and the test functions of
+        every bifurcation kind (hmspipe.orbits.kinds)."""
+        tan = self.tangent(DF, prev_tangent)
+        data = {}
+        if self.p.kind == CYCLE:
+            fl = floquet(info["monodromy"], info["f0"])
+            data["floquet"] = fl
+            data["stable"] = fl.stable
+        else:
+            lam = eigen(info["jacobian"])
+            data["eigenvalues"] = lam
+            data["stable"] = bool(np.all(lam.real < 0))
+        pt = Point(z.copy(), DF, info, tan, it, data)
+        data["tests"] = kinds.tests(pt, self.p.kind)
+        return pt
+
+    def correct(self, z_pred, tau, DF0, U_fixed=None):
+        """Newton on G(z) = [F(z); tau . W (z - z_pred)] = 0 (or U = U_fixed) with Broyden's
+        update of the extended Jacobian, starting from DF0 (the previous point's; None: a
+        linearization at z_pred), and a fresh linearization (variational equations) whenever
+        an iteration fails to contract and at the converged point, so that the point's DF
+        and multipliers are its own. Returns (z, R, DF, info, (quasi, full)) or None."""
+        p, opts = self.p, self.p.opts
+        z = z_pred.copy()
+        if U_fixed is None:
+            row = tau * self.W2
+        else:
+            row = np.zeros(z.size)
+            row[-1] = 1.0
+
+        def extended(R, z):
+            g = float(row @ (z - z_pred)) if U_fixed is None else z[-1] - U_fixed
+            return np.append(R, g)
+
+        quasi = full = 0
+        DF = info = None
+
+        def linearize(z):
+            nonlocal full
+            full += 1
+            R, DF, info = p.linearize(z[:-1], z[-1])
+            return R, DF, info, np.vstack([DF, row])
+
+        try:
+            if DF0 is None:
+                R, DF, info, A = linearize(z)
+                exact = True
+            else:
+                R = p.residual(z[:-1], z[-1])
+                quasi += 1
+                A = np.vstack([DF0, row])
+                exact = False
+        except OrbitError:
+            return None
+        G = extended(R, z)
+        prev_step = math.inf
+        since = 0  # quasi-Newton steps since the last linearization
+        while quasi + full < opts.max_iter + 15:
+            if not np.all(np.isfinite(G)):
+                return None
+            dz = solve(A, -G)
+            step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
+            small = step <= opts.tol and p.error(R, z[:-1]) <= 1e3 * opts.tol
+            stalled = exact and step <= opts.stall_tol and step > 0.5 * prev_step
+            if small or stalled:
+                if exact:
+                    return z, R, DF, info, (quasi, full)
+                try:
+                    R, DF, info, A = linearize(z)
+                except OrbitError:
+                    return None
+                G, exact = extended(R, z), True
+                prev_step = step
+                continue
+            norm = float(np.linalg.norm(G))
+            lam = 1.0
+            for _ in range(5 if exact else 1):
+                z_new = z + lam * dz
+                try:
+                    R_new = p.residual(z_new[:-1], z_new[-1])
+                    G_new = extended(R_new, z_new)
+                except OrbitError:
+                    G_new = None
+                quasi += 1
+                if G_new is not None and np.all(np.isfinite(G_new)):
+                    if np.linalg.norm(G_new) <= 0.9 * norm or step < 1e-7:
+                        break
+                G_new = None
+                lam *= 0.5
+            since += 1
+            if G_new is None or (not exact and since > 12):
+                if exact:
+                    return None  # even damped Newton steps do not reduce G
+                try:
+                    R, DF, info, A = linearize(z)  # Broyden failed: a fresh Jacobian
+                except OrbitError:
+                    return None
+                G, exact = extended(R, z), True
+                since = 0
+                continue
+            s_vec = z_new - z
+            A = A + np.outer((G_new - G) - A @ s_vec, s_vec) / float(s_vec @ s_vec)
+            z, R, G, exact = z_new, R_new, G_new, False
+            prev_step = step
+        return None
+
+    def step(self, pt: Point, ds: float, U_fixed=None):
+        z_pred = pt.z + ds * pt.tangent
+        res = self.correct(z_pred, pt.tangent, pt.DF, U_fixed)
+        if res is None:
+            return None
+        z, R, DF, info, it = res
+        return self.analyse(z, R, DF, info, it, pt.tangent)
+
+
+def newton(problem, x, U, DF0=None):
+    """problem(x; U) = 0 at fixed U: quasi-Newton (Broyden) steps from the Jacobian DF0 (or a
+    linearization at x), fresh linearizations where they fail to contract and at the
+    solution (see Continuer.correct). Returns (x, R, DF, info, (broyden, linearizations));
+    raises OrbitError."""
+    cont = Continuer(problem, ContinuationOptions())
+    res = cont.correct(np.append(x, U), None, DF0, U_fixed=U)
+    if res is None:
+        raise OrbitError(f"Newton did not converge ({problem.kind} at U = {U:g})")
+    z, R, DF, info, it = res
+    return z[:-1], R, DF, info, it
+
+
+def locate(cont: Continuer, a: Point, ds_b: float, b: Point, value):
+    """The point between a and b (at arclength ds_b from a) where value(point) (a kind's
+    locator: (test, critical)) vanishes: Illinois iterations on the arclength from a.
+    Returns (point, critical)."""
+    ga, _ = value(a)
+    gb, crit_b = value(b)
+    if not (math.isfinite(ga) and math.isfinite(gb)) or ga * gb > 0:
+        return b, crit_b
+    sa, sb = 0.0, ds_b
+    best, best_g, crit = b, abs(gb), crit_b
+    side = 0
+    tol = cont.o.locate_tol * (1.0 + abs(b.z[-1]))
+    Ua, Ub = a.z[-1], b.z[-1]
+    for _ in range(cont.o.locate_iter):
+        s = sb - gb * (sb - sa) / (gb - ga)
+        if not (min(sa, sb) < s < max(sa, sb)):
+            s = 0.5 * (sa + sb)
+        pt = cont.step(a, s)
+        if pt is None:
+            break
+        g, c = value(pt)
+        if abs(g) < best_g:
+            best, best_g, crit = pt, abs(g), c
+        if g * gb > 0:
+            sb, gb, Ub = s, g, pt.z[-1]
+            if side == 1:
+                ga *= 0.5
+            side = 1
+        else:
+            sa, ga, Ua = s, g, pt.z[-1]
+            if side == -1:
+                gb *= 0.5
+            side = -1
+        if abs(Ub - Ua) <= tol and abs(sb - sa) <= 1e3 * tol or g == 0.0:
+            break
+    return best, crit

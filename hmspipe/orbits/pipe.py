@@ -1,0 +1,68 @@
+"""The pipe of hmspipe.galerkin as a System, its figures those of hmspipe.observe."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import orbit_kernels
+from ..basis import stiff_space
+from ..observe import CYCLE, EQUILIBRIUM, Observer, observe
+from .base import OrbitError
+from .system import System
+
+
+def pipe_system(pipe=None, field=None, pattern=None, numerics=None) -> System:
+    """The pipe of hmspipe.galerkin as a System: y = [p, p'] (half = N), U the flow velocity,
+    the section the tip rotation theta_tip = phi(1) . p (the one hmspipe.steady uses), the
+    figures those of hmspipe.steady (computed by its observer), and the arclength weights 1
+    for p and 1 / omega for p', omega the flutter frequency of hmspipe.stability (the
+    lowest natural frequency at rest where there is none). For a parallel field the linear
+    U_cr (stability.py) is the starting guess of hopf(). In a stiff space (stiff_space) the
+    flow and the variational equations are integrated by Radau IIA."""
+    from ..galerkin import PipeModel
+    from ..params import Field, Numerics, Pattern, Pipe
+
+    pipe, field = pipe or Pipe(), field or Field()
+    pattern, numerics = pattern or Pattern(), numerics or Numerics()
+    model = PipeModel(pipe, field, pattern, numerics)
+    n = model.modes
+    c = np.concatenate([model.tip.phi[:, 0], np.zeros(n)])
+    sysm = System(
+        orbit_kernels.pipe_rhs,
+        model.rhs_args,
+        2 * n,
+        section=c,
+        half=n,
+        observe=pipe_observe,
+        name="pipe",
+        kernels=orbit_kernels.PIPE,
+    )
+    sysm.model = model
+    sysm.implicit = stiff_space(numerics)
+    omega = None
+    if field.angle == 0.0:
+        from ..stability import FLUTTER, LinearStability
+
+        linear = LinearStability(pipe, field, pattern, numerics).critical_flow_velocity()
+        if linear.kind == FLUTTER:
+            sysm.linear_hopf = lambda: (linear.U_cr, linear.frequency)
+            omega = linear.frequency
+    if omega is None:  # the lowest natural frequency of the pipe at rest
+        lin = model.linear
+        K = lin.stiffness(0.0, field.P)
+        lam = np.linalg.eigvals(np.linalg.solve(lin.Mbar, K))
+        omega = float(np.sqrt(np.min(np.abs(lam))))
+    sysm.weights = np.concatenate([np.ones(n), np.full(n, 1.0 / max(omega, 1e-3))])
+    return sysm
+
+
+def pipe_observe(system, Y, T, U) -> dict:
+    """The figures of hmspipe.steady (hmspipe.observe) from samples of one period, or of an
+    equilibrium (T None: its state, repeated)."""
+    obs = Observer.of(system.model)
+    if T is None:
+        return observe(obs, Y[:1], EQUILIBRIUM).figures | {"period": None}
+    seen = observe(obs, Y, CYCLE)
+    if not seen.finite:
+        raise OrbitError("non-finite figures")
+    return seen.figures | {"period": T}
