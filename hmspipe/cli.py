@@ -121,6 +121,38 @@ def _check_output(output, force: bool) -> None:
     check_output(output, force)
 
 
+class Answer:
+    """What a command computed, in the forms it can leave: a store (`dataset`), one JSON
+    object (`json`) and text (`text`, None for none), and its exit code; each made only when
+    asked for."""
+
+    def __init__(self, dataset, json, text, code: int = 0):
+        self.dataset, self.json, self.text, self.code = dataset, json, text, code
+
+
+def deliver(answer: Answer, output, as_json: bool) -> None:
+    """The one result -> store -> print path of the commands: the store first (a closed
+    pipe on stdout loses nothing), then JSON or text, then where the store went."""
+    if output:
+        from .store import write_dataset
+
+        write_dataset(answer.dataset(), output)
+    if as_json:
+        click.echo(answer.json())
+    elif (text := answer.text()) is not None:
+        click.echo(text)
+    if output:
+        click.echo(f"wrote {output}", err=as_json)
+    if answer.code:
+        raise SystemExit(answer.code)
+
+
+def max_cases_option(what: str):
+    return click.option("--max-cases", type=click.IntRange(min=1), default=None,
+                        help=f"refuse {what} of more cases than this "
+                        f"[default: {schema.MAX_CASES:,}]")  # fmt: skip
+
+
 FORCE = click.option("--force", is_flag=True, help="replace an existing hmspipe store at -o")
 MAX_WORKERS = max(8, 4 * (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                           else (os.cpu_count() or 1)))  # fmt: skip
@@ -180,12 +212,7 @@ def cli():
 )
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write an HDF5 store")
 @FORCE
-@click.option(
-    "--max-cases",
-    type=click.IntRange(min=1),
-    default=None,
-    help=f"refuse a map of more cases than this [default: {schema.MAX_CASES:,}]",
-)
+@max_cases_option("a map")
 def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, max_cases,
               **kwargs):  # fmt: skip
     """Linear stability about the hanging state: U_cr, flutter frequency, branch (Eqs. 23-27).
@@ -206,47 +233,39 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, ma
     if argand:
         if not single:
             raise click.UsageError("--argand takes a single case (no ranges)")
-        _argand(scene, U_range, u_max, as_json, output)
+        deliver(_argand(scene, U_range, u_max, output), output, as_json)
         return
     if single:
         (case,) = runner.cases(scene)
         result = runner.linear_result(scene.config, case.values)
-        if as_json:
-            click.echo(json.dumps(result.to_dict()))
-        else:
-            inp = result.inputs if result is not None else {}
-            click.echo(_describe(scene.config, modes=inp.get("modes"), basis=inp.get("basis")))
-            click.echo(result.summary())
-        if output:
-            from .store import Table, write_dataset
 
-            table = Table(scene)
-            table.add(runner.linear_record(case.flat, result))
-            write_dataset(table.dataset(), output)
-            click.echo(f"wrote {output}", err=as_json)
+        def table():
+            from .store import Table
+
+            t = Table(scene)
+            t.add(runner.linear_record(case.flat, result))
+            return t.dataset()
+
+        inp = result.inputs if result is not None else {}
+        head = _describe(scene.config, modes=inp.get("modes"), basis=inp.get("basis"))
+        deliver(Answer(table, lambda: json.dumps(result.to_dict()),
+                       lambda: f"{head}\n{result.summary()}"), output, as_json)  # fmt: skip
         return
-    from .store import Table, write_dataset
+    from .store import Table
 
     table = Table(scene)
     runner.run(scene, table, quiet=True)
     ds = table.dataset()
-    if output:
-        write_dataset(ds, output)
-    if as_json:
-        click.echo(_strict_json(ds.to_dict(data="list")))
-    else:
-        _print_map(ds)
-    if output:
-        click.echo(f"wrote {output}", err=as_json)
+    deliver(Answer(lambda: ds, lambda: _strict_json(ds.to_dict(data="list")),
+                   lambda: _map_text(ds)), output, as_json)  # fmt: skip
 
 
 LOCI_POINTS = 100_000  # U values of an Argand diagram
 
 
-def _argand(scene, U_range, u_max, as_json, output):
+def _argand(scene, U_range, u_max, output) -> Answer:
     from .config import case_objects
     from .runner import eigenvalue_loci
-    from .store import write_dataset
 
     try:
         Us = axis_values(U_range or f"0:{u_max}:301", "U", max_count=LOCI_POINTS)
@@ -254,14 +273,9 @@ def _argand(scene, U_range, u_max, as_json, output):
         raise ConfigError(f"--U-range: {exc}") from None
     pipe, field, pattern, numerics, _ = case_objects(scene.config, {})
     ds = eigenvalue_loci(Us, pipe, field, pattern, numerics)
-    if output:
-        write_dataset(ds, output)
-    if as_json:
-        click.echo(_strict_json(ds.to_dict(data="list")))
-    elif not output or sys.stdout.isatty():
-        _print_loci(ds)
-    if output:
-        click.echo(f"wrote {output}", err=as_json)
+    table = not output or sys.stdout.isatty()  # a written store is not also printed to a file
+    return Answer(lambda: ds, lambda: _strict_json(ds.to_dict(data="list")),
+                  lambda: _loci_text(ds) if table else None)  # fmt: skip
 
 
 @cli.command()
@@ -294,24 +308,18 @@ def simulate(as_json, output, force, quiet, **kwargs):
         progress=lambda r: meter(f"N = {r.modes} ({r.basis_used}): {r.status}"),
     )  # fmt: skip
     meter.close()
-    if output:
-        from .store import case_dataset, case_inputs, write_dataset
 
-        inputs = case_inputs(scene.config, case.values) | {
-            "modes": res.modes,
-            "basis": res.basis_used,
-        }
-        write_dataset(case_dataset(res, inputs), output)
-    if as_json:
-        click.echo(json.dumps(res.summary()))
-    else:
-        header = _describe(scene.config, modes=res.modes, basis=res.basis_used)
-        click.echo(header + f", U {case.values['U']:g}")
-        click.echo(_describe_steady(res))
-    if output:
-        click.echo(f"wrote {output}", err=as_json)
-    if res.status == "failed":
-        raise SystemExit(3)
+    def dataset():
+        from .store import case_dataset, case_inputs
+
+        inputs = case_inputs(scene.config, case.values) | {"modes": res.modes,
+                                                            "basis": res.basis_used}  # fmt: skip
+        return case_dataset(res, inputs)
+
+    head = _describe(scene.config, modes=res.modes, basis=res.basis_used)
+    text = f"{head}, U {case.values['U']:g}\n{_describe_steady(res)}"
+    deliver(Answer(dataset, lambda: json.dumps(res.summary()), lambda: text,
+                   code=3 if res.status == "failed" else 0), output, as_json)  # fmt: skip
 
 
 @cli.command("continue")
@@ -341,21 +349,20 @@ def continue_(U_range, as_json, output, force, quiet, **kwargs):
 
     br = runner.continuation_result(scene.config, {}, (lo, hi), progress=seen)
     meter.close()
-    if output:
-        from .store import branches_dataset, case_inputs, write_dataset
+
+    def dataset():
+        from .store import branches_dataset, case_inputs
 
         inputs = case_inputs(scene.config, {"U": lo}) | {"U_range": [lo, hi]}
-        write_dataset(branches_dataset({(): br}, {}, inputs, runner.n_multipliers(scene)),
-                      output)  # fmt: skip
-    if as_json:
+        return branches_dataset({(): br}, {}, inputs, runner.n_multipliers(scene))
+
+    def as_dict():
         from .store import branches_json
 
-        click.echo(_strict_json(branches_json(br)))
-    else:
-        click.echo(_describe(scene.config) + f", U {lo:g} to {hi:g}")
-        click.echo(_describe_branches(br))
-    if output:
-        click.echo(f"wrote {output}", err=as_json)
+        return _strict_json(branches_json(br))
+
+    text = f"{_describe(scene.config)}, U {lo:g} to {hi:g}\n{_describe_branches(br)}"
+    deliver(Answer(dataset, as_dict, lambda: text), output, as_json)
 
 
 def _describe_branches(br) -> str:
@@ -398,12 +405,7 @@ def _describe_branches(br) -> str:
     help="override a scene value, e.g. --set numerics.rtol=1e-9",
 )
 @click.option("--quiet", is_flag=True, help="no progress output")
-@click.option(
-    "--max-cases",
-    type=click.IntRange(min=1),
-    default=None,
-    help="refuse a scene with more cases than this [default: 2,000,000]",
-)
+@max_cases_option("a scene")
 def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet, max_cases):
     """Run a YAML scene's cases over a process pool into one HDF5 store."""
     from pathlib import Path
@@ -525,28 +527,29 @@ def _describe(config: dict, modes: int | None = None, basis: str | None = None) 
     )
 
 
-def _print_map(ds) -> None:
+def _map_text(ds) -> str:
     names = list(ds.U_cr.dims)
-    click.echo("  ".join(f"{k:>10}" for k in names) + f"  {'U_cr':>11}  {'frequency':>10}  kind")
-    flat = ds.to_dataframe().reset_index() if names else None
-    for row in flat.itertuples(index=False):
+    lines = ["  ".join(f"{k:>10}" for k in names) + f"  {'U_cr':>11}  {'frequency':>10}  kind"]
+    for row in ds.to_dataframe().reset_index().itertuples(index=False):
         vals = "  ".join(f"{getattr(row, k):>10.5g}" for k in names)
-        click.echo(f"{vals}  {row.U_cr:>11.6f}  {row.frequency:>10.4f}  {row.kind}")
+        lines.append(f"{vals}  {row.U_cr:>11.6f}  {row.frequency:>10.4f}  {row.kind}")
+    return "\n".join(lines)
 
 
-def _print_loci(ds) -> None:
+def _loci_text(ds) -> str:
     import numpy as np
 
     U = ds.U.values
     pick = np.unique(np.linspace(0, U.size - 1, min(U.size, 11)).astype(int))
     modes = ds.mode.values[: min(4, ds.mode.size)]
-    click.echo(f"{'U':>8}  " + "  ".join(f"{'Omega_' + str(m):>22}" for m in modes))
+    lines = [f"{'U':>8}  " + "  ".join(f"{'Omega_' + str(m):>22}" for m in modes)]
     for i in pick:
         cells = [
             f"{ds.Omega_real.values[i, m - 1]:+10.4f}{ds.Omega_imag.values[i, m - 1]:+10.4f}j"
             for m in modes
         ]
-        click.echo(f"{U[i]:8.3f}  " + "  ".join(f"{c:>22}" for c in cells))
+        lines.append(f"{U[i]:8.3f}  " + "  ".join(f"{c:>22}" for c in cells))
+    return "\n".join(lines)
 
 
 @cli.command("info")

@@ -314,6 +314,27 @@ def _apply_override(config, item: str, name: str):
 _COUNT = re.compile(r"[0-9]+")
 
 
+def range_parts(raw: str, counted: bool = True) -> tuple[str, str, int | None]:
+    """The one range syntax: 'start:stop:count' (an axis: count values, both ends in) or,
+    not counted, 'a:b' (an interval the continuation steps through itself, so that a count is
+    refused rather than ignored). The ends come back as text for the caller's parameter to
+    check; raises ValueError naming what is wrong."""
+    parts = str(raw).split(":")
+    if not counted:
+        if len(parts) != 2:
+            raise ValueError(f"{raw!r}: give the range as a:b (the continuation chooses its "
+                             "own steps)")  # fmt: skip
+        return parts[0].strip(), parts[1].strip(), None
+    if len(parts) != 3:
+        raise ValueError(f"{raw!r}: a range is start:stop:count")
+    count = parts[2].strip()
+    if not _COUNT.fullmatch(count):
+        raise ValueError(f"{raw!r}: count must be a whole number >= 1")
+    if int(count) < 1:
+        raise ValueError(f"{raw!r}: the axis is empty (count < 1)")
+    return parts[0].strip(), parts[1].strip(), int(count)
+
+
 def axis_count(raw, axis: str = "") -> int:
     """How many values an axis has, from what it is written as alone (nothing is built):
     a scene's size is known, and refused, before any of its values exists. A pattern axis
@@ -321,15 +342,7 @@ def axis_count(raw, axis: str = "") -> int:
     if axis == "pattern":
         return len(raw) if isinstance(raw, list) else 1
     if isinstance(raw, str) and ":" in raw:
-        parts = raw.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"{raw!r}: a range is start:stop:count")
-        count = parts[2].strip()
-        if not _COUNT.fullmatch(count):
-            raise ValueError(f"{raw!r}: count must be a whole number >= 1")
-        if int(count) < 1:
-            raise ValueError(f"{raw!r}: the axis is empty (count < 1)")
-        return int(count)
+        return range_parts(raw)[2]
     if isinstance(raw, str) and "," in raw:
         return sum(1 for t in raw.split(",") if t.strip())
     if isinstance(raw, list):
@@ -351,8 +364,7 @@ def axis_values(raw, axis: str, max_count: int | None = None) -> list:
     if axis == "pattern":
         values = raw if isinstance(raw, list) else [raw]
     elif isinstance(raw, str) and ":" in raw:
-        parts = raw.split(":")
-        a, b = (schema.Param("", 0.0).check(x.strip(), axis) for x in parts[:2])
+        a, b = (schema.Param("", 0.0).check(x, axis) for x in range_parts(raw)[:2])
         values = list(np.linspace(a, b, count))
     elif isinstance(raw, str) and "," in raw:
         values = [t for t in raw.split(",") if t.strip()]
@@ -512,7 +524,7 @@ def _n(v):
 def linear_search(config: dict) -> tuple[float, float]:
     """U_max and dU of the U_cr scan (hmspipe stability's flags; defaults for scenes)."""
     lin = config.get("linear", {})
-    return (lin.get("U_max", schema.SEARCH[0].default), lin.get("dU", schema.SEARCH[1].default))
+    return (lin.get("U_max", schema.U_MAX), lin.get("dU", schema.DU))
 
 
 def case_objects(config: dict, values: dict):
@@ -563,14 +575,13 @@ def scene_from_flags(sections: dict, sweep: dict, outputs=(), flags: dict | None
 def interval(raw, flag: str = "--U") -> tuple[float, float]:
     """A range of U to continue over, 'a:b' with 0 <= a < b <= U_LIMIT (the continuation
     chooses its own steps, so a count is refused rather than ignored)."""
-    parts = str(raw).split(":")
-    if len(parts) != 2:
-        raise ConfigError(f"{flag}: {raw!r}: give the range as a:b (the continuation chooses "
-                          "its own steps)")  # fmt: skip
     try:
-        lo, hi = (schema.FLOW.check(p.strip(), "U") for p in parts)
+        ends = range_parts(raw, counted=False)[:2]
+        lo, hi = (schema.FLOW.check(p, "U") for p in ends)
     except ParameterError as exc:
         raise ConfigError(f"{flag}: {exc.text()}") from None
+    except ValueError as exc:
+        raise ConfigError(f"{flag}: {exc}") from None
     if not lo < hi:
         raise ConfigError(f"{flag}: {raw!r}: give the range as a:b with a < b")
     return lo, hi

@@ -261,6 +261,9 @@ SEARCH = (
     Param("dU", 0.05, ok=lambda v: v > 0.0, allowed=f"0 < dU <= U_max, U_max / dU <= "
           f"{SCAN_POINTS:.0e}", help="scan step in U", flag="--dU"),
 )  # fmt: skip
+# the defaults of the U_cr search, named once: every caller reads these
+U_MAX, DU = (p.default for p in SEARCH)
+XTOL = 1e-9  # U_cr is refined to this (absolute)
 
 BY_KEY: dict[str, Param] = {p.key: p for p in PARAMS}
 BY_NAME: dict[str, Param] = {p.name: p for p in PARAMS if p.section} | {"U": FLOW}

@@ -126,7 +126,11 @@ class LinearStability:
         return float(_growth(self.eigenvalues(U))[0])
 
     def critical_flow_velocity(
-        self, U_max: float = 30.0, dU: float = 0.05, xtol: float = 1e-9, truncation: bool = False
+        self,
+        U_max: float = schema.U_MAX,
+        dU: float = schema.DU,
+        xtol: float = schema.XTOL,
+        truncation: bool = False,
     ) -> StabilityResult:
         """The lowest U in [0, U_max] with Re(Omega) > 0, refined to xtol; with truncation,
         also its modal-truncation estimate |U_cr(2N) - U_cr(N)| (result.truncation).
@@ -143,7 +147,11 @@ class LinearStability:
         return result
 
     def converged(
-        self, target: float, U_max: float = 30.0, dU: float = 0.05, xtol: float = 1e-9
+        self,
+        target: float,
+        U_max: float = schema.U_MAX,
+        dU: float = schema.DU,
+        xtol: float = schema.XTOL,
     ) -> StabilityResult:
         """U_cr to a relative target: N raised by 2 from this N, on the Legendre basis
         (convergence.target_numerics), until the tail estimated from the last two changes
@@ -175,7 +183,9 @@ class LinearStability:
         r.converged = True
         return r
 
-    def truncation_estimate(self, result, U_max=30.0, dU=0.05, xtol=1e-9) -> float:
+    def truncation_estimate(
+        self, result, U_max=schema.U_MAX, dU=schema.DU, xtol=schema.XTOL
+    ) -> float:
         """|U_cr(2N) - U_cr(N)| with the same basis: the change that doubling the modes makes
         (0 if both are stable up to U_max; inf if doubling changes the kind of instability)."""
         n2 = min(2 * self.model.modes, schema.MAX_MODES)
@@ -296,8 +306,8 @@ def critical_flow_velocity(
     field: Field | None = None,
     pattern: Pattern | None = None,
     numerics: Numerics | None = None,
-    U_max: float = 30.0,
-    dU: float = 0.05,
+    U_max: float = schema.U_MAX,
+    dU: float = schema.DU,
     truncation: bool = False,
 ) -> StabilityResult:
     """U_cr, flutter frequency and kind for one case (paper defaults where not given)."""

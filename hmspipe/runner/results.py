@@ -106,7 +106,7 @@ def line_stability(scene: Scene) -> dict:
     outs = schema.linear_outputs()
     arrays = {o.name: np.full(shape, "" if o.dtype == "s" else np.nan, dtype=object if
               o.dtype == "s" else float) for o in outs}  # fmt: skip
-    U_max = max(30.0, 1.5 * max(scene.axes["U"]))
+    U_max = max(schema.U_MAX, 1.5 * max(scene.axes["U"]))
     for idx in itertools.product(*(range(n) for n in shape)):
         values = {k: scene.axes[k][i] for k, i in zip(names, idx, strict=True)}
         rec = linear_record(0, linear_result(scene.config, values, U_max, truncation=True))

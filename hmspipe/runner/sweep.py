@@ -173,8 +173,8 @@ def stability_map(
     field: Field | None = None,
     pattern: Pattern | None = None,
     numerics: Numerics | None = None,
-    U_max: float = 30.0,
-    dU: float = 0.05,
+    U_max: float = schema.U_MAX,
+    dU: float = schema.DU,
     truncation: bool = False,
 ) -> xr.Dataset:
     """U_cr, frequency, kind and branch over the outer product of `axes` (Figs. 4 and 5), as
