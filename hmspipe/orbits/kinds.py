@@ -27,6 +27,8 @@ import numpy as np
 
 from .base import BRANCH_POINT, CYCLE, FOLD, HOPF, PERIOD_DOUBLING, TORUS
 
+NEUTRAL_SADDLE = "neutral_saddle"
+
 
 def phase_sign(z: np.ndarray) -> float:
     """Sign of a product of factors z_i (real or in conjugate pairs) from their phases."""
@@ -123,6 +125,17 @@ def _pair_through_axis(pt) -> tuple:
     return phase_sign(lam[iu[0]] + lam[iu[1]]), unstable
 
 
+def _real_pair_sum_through_zero(pt) -> tuple:
+    """The Hopf test's sign with the count of unstable complex eigenvalues: where the sign
+    changes and the count does not, two real eigenvalues of opposite sign passed
+    lambda_i + lambda_j = 0 (a neutral saddle), not a complex pair the imaginary axis."""
+    return _pair_through_axis(pt)
+
+
+def sum_changed_alone(a: tuple, b: tuple) -> bool:
+    return a[0] != b[0] and a[1] == b[1]
+
+
 # ------------------------------------------------------------------------ locators
 
 
@@ -170,6 +183,19 @@ def _complex_eigenvalue(pt) -> tuple[float, complex]:
     return float(lam[k].real), complex(lam[k])
 
 
+def _real_pair_sum(pt) -> tuple[float, complex]:
+    """lambda_i + lambda_j of the two real eigenvalues whose sum is nearest zero, and the
+    larger of them (the saddle's unstable rate)."""
+    lam = pt.data["eigenvalues"]
+    real = np.sort(lam[np.abs(lam.imag) <= 1e-8 * (1 + np.abs(lam))].real)
+    if real.size < 2:
+        return math.nan, complex(math.nan)
+    iu = np.triu_indices(real.size, 1)
+    sums = real[iu[0]] + real[iu[1]]
+    k = int(np.argmin(np.abs(sums)))
+    return float(sums[k]), complex(real[iu[1][k]])
+
+
 # ----------------------------------------------------------------------- switching
 
 
@@ -209,6 +235,11 @@ KINDS: tuple[Kind, ...] = (
     Kind(HOPF, "Hopf", "P", "a Hopf point: a complex pair of eigenvalues through the "
          "imaginary axis; cycles branch off (the onset of flutter)",
          equilibrium=Detection(_pair_through_axis, _complex_eigenvalue)),
+    Kind(NEUTRAL_SADDLE, "neutral saddle", "d", "a neutral saddle: two real eigenvalues of "
+         "opposite sign with zero sum (no bifurcation of the equilibrium; the Hopf curve's "
+         "continuation beyond a Bogdanov-Takens point)",
+         equilibrium=Detection(_real_pair_sum_through_zero, _real_pair_sum,
+                               crossed=sum_changed_alone)),
 )  # fmt: skip
 BY_NAME: dict[str, Kind] = {k.name: k for k in KINDS}
 
