@@ -9,10 +9,11 @@ zeta = x(1) - 1 (Eq. 4), and the stress sigma = J theta_s + alpha theta_st (Eq. 
 the pipe. How a statistic is taken depends on what the samples are:
 
 - a cycle (one period at equally spaced phases, the closing sample excluded): max and min
-  by Fourier interpolation of the periodic samples; sigma's extrema refined the same way
-  over the phase and by a parabola along s;
+  by Fourier interpolation of the periodic samples, the mean and the root mean square as
+  sums over the samples (exact for a band-limited cycle, by Parseval); sigma's extrema
+  refined the same way over the phase and by a parabola along s;
 - an equilibrium (one state): the value itself;
-- a motion (samples over a stretch of time): the plain max, min and mean.
+- a motion (samples over a stretch of time): the plain max, min, mean and root mean square.
 
 To add a figure: its line in schema.OUTPUTS and its line in FIGURES (and, for a new
 statistic, its line in each of STATISTICS).
@@ -34,7 +35,7 @@ class Figure:
     """A figure: a statistic of a quantity of the state (in degrees where `degrees`)."""
 
     quantity: str  # theta_tip (rad), eta_tip, zeta_tip, sigma
-    statistic: str  # max, min, mean
+    statistic: str  # max, min, mean, rms
     degrees: bool = False
 
 
@@ -42,6 +43,7 @@ FIGURES: dict[str, Figure] = {
     "theta_tip_max_deg": Figure("theta_tip", "max", degrees=True),
     "theta_tip_min_deg": Figure("theta_tip", "min", degrees=True),
     "theta_tip_mean_deg": Figure("theta_tip", "mean", degrees=True),
+    "theta_tip_rms_deg": Figure("theta_tip", "rms", degrees=True),
     "eta_tip_max": Figure("eta_tip", "max"),
     "eta_tip_min": Figure("eta_tip", "min"),
     "zeta_tip_max": Figure("zeta_tip", "max"),
@@ -145,7 +147,7 @@ def _cycle(tip, sig, obs, outputs):
     out = {}
     for q, v in tip.items():
         out[q, "max"], out[q, "min"] = periodic_extrema(v)
-        out[q, "mean"] = v.mean()
+        out[q, "mean"], out[q, "rms"] = v.mean(), np.sqrt(np.mean(v * v))
     smax, smin = stress_extrema(sig, full="envelope" in outputs)
     out["sigma", "max"] = refined_peak(obs.s, smax)
     out["sigma", "min"] = -refined_peak(obs.s, -smin)
@@ -154,6 +156,7 @@ def _cycle(tip, sig, obs, outputs):
 
 def _equilibrium(tip, sig, obs, outputs):
     out = {(q, stat): v[0] for q, v in tip.items() for stat in ("max", "min", "mean")}
+    out |= {(q, "rms"): abs(v[0]) for q, v in tip.items()}
     out["sigma", "max"], out["sigma", "min"] = sig[0].max(), sig[0].min()
     return out, (sig[0], sig[0])
 
@@ -162,6 +165,7 @@ def _motion(tip, sig, obs, outputs):
     out = {}
     for q, v in tip.items():
         out[q, "max"], out[q, "min"], out[q, "mean"] = v.max(), v.min(), v.mean()
+        out[q, "rms"] = np.sqrt(np.mean(v * v))
     out["sigma", "max"], out["sigma", "min"] = sig.max(), sig.min()
     return out, (sig.max(axis=0), sig.min(axis=0))
 

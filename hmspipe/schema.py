@@ -355,6 +355,8 @@ OUTPUTS: tuple[Output, ...] = (
            figure=True, scale=("zeta_tip_max",)),
     Output("theta_tip_mean_deg", "degree", "mean tip rotation over one period", figure=True,
            scale=("theta_tip_max_deg", "theta_tip_min_deg")),
+    Output("theta_tip_rms_deg", "degree", "root mean square of the tip rotation over one "
+           "period", figure=True, scale=("theta_tip_max_deg", "theta_tip_min_deg")),
     Output("sigma_max", "1", "maximum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
            figure=True, scale=("sigma_min",)),
     Output("sigma_min", "1", "minimum dimensionless stress J theta_s + alpha theta_st (Eq. 28)",
