@@ -205,7 +205,21 @@ def frequencies(
         return _frequencies(t, x, max_lines, window_order, min_amplitude, refine_passes)
 
 
-def _frequencies(t, x, max_lines, window_order, min_amplitude, refine_passes) -> Lines:
+@dataclass(frozen=True)
+class _WindowedGrid:
+    """The sample grid of a NAFF analysis: times tau centred on the window, its first time
+    tau0 and step dt, the cosine window w and its sum, and the FFT bin width 2 pi / T."""
+
+    tau: np.ndarray
+    tau0: float
+    dt: float
+    w: np.ndarray
+    wsum: float
+    bin_w: float
+
+
+def _uniform_series(t, x):
+    """t and x as float arrays, and the step dt, after checking that t is a uniform grid."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     n = t.size
@@ -214,83 +228,121 @@ def _frequencies(t, x, max_lines, window_order, min_amplitude, refine_passes) ->
     dt = (t[-1] - t[0]) / (n - 1)
     if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
         raise ValueError("frequencies needs uniformly sampled, increasing t")
+    return t, x, dt
+
+
+def _strongest_peak(grid: _WindowedGrid, r, omegas):
+    """The angular frequency of the largest line of the residual r that is not leakage of a
+    line already found: the FFT peak refined to the maximum of |<r chi_p, e^{i w t}>|; None
+    if no peak is left."""
+    w, bin_w = grid.w, grid.bin_w
+    spec = np.abs(np.fft.rfft(w * r))
+    spec[0] = 0.0
+    spec[-2:] = 0.0  # no line at the Nyquist frequency: its sine column vanishes
+    for om in omegas:  # a peak within a bin of a found line is its leakage
+        kk = om / bin_w
+        spec[max(int(math.ceil(kk - 1.0)), 0) : int(math.floor(kk + 1.0)) + 1] = 0.0
+    k = int(np.argmax(spec))
+    if spec[k] == 0.0:
+        return None
+    if 0 < k < spec.size - 1:  # parabolic start inside the bin
+        y0, y1, y2 = spec[k - 1], spec[k], spec[k + 1]
+        den = y0 - 2.0 * y1 + y2
+        dk = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    else:
+        dk = 0.0
+    om0 = (k + dk) * bin_w
+    lo, hi = max((k - 1) * bin_w, 0.0), (k + 1) * bin_w
+    return float(_refine_peak(w * r, grid.tau0, grid.dt, lo, hi, min(max(om0, lo), hi)))
+
+
+def _extract_lines(grid: _WindowedGrid, r, total, max_lines, min_amplitude):
+    """Laskar's successive extraction: find the strongest line, fit it, subtract it, repeat.
+    Returns the residual, the angular frequencies and the (cos, sin) amplitudes."""
+    w, wsum, tau = grid.w, grid.wsum, grid.tau
+    omegas: list[float] = []
+    coefs: list[np.ndarray] = []
+    a_max = 0.0
+    for _ in range(max_lines):
+        om = _strongest_peak(grid, r, omegas)
+        if om is None:
+            break
+        (c0, a, b), c, s = _fit_pair(r, w, tau, om)
+        amp = math.hypot(a, b)
+        a_max = max(a_max, amp)
+        if amp < min_amplitude * a_max:
+            break
+        r = r - c0 - a * c - b * s
+        omegas.append(om)
+        coefs.append(np.array([a, b]))
+        if (w * r * r).sum() / wsum < 1e-28 * total:
+            break
+    return r, omegas, coefs
+
+
+def _refine_lines(grid: _WindowedGrid, r, omegas, coefs):
+    """One Gauss-Seidel pass: each line re-refined and re-fitted with all the others removed
+    (which removes the bias of the lines found after it). Updates omegas and coefs in place
+    and returns the residual."""
+    w, tau, bin_w = grid.w, grid.tau, grid.bin_w
+    for j, om in enumerate(omegas):
+        a, b = coefs[j]
+        r = r + a * np.cos(om * tau) + b * np.sin(om * tau)
+        lo, hi = max(om - 0.5 * bin_w, 0.0), om + 0.5 * bin_w
+        om = float(_refine_peak(w * r, grid.tau0, grid.dt, lo, hi, om))
+        (c0, a, b), c, s = _fit_pair(r, w, tau, om)
+        r = r - c0 - a * c - b * s
+        omegas[j] = om
+        coefs[j] = np.array([a, b])
+    return r
+
+
+def _joint_fit(grid: _WindowedGrid, x, om_arr, total, mean):
+    """Joint weighted fit of the mean and all amplitudes at the refined frequencies, which
+    gives the residual (the broadband power): returns the mean, the cos and sin amplitudes and
+    the residual."""
+    if not om_arr.size:
+        a_c = b_s = np.zeros(0)
+        return mean, a_c, b_s, x - mean
+    tau = grid.tau
+    sw = np.sqrt(grid.w)
+    A = np.empty((tau.size, 2 * om_arr.size + 1))
+    A[:, 0] = 1.0
+    A[:, 1::2] = np.cos(np.outer(tau, om_arr))
+    A[:, 2::2] = np.sin(np.outer(tau, om_arr))
+    Aw = A * sw[:, None]
+    G = Aw.T @ Aw  # normal equations: the columns are distinct frequencies >= a bin apart
+    rhs = Aw.T @ (x * sw)
+    try:
+        sol = np.linalg.solve(G, rhs)
+    except np.linalg.LinAlgError:
+        sol = None
+    ceiling = 10.0 * math.sqrt(2.0 * total) + abs(mean)  # no line outweighs the series
+    if sol is None or not np.all(np.abs(sol[1:]) < ceiling):
+        sol = np.linalg.lstsq(Aw, x * sw, rcond=1e-10)[0]
+    return float(sol[0]), sol[1::2], sol[2::2], x - A @ sol
+
+
+def _frequencies(t, x, max_lines, window_order, min_amplitude, refine_passes) -> Lines:
+    t, x, dt = _uniform_series(t, x)
+    n = t.size
     duration = n * dt  # the span each sample represents, T = N dt
     tau = t - 0.5 * (t[0] + t[-1])
-    tau0 = float(tau[0])
     w = cosine_window(n, window_order)
     wsum = w.sum()
+    grid = _WindowedGrid(tau, float(tau[0]), dt, w, wsum, 2.0 * np.pi / duration)
     mean = float((w * x).sum() / wsum)
     r = x - mean
     total = float((w * r * r).sum() / wsum)
-    bin_w = 2.0 * np.pi / duration
     omegas: list[float] = []
     coefs: list[np.ndarray] = []
     if total > 0.0:
-        a_max = 0.0
-        for _ in range(max_lines):
-            spec = np.abs(np.fft.rfft(w * r))
-            spec[0] = 0.0
-            spec[-2:] = 0.0  # no line at the Nyquist frequency: its sine column vanishes
-            for om in omegas:  # a peak within a bin of a found line is its leakage
-                kk = om / bin_w
-                spec[max(int(math.ceil(kk - 1.0)), 0) : int(math.floor(kk + 1.0)) + 1] = 0.0
-            k = int(np.argmax(spec))
-            if spec[k] == 0.0:
-                break
-            if 0 < k < spec.size - 1:  # parabolic start inside the bin
-                y0, y1, y2 = spec[k - 1], spec[k], spec[k + 1]
-                den = y0 - 2.0 * y1 + y2
-                dk = 0.5 * (y0 - y2) / den if den < 0 else 0.0
-            else:
-                dk = 0.0
-            om0 = (k + dk) * bin_w
-            lo, hi = max((k - 1) * bin_w, 0.0), (k + 1) * bin_w
-            om = float(_refine_peak(w * r, tau0, dt, lo, hi, min(max(om0, lo), hi)))
-            (c0, a, b), c, s = _fit_pair(r, w, tau, om)
-            amp = math.hypot(a, b)
-            a_max = max(a_max, amp)
-            if amp < min_amplitude * a_max:
-                break
-            r = r - c0 - a * c - b * s
-            omegas.append(om)
-            coefs.append(np.array([a, b]))
-            if (w * r * r).sum() / wsum < 1e-28 * total:
-                break
+        r, omegas, coefs = _extract_lines(grid, r, total, max_lines, min_amplitude)
         for _ in range(refine_passes):
-            for j, om in enumerate(omegas):
-                a, b = coefs[j]
-                r = r + a * np.cos(om * tau) + b * np.sin(om * tau)
-                lo, hi = max(om - 0.5 * bin_w, 0.0), om + 0.5 * bin_w
-                om = float(_refine_peak(w * r, tau0, dt, lo, hi, om))
-                (c0, a, b), c, s = _fit_pair(r, w, tau, om)
-                r = r - c0 - a * c - b * s
-                omegas[j] = om
-                coefs[j] = np.array([a, b])
+            r = _refine_lines(grid, r, omegas, coefs)
     K = len(omegas)
     om_arr = np.array(omegas)
-    if K:  # joint weighted fit of the mean and all amplitudes at the refined frequencies
-        sw = np.sqrt(w)
-        A = np.empty((n, 2 * K + 1))
-        A[:, 0] = 1.0
-        A[:, 1::2] = np.cos(np.outer(tau, om_arr))
-        A[:, 2::2] = np.sin(np.outer(tau, om_arr))
-        Aw = A * sw[:, None]
-        G = Aw.T @ Aw  # normal equations: the columns are distinct frequencies >= a bin apart
-        rhs = Aw.T @ (x * sw)
-        try:
-            sol = np.linalg.solve(G, rhs)
-        except np.linalg.LinAlgError:
-            sol = None
-        ceiling = 10.0 * math.sqrt(2.0 * total) + abs(mean)  # no line outweighs the series
-        if sol is None or not np.all(np.abs(sol[1:]) < ceiling):
-            sol = np.linalg.lstsq(Aw, x * sw, rcond=1e-10)[0]
-        r = x - A @ sol
-        mean_fit = float(sol[0])
-        a_c, b_s = sol[1::2], sol[2::2]
-    else:
-        mean_fit = mean
-        a_c = b_s = np.zeros(0)
-        r = x - mean
+    mean_fit, a_c, b_s, r = _joint_fit(grid, x, om_arr, total, mean)
     amps = np.hypot(a_c, b_s)
     phases = np.arctan2(-b_s, a_c)
     res_var = float((w * r * r).sum() / wsum)
@@ -1032,6 +1084,228 @@ class Motion:
         }
 
 
+@dataclass
+class _Evidence:
+    """What `classify` has measured so far, in the order of its rules, and the `Motion` it
+    makes of it (every Motion carries all the evidence gathered before its rule matched)."""
+
+    lyap: float | None
+    lyap_err: float | None
+    lines: Lines | None
+    notes: list[str] = field(default_factory=list)
+    rec: Recurrence | None = None
+    env: Envelope | None = None
+    bases: Bases | None = None
+    decay_rate: float = math.nan
+    broadband: float = math.nan
+    f_dom: float = math.nan
+    periods: float = math.nan
+    floor: float = math.nan
+    n_f: int = 0
+    base_f: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def motion(self, kind, confident, **kw) -> Motion:
+        """The Motion of `kind` with all the evidence so far."""
+        kw.setdefault("frequencies", np.zeros(0))
+        kw.setdefault("n_frequencies", 0)
+        return Motion(
+            kind=kind,
+            lyapunov=self.lyap,
+            lyapunov_error=self.lyap_err,
+            recurrence=self.rec,
+            decay_rate=self.decay_rate,
+            broadband=self.broadband,
+            confident=bool(confident),
+            evidence="; ".join(self.notes),
+            lines=self.lines,
+            bases=self.bases,
+            envelope=self.env,
+            details={"f_dom": self.f_dom, "periods": self.periods, "lyapunov_floor": self.floor},
+            **kw,
+        )
+
+
+def _lyapunov_pair(lyapunov) -> tuple[float | None, float | None]:
+    """(exponent, 95 % half-width) of a `Lyapunov`, a pair, or (None, None)."""
+    if isinstance(lyapunov, Lyapunov):
+        return lyapunov.exponent, lyapunov.error
+    if lyapunov is not None:
+        return float(lyapunov[0]), float(lyapunov[1])
+    return None, None
+
+
+def _static_amplitude(have_series, x, sv, section_minima) -> float:
+    """Half the peak-to-peak amplitude of rule 1: over the last quarter of x, or of the last
+    section maxima and minima; inf if neither is known."""
+    if have_series:
+        tail = x[-max(x.size // 4, 2) :]
+        return 0.5 * float(tail.max() - tail.min())
+    if sv.size and section_minima is not None:
+        return 0.5 * float(np.max(sv[-4:] - np.asarray(section_minima, float)[-4:]))
+    return math.inf
+
+
+def _spectral_evidence(ev: _Evidence, have_series, t, x, st) -> None:
+    """The lines and their bases, the broadband power, the dominant frequency (from the
+    section's return times without a spectrum) and the window's length in its periods."""
+    if have_series and ev.lines is None:
+        ev.lines = frequencies(t, x)
+    lines = ev.lines
+    if lines is not None and lines.n:
+        bases = ev.bases = independent_frequencies(lines)
+        ev.broadband = min(lines.broadband + bases.unexplained_power, 1.0)
+        ev.f_dom = float(lines.frequencies[0])
+        n_f = ev.n_f = bases.n
+        ev.notes.append(
+            f"{n_f} base frequenc{'y' if n_f == 1 else 'ies'} "
+            + ", ".join(f"{v:.6g}" for v in bases.frequencies)
+            + f" from {lines.n} lines, broadband {ev.broadband:.2e}"
+        )
+    else:
+        ev.n_f = 0
+        ev.f_dom = 1.0 / float(np.mean(np.diff(st))) if st is not None and st.size > 1 else math.nan
+    ev.base_f = ev.bases.frequencies if ev.bases is not None else np.zeros(0)
+    if lines is not None and lines.n:
+        ev.periods = lines.duration * ev.f_dom
+    elif st is not None and st.size > 1:
+        ev.periods = float(st.size - 1)
+
+
+def _section_evidence(ev: _Evidence, sv, st, tol: Tolerances) -> None:
+    """The recurrence of the section points and the envelope (decay rate) of the maxima."""
+    if sv.size >= 4:
+        rec = ev.rec = poincare_recurrence(sv, st, tol=tol.periodic_tol)
+        if rec.multiplicity:
+            ev.notes.append(f"section repeats, m = {rec.multiplicity} ({rec.repeat_error:.1e})")
+        else:
+            ev.notes.append(
+                f"section: repeat {rec.repeat_error:.1e}, prediction {rec.prediction_error:.2g},"
+                f" divergence {rec.divergence:.3g} +- {rec.divergence_error:.2g} / iterate"
+            )
+    if st is not None and sv.size >= 5:
+        ev.env = envelope_trend(st, sv, tol=tol.periodic_tol)
+        ev.decay_rate = ev.env.rate
+
+
+def _transient(ev: _Evidence, tol: Tolerances) -> Motion | None:
+    """Rule 2: the maxima drift, unless the decay is over (within periodic_tol of its limit
+    and the section repeats)."""
+    env, rec = ev.env, ev.rec
+    settled = (
+        env is not None
+        and env.rate > 0
+        and env.distance <= tol.periodic_tol
+        and rec is not None
+        and rec.multiplicity > 0
+    )
+    if (
+        env is not None
+        and env.significance > tol.transient_significance
+        and env.drift > tol.transient_drift
+        and not settled
+    ):
+        ev.notes.append(
+            f"maxima drift {env.drift:.2e} = {env.significance:.3g} x scatter, rate "
+            f"{env.rate:.5g} +- {env.rate_error:.2g}"
+        )
+        conf = env.rate_error <= tol.rate_precision * abs(env.rate)
+        return ev.motion("transient", conf, frequencies=ev.base_f, n_frequencies=ev.n_f)
+    return None
+
+
+def _lyapunov_tests(ev: _Evidence, tol: Tolerances) -> tuple[bool | None, bool | None]:
+    """(exponent positive, exponent consistent with 0) against the floor of lyapunov_floor
+    e-foldings per dominant period; (None, None) without an exponent."""
+    ev.floor = tol.lyapunov_floor * ev.f_dom if np.isfinite(ev.f_dom) else 0.0
+    if ev.lyap is None:
+        return None, None
+    lyap, lyap_err = ev.lyap, ev.lyap_err
+    lyap_pos = lyap > max(tol.lyapunov_k * lyap_err, ev.floor)
+    lyap_zero = lyap - lyap_err <= ev.floor
+    ev.notes.append(f"lyapunov {lyap:.4g} +- {lyap_err:.2g} (floor {ev.floor:.2g})")
+    return lyap_pos, lyap_zero
+
+
+def _periodic(ev: _Evidence, st, tol: Tolerances) -> Motion:
+    """Rule 3, for a repeating section: the period from m returns, confident if the spectrum
+    agrees (its lines are harmonics of that period)."""
+    m = ev.rec.multiplicity
+    lines = ev.lines
+    if st is not None and st.size > 2 * m:
+        tail = st[-(st.size // 2) :]
+        f0 = 1.0 / float(np.mean(tail[m:] - tail[:-m]))  # t_{k+m} - t_k: one period
+    elif ev.n_f >= 1:
+        f0 = float(ev.base_f[0])
+    else:
+        f0 = math.nan
+    agree = lines is None
+    if lines is not None and lines.n and np.isfinite(f0):
+        tol_f = np.maximum(ev.bases.tolerance, 1e-3 * lines.resolution)
+        h = np.round(lines.frequencies / f0)
+        harmonic = np.abs(lines.frequencies - h * f0) <= tol_f * (1.0 + h)
+        off = float(lines.power[~harmonic].sum())
+        agree = off <= tol.broadband_torus
+        ev.notes.append(f"period {1.0 / f0:.8g}: power off its harmonics {off:.1e}")
+    return ev.motion("periodic", agree, frequencies=np.array([f0]), n_frequencies=1)
+
+
+def _section_shape(rec: Recurrence | None, tol: Tolerances) -> tuple[bool, bool]:
+    """(the section points lie on an isometric curve, neighbours on it diverge)."""
+    on_curve = (
+        rec is not None
+        and rec.multiplicity == 0
+        and rec.prediction_error <= tol.prediction_torus
+        and rec.divergence <= max(tol.divergence_torus, 2.0 * rec.divergence_error)
+    )
+    diverging = (
+        rec is not None
+        and rec.divergence > tol.divergence_chaos
+        and rec.divergence > 3.0 * rec.divergence_error
+    )
+    return on_curve, diverging
+
+
+def _chaotic(ev: _Evidence, tol: Tolerances, lyap_pos, diverging) -> Motion | None:
+    """Rule 4: broadband power with a positive exponent (or, without one, a diverging
+    section), or weak chaos near a torus."""
+    bb_known = np.isfinite(ev.broadband)
+    if bb_known and ev.broadband > tol.broadband_chaos:
+        if lyap_pos or (ev.lyap is None and diverging):
+            return ev.motion("chaotic", bool(lyap_pos), frequencies=ev.base_f, n_frequencies=ev.n_f)
+    # weak chaos near a torus: little broadband power, but a positive exponent and a section
+    # whose neighbours separate are the definition itself
+    if bb_known and ev.broadband > tol.broadband_torus and lyap_pos and diverging:
+        return ev.motion("chaotic", True, frequencies=ev.base_f, n_frequencies=ev.n_f)
+    return None
+
+
+def _torus_confident(ev: _Evidence, tol: Tolerances) -> bool:
+    """Rule 5's confidence: enough section points and periods, and well separated bases."""
+    return (
+        ev.rec.n_points >= tol.min_points
+        and ev.periods >= tol.min_periods
+        and bool(np.all(ev.bases.margin >= tol.min_margin))
+    )
+
+
+def _least_contradicted(
+    ev: _Evidence, tol: Tolerances, torus_tests, sec_points, lyap_pos, diverging
+) -> Motion:
+    """Rule 6: no kind passed all of its tests: the one that passes the largest share of
+    them, not confident."""
+    bb_known = np.isfinite(ev.broadband)
+    chaos_tests = [bb_known and ev.broadband > tol.broadband_chaos, bool(lyap_pos) or diverging]
+    periodic_tests = [sec_points, ev.n_f == 1]
+    score = {
+        "quasi_periodic": sum(torus_tests) / len(torus_tests),
+        "chaotic": sum(chaos_tests) / len(chaos_tests),
+        "periodic": sum(periodic_tests) / len(periodic_tests),
+    }
+    kind = max(score, key=score.get)
+    ev.notes.append("inconclusive: " + ", ".join(f"{k} {v:.2f}" for k, v in score.items()))
+    return ev.motion(kind, False, frequencies=ev.base_f, n_frequencies=ev.n_f)
+
+
 def classify(
     t: np.ndarray | None = None,
     x: np.ndarray | None = None,
@@ -1094,182 +1368,33 @@ def classify(
         section_times, section_values, section_minima = section_maxima(t, x, primary=True)
     sv = np.zeros(0) if section_values is None else np.asarray(section_values, float)
     st = None if section_times is None else np.asarray(section_times, float)
-    notes: list[str] = []
+    lyap, lyap_err = _lyapunov_pair(lyapunov)
+    ev = _Evidence(lyap, lyap_err, lines)
 
-    def motion(kind, confident, **kw):
-        kw.setdefault("frequencies", np.zeros(0))
-        kw.setdefault("n_frequencies", 0)
-        return Motion(
-            kind=kind,
-            lyapunov=lyap,
-            lyapunov_error=lyap_err,
-            recurrence=rec,
-            decay_rate=decay_rate,
-            broadband=broadband,
-            confident=bool(confident),
-            evidence="; ".join(notes),
-            lines=lines,
-            bases=bases,
-            envelope=env,
-            details={"f_dom": f_dom, "periods": periods, "lyapunov_floor": floor},
-            **kw,
-        )
-
-    if isinstance(lyapunov, Lyapunov):
-        lyap, lyap_err = lyapunov.exponent, lyapunov.error
-    elif lyapunov is not None:
-        lyap, lyap_err = float(lyapunov[0]), float(lyapunov[1])
-    else:
-        lyap = lyap_err = None
-    rec = env = bases = None
-    decay_rate = math.nan
-    broadband = math.nan
-    f_dom = periods = floor = math.nan
-
-    # 1. static
-    if have_series:
-        tail = x[-max(x.size // 4, 2) :]
-        amp = 0.5 * float(tail.max() - tail.min())
-    elif sv.size and section_minima is not None:
-        amp = 0.5 * float(np.max(sv[-4:] - np.asarray(section_minima, float)[-4:]))
-    else:
-        amp = math.inf
+    amp = _static_amplitude(have_series, x, sv, section_minima)
     if amp <= tol.static_amplitude:
-        notes.append(f"amplitude {amp:.2e} <= {tol.static_amplitude:g}")
-        return motion("static", True)
-
-    # spectrum
-    if have_series and lines is None:
-        lines = frequencies(t, x)
-    if lines is not None and lines.n:
-        bases = independent_frequencies(lines)
-        broadband = min(lines.broadband + bases.unexplained_power, 1.0)
-        f_dom = float(lines.frequencies[0])
-        n_f = bases.n
-        notes.append(
-            f"{n_f} base frequenc{'y' if n_f == 1 else 'ies'} "
-            + ", ".join(f"{v:.6g}" for v in bases.frequencies)
-            + f" from {lines.n} lines, broadband {broadband:.2e}"
-        )
-    else:
-        n_f = 0
-        f_dom = 1.0 / float(np.mean(np.diff(st))) if st is not None and st.size > 1 else math.nan
-    base_f = bases.frequencies if bases is not None else np.zeros(0)
-    if lines is not None and lines.n:
-        periods = lines.duration * f_dom
-    elif st is not None and st.size > 1:
-        periods = float(st.size - 1)
-
-    # section
-    if sv.size >= 4:
-        rec = poincare_recurrence(sv, st, tol=tol.periodic_tol)
-        if rec.multiplicity:
-            notes.append(f"section repeats, m = {rec.multiplicity} ({rec.repeat_error:.1e})")
-        else:
-            notes.append(
-                f"section: repeat {rec.repeat_error:.1e}, prediction {rec.prediction_error:.2g},"
-                f" divergence {rec.divergence:.3g} +- {rec.divergence_error:.2g} / iterate"
-            )
-    if st is not None and sv.size >= 5:
-        env = envelope_trend(st, sv, tol=tol.periodic_tol)
-        decay_rate = env.rate
-
-    # 2. transient (unless it is over: decayed to periodic_tol and the section repeats)
-    settled = (
-        env is not None
-        and env.rate > 0
-        and env.distance <= tol.periodic_tol
-        and rec is not None
-        and rec.multiplicity > 0
-    )
-    if (
-        env is not None
-        and env.significance > tol.transient_significance
-        and env.drift > tol.transient_drift
-        and not settled
-    ):
-        notes.append(
-            f"maxima drift {env.drift:.2e} = {env.significance:.3g} x scatter, rate "
-            f"{env.rate:.5g} +- {env.rate_error:.2g}"
-        )
-        conf = env.rate_error <= tol.rate_precision * abs(env.rate)
-        return motion("transient", conf, frequencies=base_f, n_frequencies=n_f)
-
-    # Lyapunov tests
-    floor = tol.lyapunov_floor * f_dom if np.isfinite(f_dom) else 0.0
-    lyap_pos = lyap_zero = None
-    if lyap is not None:
-        lyap_pos = lyap > max(tol.lyapunov_k * lyap_err, floor)
-        lyap_zero = lyap - lyap_err <= floor
-        notes.append(f"lyapunov {lyap:.4g} +- {lyap_err:.2g} (floor {floor:.2g})")
-
-    # 3. periodic
-    sec_points = rec is not None and rec.multiplicity > 0
+        ev.notes.append(f"amplitude {amp:.2e} <= {tol.static_amplitude:g}")
+        return ev.motion("static", True)
+    _spectral_evidence(ev, have_series, t, x, st)
+    _section_evidence(ev, sv, st, tol)
+    transient = _transient(ev, tol)
+    if transient is not None:
+        return transient
+    lyap_pos, lyap_zero = _lyapunov_tests(ev, tol)
+    sec_points = ev.rec is not None and ev.rec.multiplicity > 0
     if sec_points:
-        m = rec.multiplicity
-        if st is not None and st.size > 2 * m:
-            tail = st[-(st.size // 2) :]
-            f0 = 1.0 / float(np.mean(tail[m:] - tail[:-m]))  # t_{k+m} - t_k: one period
-        elif n_f >= 1:
-            f0 = float(base_f[0])
-        else:
-            f0 = math.nan
-        # the spectrum agrees if its lines are harmonics of the section's period
-        agree = lines is None
-        if lines is not None and lines.n and np.isfinite(f0):
-            tol_f = np.maximum(bases.tolerance, 1e-3 * lines.resolution)
-            h = np.round(lines.frequencies / f0)
-            harmonic = np.abs(lines.frequencies - h * f0) <= tol_f * (1.0 + h)
-            off = float(lines.power[~harmonic].sum())
-            agree = off <= tol.broadband_torus
-            notes.append(f"period {1.0 / f0:.8g}: power off its harmonics {off:.1e}")
-        return motion("periodic", agree, frequencies=np.array([f0]), n_frequencies=1)
-
-    on_curve = (
-        rec is not None
-        and rec.multiplicity == 0
-        and rec.prediction_error <= tol.prediction_torus
-        and rec.divergence <= max(tol.divergence_torus, 2.0 * rec.divergence_error)
-    )
-    diverging = (
-        rec is not None
-        and rec.divergence > tol.divergence_chaos
-        and rec.divergence > 3.0 * rec.divergence_error
-    )
-    bb_known = np.isfinite(broadband)
-
-    # 4. chaotic
-    if bb_known and broadband > tol.broadband_chaos:
-        if lyap_pos or (lyap is None and diverging):
-            return motion("chaotic", bool(lyap_pos), frequencies=base_f, n_frequencies=n_f)
-    # weak chaos near a torus: little broadband power, but a positive exponent and a section
-    # whose neighbours separate are the definition itself
-    if bb_known and broadband > tol.broadband_torus and lyap_pos and diverging:
-        return motion("chaotic", True, frequencies=base_f, n_frequencies=n_f)
-
-    # 5. quasi-periodic
+        return _periodic(ev, st, tol)
+    on_curve, diverging = _section_shape(ev.rec, tol)
+    chaotic = _chaotic(ev, tol, lyap_pos, diverging)
+    if chaotic is not None:
+        return chaotic
     torus_tests = [
-        n_f >= 2,
-        bb_known and broadband <= tol.broadband_torus,
+        ev.n_f >= 2,
+        np.isfinite(ev.broadband) and ev.broadband <= tol.broadband_torus,
         on_curve,
         lyap is None or bool(lyap_zero),
     ]
     if all(torus_tests):
-        conf = (
-            rec.n_points >= tol.min_points
-            and periods >= tol.min_periods
-            and bool(np.all(bases.margin >= tol.min_margin))
-        )
-        return motion("quasi_periodic", conf, frequencies=base_f, n_frequencies=n_f)
-
-    # 6. no kind passed all of its tests: the least contradicted, not confident
-    chaos_tests = [bb_known and broadband > tol.broadband_chaos, bool(lyap_pos) or diverging]
-    periodic_tests = [sec_points, n_f == 1]
-    score = {
-        "quasi_periodic": sum(torus_tests) / len(torus_tests),
-        "chaotic": sum(chaos_tests) / len(chaos_tests),
-        "periodic": sum(periodic_tests) / len(periodic_tests),
-    }
-    kind = max(score, key=score.get)
-    notes.append("inconclusive: " + ", ".join(f"{k} {v:.2f}" for k, v in score.items()))
-    return motion(kind, False, frequencies=base_f, n_frequencies=n_f)
+        conf = _torus_confident(ev, tol)
+        return ev.motion("quasi_periodic", conf, frequencies=ev.base_f, n_frequencies=ev.n_f)
+    return _least_contradicted(ev, tol, torus_tests, sec_points, lyap_pos, diverging)
