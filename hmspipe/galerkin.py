@@ -67,8 +67,51 @@ class LinearMatrices:
         return U * self.G1 + self.D
 
 
-class PipeModel:
-    """A discretized pipe: basis and material sampled on a quadrature grid."""
+class _NumpyForms:
+    """The nonlinear problem of a PipeModel in numpy (theta, M(p), f(p), the energy): the
+    reference that the numba kernel, fed by PipeModel.rhs_args, is checked against."""
+
+    def theta(self, p) -> np.ndarray:
+        """theta(s_k) on the grid for coefficients p (..., N)."""
+        return np.asarray(p) @ self.values.phi
+
+    def mass_matrix(self, p) -> np.ndarray:
+        """M(p) = int mu (C_i C_j + S_i S_j) (docs/MODEL.md, Sec. 3.4), in numpy: a check on
+        the kernel."""
+        th = self.theta(p)
+        C = self.grid.cumulative_integral(self.values.phi * np.cos(th))
+        S = self.grid.cumulative_integral(self.values.phi * np.sin(th))
+        wmu = self.grid.w * self.mat.mu
+        return (C * wmu) @ C.T + (S * wmu) @ S.T
+
+    def force(self, p, U: float) -> np.ndarray:
+        """f(p) = int phi_i [gamma T sin th + U^2 sin(th(1) - th) + P lam sin(th - angle)]."""
+        th = self.theta(p)
+        th1 = float(np.asarray(p) @ self.tip.phi[:, 0])
+        dens = (
+            self.pipe.gamma * self.mat.T * np.sin(th)
+            + U * U * np.sin(th1 - th)
+            + self.field.P * self.mat.lam * np.sin(th - self.field.angle)
+        )
+        return (self.values.phi * self.grid.w) @ dens
+
+    def energy(self, y) -> float:
+        """E = 1/2 p'M p' + 1/2 p K p + gamma int T (1 - cos th) + P int lam (1 - cos(th - a)),
+        a the field's inclination: conserved for U = 0 and alpha = 0 (docs/MODEL.md, Sec. 6.3;
+        the torque P lam sin(th - a) is the gradient of the last term)."""
+        n = self.modes
+        p, pd = np.asarray(y[:n]), np.asarray(y[n:])
+        th = self.theta(p)
+        pot = self.grid.integrate(
+            self.pipe.gamma * self.mat.T * (1.0 - np.cos(th))
+            + self.field.P * self.mat.lam * (1.0 - np.cos(th - self.field.angle))
+        )
+        return float(0.5 * pd @ self.mass_matrix(p) @ pd + 0.5 * p @ self.linear.K @ p + pot)
+
+
+class PipeModel(_NumpyForms):
+    """A discretized pipe: basis and material sampled on a quadrature grid (its numpy forms of
+    the nonlinear problem in _NumpyForms)."""
 
     def __init__(self, pipe: Pipe, field: Field, pattern: Pattern, numerics: Numerics):
         self.pipe, self.field, self.pattern, self.numerics = pipe, field, pattern, numerics
@@ -146,40 +189,3 @@ class PipeModel:
         """(Q, Q) matrix T with (F T)[:, k] = int_0^{s_k} F: the grid's cumulative integration
         as one matrix product (the kernel's choice for grids up to FULL_CUMULATIVE_MAX)."""
         return np.ascontiguousarray(self.grid.cumulative_integral(np.eye(self.grid.size)))
-
-    def theta(self, p) -> np.ndarray:
-        """theta(s_k) on the grid for coefficients p (..., N)."""
-        return np.asarray(p) @ self.values.phi
-
-    def mass_matrix(self, p) -> np.ndarray:
-        """M(p) = int mu (C_i C_j + S_i S_j) (docs/MODEL.md, Sec. 3.4), in numpy: a check on
-        the kernel."""
-        th = self.theta(p)
-        C = self.grid.cumulative_integral(self.values.phi * np.cos(th))
-        S = self.grid.cumulative_integral(self.values.phi * np.sin(th))
-        wmu = self.grid.w * self.mat.mu
-        return (C * wmu) @ C.T + (S * wmu) @ S.T
-
-    def force(self, p, U: float) -> np.ndarray:
-        """f(p) = int phi_i [gamma T sin th + U^2 sin(th(1) - th) + P lam sin(th - angle)]."""
-        th = self.theta(p)
-        th1 = float(np.asarray(p) @ self.tip.phi[:, 0])
-        dens = (
-            self.pipe.gamma * self.mat.T * np.sin(th)
-            + U * U * np.sin(th1 - th)
-            + self.field.P * self.mat.lam * np.sin(th - self.field.angle)
-        )
-        return (self.values.phi * self.grid.w) @ dens
-
-    def energy(self, y) -> float:
-        """E = 1/2 p'M p' + 1/2 p K p + gamma int T (1 - cos th) + P int lam (1 - cos(th - a)),
-        a the field's inclination: conserved for U = 0 and alpha = 0 (docs/MODEL.md, Sec. 6.3;
-        the torque P lam sin(th - a) is the gradient of the last term)."""
-        n = self.modes
-        p, pd = np.asarray(y[:n]), np.asarray(y[n:])
-        th = self.theta(p)
-        pot = self.grid.integrate(
-            self.pipe.gamma * self.mat.T * (1.0 - np.cos(th))
-            + self.field.P * self.mat.lam * (1.0 - np.cos(th - self.field.angle))
-        )
-        return float(0.5 * pd @ self.mass_matrix(p) @ pd + 0.5 * p @ self.linear.K @ p + pot)

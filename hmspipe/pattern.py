@@ -276,48 +276,10 @@ def _table_points(code: str) -> tuple[np.ndarray, np.ndarray]:
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 
 
-@dataclass(frozen=True)
-class Pattern:
-    """The polarity pattern lam(s) (Eq. 3); see the module. n: the paper's 1 - s^n (None or
-    inf: uniform); lam: any other pattern by its text (an expression, a CSV file, or
-    'table:' points). At most one of the two."""
+class _PatternCodec:
+    """How a Pattern is read and written: its kind, label and code, and Pattern.parse (the
+    text of a scene or a flag); the fields n and lam are Pattern's."""
 
-    n: float | None = None
-    lam: str | None = None
-    source: str = ""  # a table's file name, for its label
-
-    def __post_init__(self):
-        if self.n is not None and self.lam is not None:
-            raise ParameterError("pattern", f"n = {self.n}, lam = {self.lam!r}",
-                                 "n or lam, not both", "gives both")  # fmt: skip
-        if self.n is not None:
-            n = _power(self.n)
-            object.__setattr__(self, "n", None if n == math.inf else n)
-            return
-        if self.lam is None:
-            return
-        text = str(self.lam).strip()
-        if text.lower() in (UNIFORM, "inf"):
-            object.__setattr__(self, "lam", None)
-            return
-        if text.lower().endswith(".csv") and not is_table(text):
-            s, lam = read_table(Path(text))
-            text = table_code(s, lam, self.source or Path(text).name)
-        object.__setattr__(self, "lam", text)
-        if is_table(text):
-            object.__setattr__(self, "source", _TABLE.match(text).group(1) or "")
-            s, lam = _table_points(text)
-            if s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
-                raise ParameterError("pattern", self.label, "s increasing from 0 to 1",
-                                     "has s that is not")  # fmt: skip
-        else:
-            try:
-                parse_expression(text)
-            except ExpressionError as exc:
-                raise ParameterError("pattern", text, "", f"does not parse: {exc}") from None
-        self._check()
-
-    # the kinds --------------------------------------------------------------------------
     @property
     def uniform(self) -> bool:
         return self.n is None and self.lam is None
@@ -374,7 +336,10 @@ class Pattern:
             text = str(Path(folder) / text)
         return cls(lam=text)
 
-    # the function -----------------------------------------------------------------------
+
+class _PatternValues:
+    """lam(s) of a Pattern and int_s^1 lam, and the check of its range where it is made."""
+
     def __call__(self, s) -> np.ndarray:
         return self.values(s)
 
@@ -438,6 +403,49 @@ class Pattern:
             k = int(np.argmax(bad))
             raise ParameterError("pattern", self.label, ALLOWED,
                                  f"gives lam({s[k]:.6g}) = {v[k]:.6g}")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Pattern(_PatternCodec, _PatternValues):
+    """The polarity pattern lam(s) (Eq. 3); see the module. n: the paper's 1 - s^n (None or
+    inf: uniform); lam: any other pattern by its text (an expression, a CSV file, or
+    'table:' points). At most one of the two. The codec is _PatternCodec, the function
+    and its check _PatternValues."""
+
+    n: float | None = None
+    lam: str | None = None
+    source: str = ""  # a table's file name, for its label
+
+    def __post_init__(self):
+        if self.n is not None and self.lam is not None:
+            raise ParameterError("pattern", f"n = {self.n}, lam = {self.lam!r}",
+                                 "n or lam, not both", "gives both")  # fmt: skip
+        if self.n is not None:
+            n = _power(self.n)
+            object.__setattr__(self, "n", None if n == math.inf else n)
+            return
+        if self.lam is None:
+            return
+        text = str(self.lam).strip()
+        if text.lower() in (UNIFORM, "inf"):
+            object.__setattr__(self, "lam", None)
+            return
+        if text.lower().endswith(".csv") and not is_table(text):
+            s, lam = read_table(Path(text))
+            text = table_code(s, lam, self.source or Path(text).name)
+        object.__setattr__(self, "lam", text)
+        if is_table(text):
+            object.__setattr__(self, "source", _TABLE.match(text).group(1) or "")
+            s, lam = _table_points(text)
+            if s[0] != 0.0 or s[-1] != 1.0 or np.any(np.diff(s) <= 0):
+                raise ParameterError("pattern", self.label, "s increasing from 0 to 1",
+                                     "has s that is not")  # fmt: skip
+        else:
+            try:
+                parse_expression(text)
+            except ExpressionError as exc:
+                raise ParameterError("pattern", text, "", f"does not parse: {exc}") from None
+        self._check()
 
 
 def _power(n) -> float:

@@ -99,52 +99,81 @@ class StabilityResult:
         return text
 
 
-class LinearStability:
-    """Eigenvalues of Eq. (27) against U for one pipe, field and pattern."""
+class _UcrSearch:
+    """The U_cr search of LinearStability (scan, bracketing, Brent refinement,
+    classification), apart from the eigenproblem it reads through eigenvalues() and
+    growth_rate()."""
 
-    def __init__(self, pipe: Pipe, field: Field, pattern: Pattern, numerics: Numerics):
-        if field.angle != 0.0:
-            raise ParameterError(
-                "angle", field.angle, "0: linear stability about theta = 0 needs a parallel field"
+    def _critical(self, U_max, dU, xtol) -> StabilityResult:
+        """Scan U in blocks of 64 up to the first bracket of a crossing, refine it by brentq
+        and classify it."""
+        U = np.linspace(0.0, U_max, max(3, int(np.ceil(U_max / dU)) + 1))
+        rows, g = [], np.empty(0)
+        lo = hi = None
+        for start in range(0, U.size, 64):
+            block = self.eigenvalues(U[start : start + 64])
+            rows.append(block)
+            g = np.concatenate([g, _growth(block)])
+            if g[0] > 0.0:
+                return self._classify(0.0, 0.0, U_max, None)
+            up = np.nonzero(g > 0.0)[0]
+            last = up[0] if up.size else g.size - 1
+            window = self._narrow_window(U, g, start, last)
+            if window is not None:
+                lo, hi = window
+            elif up.size:
+                lo, hi = U[up[0] - 1], U[up[0]]
+            if lo is not None:
+                break
+        if lo is None:
+            return self._classify(None, None, U_max, None)
+        Uc = brentq(self.growth_rate, lo, hi, xtol=xtol, rtol=1e-15)
+        path = np.concatenate(rows)[: int(np.searchsorted(U, Uc))]
+        return self._classify(Uc, hi, U_max, path)
+
+    def _narrow_window(self, U, g, start, last):
+        """(lo, hi) around the first sampled local maximum of g before `last` whose peak
+        reaches Re(Omega) > 0 between the samples (by bounded maximization), or None: an
+        unstable window narrower than dU is not stepped over."""
+        for k in range(max(1, start - 1), last):
+            if not (g[k] >= g[k - 1] and g[k] >= g[k + 1]):
+                continue
+            vertex = _parabola_peak(U[k - 1 : k + 2], g[k - 1 : k + 2])
+            if vertex < -(abs(g[k - 1] - g[k]) + abs(g[k + 1] - g[k])):
+                continue
+            from scipy.optimize import minimize_scalar  # rare: a narrow window
+
+            res = minimize_scalar(
+                lambda u: -self.growth_rate(u),
+                bounds=(U[k - 1], U[k + 1]),
+                method="bounded",
+                options={"xatol": 1e-10},
             )
-        self.model = PipeModel(pipe, field, pattern, numerics)
-        self.lin = self.model.linear
-        self.P = field.P
-        self._companion = _Companion(self.lin, field.P)
-        self.inputs = as_dict(pipe, field, pattern) | {
-            "modes": numerics.modes,
-            "roots": numerics.roots,
-            "basis": numerics.basis,
-        }
+            if -res.fun > 0.0:
+                return U[k - 1], res.x
+        return None
 
-    def eigenvalues(self, U) -> np.ndarray:
-        """Omega for each U (shape (len(U), 2N)), sorted by Im(Omega) within each row."""
-        om = np.linalg.eigvals(self._companion(U))
-        return np.take_along_axis(om, np.argsort(om.imag, axis=-1), axis=-1)
+    def _classify(self, Uc, U_hi, U_max, path) -> StabilityResult:
+        """The result at the crossing Uc (None: stable): flutter or divergence by the
+        critical eigenvalue just past it, its growth slope and, for flutter, its mode."""
+        if Uc is None:
+            return StabilityResult(np.nan, np.nan, STABLE, 0, np.nan, U_max, self.inputs)
+        U_probe = min(U_hi, Uc + 1e-6) if U_hi > Uc else Uc
+        om = self.eigenvalues(U_probe)[0]
+        k = int(np.argmax(om.real))
+        crit = om[k]
+        h = 1e-5
+        u0, u1 = max(Uc - h, 0.0), Uc + h
+        slope = (self.growth_rate(u1) - self.growth_rate(u0)) / (u1 - u0)
+        if abs(crit.imag) <= 1e-6 * (1.0 + abs(crit)) or abs(crit) < 1e-6:
+            return StabilityResult(Uc, 0.0, DIVERGENCE, 0, slope, U_max, self.inputs)
+        mode = _branch_of(path, om, crit) if path is not None and len(path) else 0
+        return StabilityResult(Uc, abs(crit.imag), FLUTTER, mode, slope, U_max, self.inputs)
 
-    def growth_rate(self, U: float) -> float:
-        return float(_growth(self.eigenvalues(U))[0])
 
-    def critical_flow_velocity(
-        self,
-        U_max: float = schema.U_MAX,
-        dU: float = schema.DU,
-        xtol: float = schema.XTOL,
-        truncation: bool = False,
-    ) -> StabilityResult:
-        """The lowest U in [0, U_max] with Re(Omega) > 0, refined to xtol; with truncation,
-        also its modal-truncation estimate |U_cr(2N) - U_cr(N)| (result.truncation).
-
-        U is scanned in blocks (stopping at the first block with a crossing); a local maximum
-        of the growth rate whose parabolic peak may reach zero between samples is resolved
-        by bounded maximization, so that a narrow unstable window is not stepped over.
-        """
-        result = self._critical(U_max, dU, xtol)
-        if truncation:
-            result.truncation = self.truncation_estimate(result, U_max, dU, xtol)
-            n2 = min(2 * self.model.modes, schema.MAX_MODES)
-            result.truncation_modes = n2 if n2 > self.model.modes else -1
-        return result
+class _TruncationLadder:
+    """What the modal truncation does to U_cr: the search again at 2N (truncation_estimate)
+    or at N raised by 2 until a target (converged), each on a new LinearStability."""
 
     def converged(
         self,
@@ -200,59 +229,54 @@ class LinearStability:
             return float("inf")
         return float(abs(other.U_cr - result.U_cr))
 
-    def _critical(self, U_max, dU, xtol) -> StabilityResult:
-        U = np.linspace(0.0, U_max, max(3, int(np.ceil(U_max / dU)) + 1))
-        rows, g = [], np.empty(0)
-        lo = hi = None
-        for start in range(0, U.size, 64):
-            block = self.eigenvalues(U[start : start + 64])
-            rows.append(block)
-            g = np.concatenate([g, _growth(block)])
-            if g[0] > 0.0:
-                return self._classify(0.0, 0.0, U_max, None)
-            up = np.nonzero(g > 0.0)[0]
-            last = up[0] if up.size else g.size - 1
-            for k in range(max(1, start - 1), last):
-                if not (g[k] >= g[k - 1] and g[k] >= g[k + 1]):
-                    continue
-                vertex = _parabola_peak(U[k - 1 : k + 2], g[k - 1 : k + 2])
-                if vertex < -(abs(g[k - 1] - g[k]) + abs(g[k + 1] - g[k])):
-                    continue
-                from scipy.optimize import minimize_scalar  # rare: a narrow window
 
-                res = minimize_scalar(
-                    lambda u: -self.growth_rate(u),
-                    bounds=(U[k - 1], U[k + 1]),
-                    method="bounded",
-                    options={"xatol": 1e-10},
-                )
-                if -res.fun > 0.0:
-                    lo, hi = U[k - 1], res.x
-                    break
-            if lo is None and up.size:
-                lo, hi = U[up[0] - 1], U[up[0]]
-            if lo is not None:
-                break
-        if lo is None:
-            return self._classify(None, None, U_max, None)
-        Uc = brentq(self.growth_rate, lo, hi, xtol=xtol, rtol=1e-15)
-        path = np.concatenate(rows)[: int(np.searchsorted(U, Uc))]
-        return self._classify(Uc, hi, U_max, path)
+class LinearStability(_UcrSearch, _TruncationLadder):
+    """Eigenvalues of Eq. (27) against U for one pipe, field and pattern: the eigenproblem
+    here, the U_cr search in _UcrSearch, the truncation estimates in _TruncationLadder."""
 
-    def _classify(self, Uc, U_hi, U_max, path) -> StabilityResult:
-        if Uc is None:
-            return StabilityResult(np.nan, np.nan, STABLE, 0, np.nan, U_max, self.inputs)
-        U_probe = min(U_hi, Uc + 1e-6) if U_hi > Uc else Uc
-        om = self.eigenvalues(U_probe)[0]
-        k = int(np.argmax(om.real))
-        crit = om[k]
-        h = 1e-5
-        u0, u1 = max(Uc - h, 0.0), Uc + h
-        slope = (self.growth_rate(u1) - self.growth_rate(u0)) / (u1 - u0)
-        if abs(crit.imag) <= 1e-6 * (1.0 + abs(crit)) or abs(crit) < 1e-6:
-            return StabilityResult(Uc, 0.0, DIVERGENCE, 0, slope, U_max, self.inputs)
-        mode = _branch_of(path, om, crit) if path is not None and len(path) else 0
-        return StabilityResult(Uc, abs(crit.imag), FLUTTER, mode, slope, U_max, self.inputs)
+    def __init__(self, pipe: Pipe, field: Field, pattern: Pattern, numerics: Numerics):
+        if field.angle != 0.0:
+            raise ParameterError(
+                "angle", field.angle, "0: linear stability about theta = 0 needs a parallel field"
+            )
+        self.model = PipeModel(pipe, field, pattern, numerics)
+        self.lin = self.model.linear
+        self.P = field.P
+        self._companion = _Companion(self.lin, field.P)
+        self.inputs = as_dict(pipe, field, pattern) | {
+            "modes": numerics.modes,
+            "roots": numerics.roots,
+            "basis": numerics.basis,
+        }
+
+    def eigenvalues(self, U) -> np.ndarray:
+        """Omega for each U (shape (len(U), 2N)), sorted by Im(Omega) within each row."""
+        om = np.linalg.eigvals(self._companion(U))
+        return np.take_along_axis(om, np.argsort(om.imag, axis=-1), axis=-1)
+
+    def growth_rate(self, U: float) -> float:
+        return float(_growth(self.eigenvalues(U))[0])
+
+    def critical_flow_velocity(
+        self,
+        U_max: float = schema.U_MAX,
+        dU: float = schema.DU,
+        xtol: float = schema.XTOL,
+        truncation: bool = False,
+    ) -> StabilityResult:
+        """The lowest U in [0, U_max] with Re(Omega) > 0, refined to xtol; with truncation,
+        also its modal-truncation estimate |U_cr(2N) - U_cr(N)| (result.truncation).
+
+        U is scanned in blocks (stopping at the first block with a crossing); a local maximum
+        of the growth rate whose parabolic peak may reach zero between samples is resolved
+        by bounded maximization, so that a narrow unstable window is not stepped over.
+        """
+        result = self._critical(U_max, dU, xtol)
+        if truncation:
+            result.truncation = self.truncation_estimate(result, U_max, dU, xtol)
+            n2 = min(2 * self.model.modes, schema.MAX_MODES)
+            result.truncation_modes = n2 if n2 > self.model.modes else -1
+        return result
 
     def loci(self, U) -> np.ndarray:
         """Upper-half-plane eigenvalues followed continuously over U (Argand diagram), shape

@@ -55,7 +55,14 @@ def make_drivers(step, prepare_dense, dense, dense_functional, functional_value,
                  slots):  # fmt: skip
     """(solve, run_sections) for a method. rows = (K1, Y1, K2): the workspace rows of f(t, y)
     and two scratch vectors; slots = (S_NEVAL, S_NREJ, S_STIFF) of its controller state."""
-    locate_extremum = make_locate_extremum(functional_value)
+    solve = make_solve(step, prepare_dense, dense, order, rows, slots)
+    run_sections = make_run_sections(step, prepare_dense, dense, dense_functional,
+                                     functional_value, order, rows, slots)  # fmt: skip
+    return solve, run_sections
+
+
+def make_solve(step, prepare_dense, dense, order, rows, slots):
+    """The driver to output times (solve) of make_drivers, bound to a method's functions."""
     K1, Y1, K2 = rows
     S_NEVAL, S_NREJ, S_STIFF = slots
 
@@ -110,6 +117,17 @@ def make_drivers(step, prepare_dense, dense, dense_functional, functional_value,
         stats[3] = ctrl[S_STIFF]
         stats[4] = t
         return status
+
+    return solve
+
+
+def make_run_sections(step, prepare_dense, dense, dense_functional, functional_value, order,
+                      rows, slots):  # fmt: skip
+    """The driver to a settled Poincare section (run_sections) of make_drivers, bound to a
+    method's functions."""
+    locate_extremum = make_locate_extremum(functional_value)
+    K1, Y1, K2 = rows
+    S_STIFF = slots[2]
 
     @njit(inline="always")  # takes a kernel argument (see integrate.base)
     def run_sections(
@@ -218,4 +236,4 @@ def make_drivers(step, prepare_dense, dense, dense_functional, functional_value,
         rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
         return sections.RUNNING
 
-    return solve, run_sections
+    return run_sections
