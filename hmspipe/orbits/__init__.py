@@ -43,14 +43,16 @@ notes on numerical continuation):
   (prod_{i<j}(lambda_i + lambda_j)).
 
 The parts, one algorithm a module (after BifurcationKit.jl's layout): base (names,
-options, the error), system (a kernel as a System and its flow), pipe (the pipe as one),
-spectra (Floquet multipliers, eigenvalues), shooting (periodic orbits), equilibria, hopf_point (the
-Hopf point and its normal form), continuer (predictor, corrector, step, locator), kinds (the
-one table of bifurcation kinds: test functions, locators, switching, labels), run (a run's
-branches, detection and switching) and branches (what a continuation found, and the entry
-points). Nothing here writes files or builds xarray objects: results are plain dataclasses,
-dicts and numpy arrays. The package imports its parts when they are first used, so that
-reading the kinds table (as the store and the plots do) loads no numerical kernel.
+options, the error), system (a kernel as a vector field, and a System with its flow), pipe
+(the pipe as one), spectra (Floquet multipliers, eigenvalues), shooting (periodic orbits),
+equilibria, hopf_point (the Hopf point and its normal form), continuer (the extended system,
+predictor, corrector, step, locator), kinds (the one table of bifurcation kinds: test
+functions, locators, switching, labels), starts (the first point of each kind of branch),
+run (a run's branches, step control and detection) and branches (what a continuation found,
+and the entry points). Nothing here writes files or builds xarray objects: results are
+plain dataclasses, dicts and numpy arrays. The package imports its parts when they are
+first used, so that reading the kinds table (as the store and the plots do) loads no
+numerical kernel.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Pseudo-arclength continuation of one problem (cycles or equilibria): the tangent
-predictor, the quasi-Newton corrector with its fresh linearizations, Newton at fixed U, and
-the locator of a bifurcation between two points (after BifurcationKit's Contbase)."""
+predictor, the quasi-Newton corrector with its fresh linearizations (quasi_newton on an
+ExtendedSystem), Newton at fixed U, and the locator of a bifurcation between two points
+(after BifurcationKit's Contbase)."""
 
 from __future__ import annotations
 
@@ -33,8 +34,116 @@ def weights_of(problem, T_scale):
     return np.concatenate([w, [1.0]])
 
 
+class ExtendedSystem:
+    """G(z) = [F(z); the arclength condition tau . W (z - z_pred)] (or [F(z); U - U_fixed])
+    of one corrector solve, and the count of its residuals (quasi-Newton steps) and
+    linearizations, which the solve reports."""
+
+    def __init__(self, problem, W2, z_pred, tau, U_fixed=None):
+        self.p, self.z_pred, self.U_fixed = problem, z_pred, U_fixed
+        if U_fixed is None:
+            self.row = tau * W2
+        else:
+            self.row = np.zeros(z_pred.size)
+            self.row[-1] = 1.0
+        self.quasi = self.full = 0
+
+    def value(self, R, z):
+        """G(z) from F(z) = R."""
+        g = float(self.row @ (z - self.z_pred)) if self.U_fixed is None else z[-1] - self.U_fixed
+        return np.append(R, g)
+
+    def linearize(self, z):
+        """A fresh linearization at z: (R, DF, info, the Jacobian of G)."""
+        self.full += 1
+        R, DF, info = self.p.linearize(z[:-1], z[-1])
+        return R, DF, info, np.vstack([DF, self.row])
+
+    def start(self, z, DF0):
+        """(R, DF, info, A, exact) at the predictor z: a linearization where DF0 is None,
+        else the residual with DF0's Jacobian of G (DF and info None)."""
+        if DF0 is None:
+            R, DF, info, A = self.linearize(z)
+            return R, DF, info, A, True
+        R = self.p.residual(z[:-1], z[-1])
+        self.quasi += 1
+        return R, None, None, np.vstack([DF0, self.row]), False
+
+    def search(self, z, dz, norm: float, step: float, exact: bool):
+        """The step z + lam dz that reduces |G| below 0.9 norm (any step where `step` is below
+        1e-7), lam halved up to four times where the Jacobian is exact, else lam = 1 only:
+        (z_new, R_new, G_new), G_new None where no step did."""
+        R_new = None
+        lam = 1.0
+        for _ in range(5 if exact else 1):
+            z_new = z + lam * dz
+            try:
+                R_new = self.p.residual(z_new[:-1], z_new[-1])
+                G_new = self.value(R_new, z_new)
+            except OrbitError:
+                G_new = None
+            self.quasi += 1
+            if G_new is not None and np.all(np.isfinite(G_new)):
+                if np.linalg.norm(G_new) <= 0.9 * norm or step < 1e-7:
+                    break
+            G_new = None
+            lam *= 0.5
+        return z_new, R_new, G_new
+
+
+def quasi_newton(ext: ExtendedSystem, DF0):
+    """The iteration of Continuer.correct on ext from its predictor: Broyden steps, and a
+    fresh linearization where they fail to contract or more than 12 followed the last one,
+    and at convergence. Returns (z, R, DF, info, (quasi, full)) or None."""
+    opts = ext.p.opts
+    z = ext.z_pred.copy()
+    try:
+        R, DF, info, A, exact = ext.start(z, DF0)
+    except OrbitError:
+        return None
+    G = ext.value(R, z)
+    prev_step = math.inf
+    since = 0  # quasi-Newton steps since the last linearization
+    while ext.quasi + ext.full < opts.max_iter + 15:
+        if not np.all(np.isfinite(G)):
+            return None
+        dz = solve(A, -G)
+        step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
+        small = step <= opts.tol and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol
+        stalled = exact and step <= opts.stall_tol and step > 0.5 * prev_step
+        if small or stalled:
+            if exact:
+                return z, R, DF, info, (ext.quasi, ext.full)
+            try:
+                R, DF, info, A = ext.linearize(z)
+            except OrbitError:
+                return None
+            G, exact = ext.value(R, z), True
+            prev_step = step
+            continue
+        norm = float(np.linalg.norm(G))
+        z_new, R_new, G_new = ext.search(z, dz, norm, step, exact)
+        since += 1
+        if G_new is None or (not exact and since > 12):
+            if exact:
+                return None  # even damped Newton steps do not reduce G
+            try:
+                R, DF, info, A = ext.linearize(z)  # Broyden failed: a fresh Jacobian
+            except OrbitError:
+                return None
+            G, exact = ext.value(R, z), True
+            since = 0
+            continue
+        s_vec = z_new - z
+        A = A + np.outer((G_new - G) - A @ s_vec, s_vec) / float(s_vec @ s_vec)
+        z, R, G, exact = z_new, R_new, G_new, False
+        prev_step = step
+    return None
+
+
 class Continuer:
-    """Pseudo-arclength continuation of one problem (cycles or equilibria)."""
+    """Pseudo-arclength continuation of one problem (cycles or equilibria): the tangents,
+    the analysis of a converged point, and a step (tangent predictor, then the corrector)."""
 
     def __init__(self, problem, opts: ContinuationOptions, T_scale: float = 1.0):
         self.p, self.o = problem, opts
@@ -85,89 +194,7 @@ class Continuer:
         linearization at z_pred), and a fresh linearization (variational equations) whenever
         an iteration fails to contract and at the converged point, so that the point's DF
         and multipliers are its own. Returns (z, R, DF, info, (quasi, full)) or None."""
-        p, opts = self.p, self.p.opts
-        z = z_pred.copy()
-        if U_fixed is None:
-            row = tau * self.W2
-        else:
-            row = np.zeros(z.size)
-            row[-1] = 1.0
-
-        def extended(R, z):
-            g = float(row @ (z - z_pred)) if U_fixed is None else z[-1] - U_fixed
-            return np.append(R, g)
-
-        quasi = full = 0
-        DF = info = None
-
-        def linearize(z):
-            nonlocal full
-            full += 1
-            R, DF, info = p.linearize(z[:-1], z[-1])
-            return R, DF, info, np.vstack([DF, row])
-
-        try:
-            if DF0 is None:
-                R, DF, info, A = linearize(z)
-                exact = True
-            else:
-                R = p.residual(z[:-1], z[-1])
-                quasi += 1
-                A = np.vstack([DF0, row])
-                exact = False
-        except OrbitError:
-            return None
-        G = extended(R, z)
-        prev_step = math.inf
-        since = 0  # quasi-Newton steps since the last linearization
-        while quasi + full < opts.max_iter + 15:
-            if not np.all(np.isfinite(G)):
-                return None
-            dz = solve(A, -G)
-            step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
-            small = step <= opts.tol and p.error(R, z[:-1]) <= 1e3 * opts.tol
-            stalled = exact and step <= opts.stall_tol and step > 0.5 * prev_step
-            if small or stalled:
-                if exact:
-                    return z, R, DF, info, (quasi, full)
-                try:
-                    R, DF, info, A = linearize(z)
-                except OrbitError:
-                    return None
-                G, exact = extended(R, z), True
-                prev_step = step
-                continue
-            norm = float(np.linalg.norm(G))
-            lam = 1.0
-            for _ in range(5 if exact else 1):
-                z_new = z + lam * dz
-                try:
-                    R_new = p.residual(z_new[:-1], z_new[-1])
-                    G_new = extended(R_new, z_new)
-                except OrbitError:
-                    G_new = None
-                quasi += 1
-                if G_new is not None and np.all(np.isfinite(G_new)):
-                    if np.linalg.norm(G_new) <= 0.9 * norm or step < 1e-7:
-                        break
-                G_new = None
-                lam *= 0.5
-            since += 1
-            if G_new is None or (not exact and since > 12):
-                if exact:
-                    return None  # even damped Newton steps do not reduce G
-                try:
-                    R, DF, info, A = linearize(z)  # Broyden failed: a fresh Jacobian
-                except OrbitError:
-                    return None
-                G, exact = extended(R, z), True
-                since = 0
-                continue
-            s_vec = z_new - z
-            A = A + np.outer((G_new - G) - A @ s_vec, s_vec) / float(s_vec @ s_vec)
-            z, R, G, exact = z_new, R_new, G_new, False
-            prev_step = step
-        return None
+        return quasi_newton(ExtendedSystem(self.p, self.W2, z_pred, tau, U_fixed), DF0)
 
     def step(self, pt: Point, ds: float, U_fixed=None):
         z_pred = pt.z + ds * pt.tangent

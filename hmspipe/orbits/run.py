@@ -9,11 +9,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kinds
-from .base import CYCLE, DEGENERATE, OrbitError
+from .base import CYCLE
 from .continuer import Continuer, Point, locate, weights_of
-from .equilibria import Equilibria, equilibrium
-from .hopf_point import Hopf
-from .shooting import Cycles, Orbit, auto_segments
+from .shooting import auto_segments
+from .starts import Starts
 from .system import System
 
 
@@ -56,38 +55,117 @@ class Branch:
     rejected: dict = field(default_factory=dict)  # rejected steps by reason
 
 
-class Run:
-    """Continuation of one or more branches (branch switching at period doublings)."""
+def point_record(system: System, problem, pt: Point, opts) -> dict:
+    """What is recorded of a point: its figures and stability (Run.record adds the
+    branch's bookkeeping)."""
+    z = pt.z
+    U = float(z[-1])
+    if problem.kind == CYCLE:
+        seg, T = problem.split(z[:-1])
+        fl = pt.data["floquet"]
+        figs = system.figures(seg, T, U, opts)
+        rec = {"U": U, "period": T} | figs | {
+            "stable": fl.stable, "multipliers": fl.nontrivial.copy(),
+            "trivial_error": fl.trivial_error, "y0": seg[0].copy(), "segments": problem.m,
+            "eigenvalues": None,
+        }  # fmt: skip
+    else:
+        lam = pt.data["eigenvalues"]
+        figs = system.equilibrium_figures(z[:-1], U)
+        rec = {"U": U} | figs | {
+            "period": None, "stable": bool(np.all(lam.real < 0)), "eigenvalues": lam.copy(),
+            "multipliers": None, "y0": z[:-1].copy(), "trivial_error": None, "segments": None,
+        }  # fmt: skip
+    rec["kind"] = problem.kind
+    return rec
+
+
+def period_capped(problem, pt: Point, ds: float, co) -> float:
+    """ds capped so that the period may change by max_period_change along pt's tangent."""
+    if problem.kind == CYCLE and pt.tangent[-2] != 0.0:
+        cap = 0.8 * co.max_period_change * abs(pt.z[-2] / pt.tangent[-2])
+        ds = max(min(ds, cap), co.ds_min)
+    return ds
+
+
+def rejection(problem, cont: Continuer, pt: Point, new, cos_max: float, co) -> str:
+    """Why the step from pt to new is redone with half the size ('' where it is not): the
+    corrector failed, the tangent turned too far, or the period changed too much."""
+    if new is None:
+        return "corrector"
+    if float(new.tangent @ (cont.W2 * pt.tangent)) < cos_max:
+        return "turn"
+    if problem.kind == CYCLE:
+        T0, T1 = pt.z[-2], new.z[-2]
+        if abs(T1 - T0) > co.max_period_change * abs(T0):
+            return "period"
+    return ""
+
+
+def next_step(ds: float, iterations: tuple, co) -> float:
+    """The step after an accepted one, from its corrector's work: larger after a fast
+    corrector that linearized at most once, smaller after a slow one."""
+    quasi, full = iterations
+    if full <= 1 and quasi <= co.fast_iter:
+        return min(ds * co.grow, co.ds_max)
+    if full >= 3 or quasi >= co.slow_iter:
+        return max(ds * co.shrink, co.ds_min)
+    return ds
+
+
+def heads_out(first: Point, lo: float, hi: float) -> bool:
+    """A branch's first point at an end of the U range with its tangent pointing out."""
+    U, tU = float(first.z[-1]), float(first.tangent[-1])
+    tol = 1e-10 * (1.0 + abs(U))
+    return (U >= hi - tol and tU > 0) or (U <= lo + tol and tU < 0)
+
+
+def clipped(cont: Continuer, pt: Point, new: Point, ds: float, lo: float, hi: float):
+    """(new, None) inside the U range; past one of its ends, (the step from pt redone at
+    fixed U = end, or new where that does not converge; end)."""
+    Un = new.z[-1]
+    end = None
+    if Un > hi or Un < lo:
+        end = hi if Un > hi else lo
+        last = cont.step(pt, ds, U_fixed=end)
+        if last is not None:
+            new = last
+    return new, end
+
+
+def edge_at(U: float, lo: float, hi: float):
+    """The end of the U range that U is on (to 1e-10 relative), else None."""
+    for edge in (lo, hi):
+        if abs(U - edge) <= 1e-10 * (1.0 + abs(edge)):
+            return edge
+    return None
+
+
+def returned_to_start(problem, branch: Branch, new: Point) -> bool:
+    """A cycle branch that shrinks to an equilibrium (another Hopf point): |f(x_0)| T,
+    the size of the orbit, down to 1e-7 (1 + |x_0|)."""
+    if problem.kind != CYCLE or len(branch.points) < 3:
+        return False
+    seg, T = problem.split(new.z[:-1])
+    size = float(np.max(np.abs(new.info["f0"]))) * T
+    return size < 1e-7 * (1.0 + float(np.max(np.abs(seg[0]))))
+
+
+class Run(Starts):
+    """Continuation of one or more branches (branch switching at period doublings); how
+    each branch starts is the base class's (hmspipe.orbits.starts)."""
 
     def __init__(self, system: System, U_range, orbit_opts, cont_opts, progress=None):
-        self.sys = system
+        super().__init__(system, orbit_opts, cont_opts)
         self.lo, self.hi = min(U_range), max(U_range)
         self.U_range = U_range
-        self.oo, self.co = orbit_opts, cont_opts
         self.branches: list[Branch] = []
         self.queue: list[kinds.Switch] = []  # located points that start other branches
         self.progress = progress  # called with each point recorded
 
     def record(self, problem, pt: Point, branch: Branch, label: str | None = None) -> dict:
-        z = pt.z
-        U = float(z[-1])
-        if problem.kind == CYCLE:
-            seg, T = problem.split(z[:-1])
-            fl = pt.data["floquet"]
-            figs = self.sys.figures(seg, T, U, self.oo)
-            rec = {"U": U, "period": T} | figs | {
-                "stable": fl.stable, "multipliers": fl.nontrivial.copy(),
-                "trivial_error": fl.trivial_error, "y0": seg[0].copy(), "segments": problem.m,
-                "eigenvalues": None,
-            }  # fmt: skip
-        else:
-            lam = pt.data["eigenvalues"]
-            figs = self.sys.equilibrium_figures(z[:-1], U)
-            rec = {"U": U} | figs | {
-                "period": None, "stable": bool(np.all(lam.real < 0)), "eigenvalues": lam.copy(),
-                "multipliers": None, "y0": z[:-1].copy(), "trivial_error": None, "segments": None,
-            }  # fmt: skip
-        rec["kind"] = problem.kind
+        """Record pt on branch (point_record and the branch's bookkeeping) and report it."""
+        rec = point_record(self.sys, problem, pt, self.oo)
         rec["branch"] = branch.id
         rec["label"] = label or ""
         rec["iterations"] = int(sum(pt.iterations))
@@ -103,9 +181,7 @@ class Run:
         cont.W2 = weights_of(problem, T_scale) ** 2
         pt = first
         self.record(problem, pt, branch)
-        U, tU = float(pt.z[-1]), float(pt.tangent[-1])
-        tol = 1e-10 * (1.0 + abs(U))
-        if (U >= self.hi - tol and tU > 0) or (U <= self.lo + tol and tU < 0):
+        if heads_out(pt, self.lo, self.hi):
             branch.stop = "started at the end of the U range"
             return
         ds = ds0
@@ -118,18 +194,9 @@ class Run:
             if not (self.lo - 1e-12 <= U <= self.hi + 1e-12):
                 branch.stop = "left the U range"
                 return
-            if problem.kind == CYCLE and pt.tangent[-2] != 0.0:
-                # the period may change by max_period_change: cap the step from the tangent
-                cap = 0.8 * co.max_period_change * abs(pt.z[-2] / pt.tangent[-2])
-                ds = max(min(ds, cap), co.ds_min)
+            ds = period_capped(problem, pt, ds, co)
             new = cont.step(pt, ds)
-            why = "corrector" if new is None else ""
-            if not why and float(new.tangent @ (cont.W2 * pt.tangent)) < cos_max:
-                why = "turn"
-            if not why and problem.kind == CYCLE:
-                T0, T1 = pt.z[-2], new.z[-2]
-                if abs(T1 - T0) > co.max_period_change * abs(T0):
-                    why = "period"
+            why = rejection(problem, cont, pt, new, cos_max, co)
             if why:
                 branch.rejected[why] = branch.rejected.get(why, 0) + 1
                 ds *= 0.5
@@ -137,61 +204,24 @@ class Run:
                     branch.stop = "step size below ds_min"
                     return
                 continue
-            Un = new.z[-1]
-            end = None
-            if Un > self.hi or Un < self.lo:
-                end = self.hi if Un > self.hi else self.lo
-                last = cont.step(pt, ds, U_fixed=end)
-                if last is not None:
-                    new = last
+            new, end = clipped(cont, pt, new, ds, self.lo, self.hi)
             if co.detect:
                 self.detect(cont, problem, pt, new, ds, branch)
             self.record(problem, new, branch)
-            Un = float(new.z[-1])
-            for edge in (self.lo, self.hi):
-                if end is None and abs(Un - edge) <= 1e-10 * (1.0 + abs(edge)):
-                    end = edge
+            if end is None:
+                end = edge_at(float(new.z[-1]), self.lo, self.hi)
             if end is not None:
                 branch.stop = f"reached U = {end:g}"
                 return
-            if self.returned_to_start(problem, branch, new):
+            if returned_to_start(problem, branch, new):
                 branch.stop = "shrank to an equilibrium"
                 return
             if problem.kind == CYCLE and self.oo.segments is None:
                 factor = auto_segments(new.info["growth"], self.oo)
                 if factor > 1 and problem.m < self.oo.max_segments:
                     problem, cont, new = self.resegment(problem, new, factor, T_scale)
-            quasi, full = new.iterations
-            if full <= 1 and quasi <= co.fast_iter:
-                ds = min(ds * co.grow, co.ds_max)
-            elif full >= 3 or quasi >= co.slow_iter:
-                ds = max(ds * co.shrink, co.ds_min)
+            ds = next_step(ds, new.iterations, co)
             pt = new
-
-    def resegment(self, problem, pt: Point, factor: int, T_scale: float):
-        """Continue with `factor` times the segments from pt on (the fundamental matrix of a
-        segment grew past growth_limit): the orbit resampled, linearized and its tangent
-        oriented along pt's (T, U) components."""
-        m_new = min(problem.m * factor, self.oo.max_segments)
-        U = float(pt.z[-1])
-        new_problem, x = problem.resegment(pt.z[:-1], U, m_new)
-        cont = Continuer(new_problem, self.co, T_scale)
-        R, DF, info = new_problem.linearize(x, U)
-        hint = np.zeros(x.size + 1)
-        hint[-2:] = pt.tangent[-2:]
-        tan = cont.null_tangent(DF, hint)
-        z = np.append(x, U)
-        quasi, full = pt.iterations
-        return new_problem, cont, cont.analyse(z, R, DF, info, (quasi, full + 1), tan)
-
-    def returned_to_start(self, problem, branch, new) -> bool:
-        """A cycle branch that shrinks to an equilibrium (another Hopf point): |f(x_0)| T,
-        the size of the orbit, down to 1e-7 (1 + |x_0|)."""
-        if problem.kind != CYCLE or len(branch.points) < 3:
-            return False
-        seg, T = problem.split(new.z[:-1])
-        size = float(np.max(np.abs(new.info["f0"]))) * T
-        return size < 1e-7 * (1.0 + float(np.max(np.abs(seg[0]))))
 
     def detect(self, cont, problem, a: Point, b: Point, ds, branch: Branch):
         """Every bifurcation kind between a and b (kinds.between), located, recorded as a
@@ -216,83 +246,3 @@ class Run:
         b = Branch(len(self.branches), kind, [], [], parent, origin, "", multiple)
         self.branches.append(b)
         return b
-
-    # starting points ------------------------------------------------------------------
-    def first_equilibrium(self, U0, y, direction) -> tuple:
-        problem = Equilibria(self.sys, self.oo)
-        eq = equilibrium(self.sys, U0, y, options=self.oo)
-        z = np.append(eq.y, U0)
-        R, DF, info = problem.linearize(eq.y, U0)
-        cont = Continuer(problem, self.co)
-        hint = np.zeros(z.size)
-        hint[-1] = direction
-        tan = cont.null_tangent(DF, hint)
-        return problem, cont.analyse(z, R, DF, info, (0, eq.iterations), tan)
-
-    def first_cycle_from_hopf(self, h: Hopf):
-        """The first cycle off a Hopf point: the amplitude direction Re(q) is the branch's
-        tangent there; the predictor is the normal-form guess at hopf_amplitude, corrected
-        with the arclength condition along Re(q). One shooting segment (near a Hopf point
-        the flow does not grow; the branch re-segments where it does)."""
-        problem = Cycles(self.sys, 1, self.oo)
-        T0 = 2.0 * math.pi / h.frequency
-        cont = Continuer(problem, self.co, T0)
-        tau = np.concatenate([h.q.real, [0.0, 0.0]])
-        tau /= math.sqrt(float(tau @ (cont.W2 * tau)))
-        if abs(h.l1) > 0 and h.criticality != DEGENERATE:
-            y0, T, U = h.guess(amplitude=self.co.hopf_amplitude)
-        else:
-            r = self.co.hopf_amplitude / (2.0 * float(np.real(self.sys.section @ h.q)))
-            y0, T, U = h.y + 2 * r * h.q.real, T0, h.U
-        z_pred = np.concatenate([y0, [T, U]])
-        res = cont.correct(z_pred, tau, None)
-        if res is None:
-            raise OrbitError("no cycle found off the Hopf point")
-        z, R, DF, info, it = res
-        return problem, cont.analyse(z, R, DF, info, it, tau), T0
-
-    def cycle_from_orbit(self, orbit: Orbit, direction: float):
-        m = orbit.segments.shape[0]
-        problem = Cycles(self.sys, m, self.oo)
-        x = np.concatenate([orbit.segments.ravel(), [orbit.period]])
-        R, DF, info = problem.linearize(x, orbit.U)
-        cont = Continuer(problem, self.co, orbit.period)
-        z = np.append(x, orbit.U)
-        hint = np.zeros(z.size)
-        hint[-1] = direction
-        tan = cont.null_tangent(DF, hint)
-        return problem, cont.analyse(z, R, DF, info, (orbit.broyden, orbit.iterations + 1), tan)
-
-    def doubled_from(self, problem: Cycles, at: Point):
-        """The first point of the period-doubled branch from a PD point: the eigenvector v of
-        the multiplier -1, predictor (x + eps v, 2T, U_PD) with the arclength condition along
-        v, on the problem of period 2T (twice the segments)."""
-        fl = at.data["floquet"]
-        k = int(np.argmin(np.abs(fl.multipliers + 1.0)))
-        v = np.real(fl.vectors[:, k])
-        seg, T = problem.split(at.z[:-1])
-        U = float(at.z[-1])
-        m2 = 2 * problem.m
-        new = Cycles(self.sys, m2, self.oo)
-        # segment starts of the doubled orbit: the old ones twice, the perturbation carried
-        # along by the segment monodromies (v -> -v after one period)
-        pts = np.concatenate([seg, seg])
-        vs = [v]
-        M_seg = []
-        for k2 in range(problem.m):
-            _, Phi, _ = self.sys.variational(seg[k2], T / problem.m, U, self.oo, param=False)
-            M_seg.append(Phi)
-        for j in range(1, m2):
-            vs.append(M_seg[(j - 1) % problem.m] @ vs[-1])
-        dv = np.concatenate(vs)
-        x0 = np.concatenate([pts.ravel(), [2.0 * T]])
-        cont = Continuer(new, self.co, 2.0 * T)
-        tau = np.concatenate([dv, [0.0, 0.0]])
-        tau /= math.sqrt(float(tau @ (cont.W2 * tau)))
-        z0 = np.append(x0, U)
-        z_pred = z0 + self.co.switch_amplitude * tau
-        res = cont.correct(z_pred, tau, None)
-        if res is None:
-            raise OrbitError(f"no period-doubled cycle found at U = {U}")
-        z, R, DF, info, it = res
-        return new, cont.analyse(z, R, DF, info, it, tau), 2.0 * T

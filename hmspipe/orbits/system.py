@@ -1,4 +1,5 @@
-"""An autonomous system y' = f(y; U) given by a numba kernel, and its flow."""
+"""An autonomous system y' = f(y; U) given by a numba kernel: its right-hand side and the
+derivatives at a point (VectorField), and its flow (System)."""
 
 from __future__ import annotations
 
@@ -19,8 +20,19 @@ def generic_observe(system, Y, T, U) -> dict:
     return {"period": T, "max": float(hi), "min": float(lo), "amplitude": 0.5 * float(hi - lo)}
 
 
-class System:
-    """An autonomous system y' = f(y; U) given by a numba kernel.
+def section_of(n: int, section) -> np.ndarray:
+    """The vector c of the phase condition: `section` as n floats, e_0 where it is None."""
+    c = np.zeros(n)
+    if section is None:
+        c[0] = 1.0
+    else:
+        c[:] = np.asarray(section, dtype=float)
+    return c
+
+
+class VectorField:
+    """The right-hand side f(y; U) of a System given by a numba kernel, and its derivatives
+    at a point (no integration: what the equilibria and the Hopf point need).
 
     rhs: the kernel rhs(t, y, args, dy) -> bool (False: f cannot be evaluated at y).
     args_of: U -> the kernel's argument tuple at parameter value U (a fresh tuple: any
@@ -54,12 +66,7 @@ class System:
         self.rhs = rhs
         self.args_of = args_of
         self.n = int(n)
-        c = np.zeros(self.n)
-        if section is None:
-            c[0] = 1.0
-        else:
-            c[:] = np.asarray(section, dtype=float)
-        self.section = c
+        self.section = section_of(self.n, section)
         self.half = int(half)
         self.weights = np.ones(self.n)
         if weights is not None:
@@ -115,6 +122,12 @@ class System:
     def f_U(self, y, U: float, rel: float = FD_STEP) -> np.ndarray:
         h = self.param_step(U, rel)
         return (self.f(y, U + h) - self.f(y, U - h)) / (2.0 * h)
+
+
+class System(VectorField):
+    """An autonomous system y' = f(y; U) given by a numba kernel (its arguments: see
+    VectorField), and its flow: the trajectories, the variational equations that give the
+    monodromy, and the figures of an orbit or an equilibrium."""
 
     def flow(self, y0, t, U: float, opts: OrbitOptions) -> np.ndarray:
         """States at the times t (t[0] is y0's time 0; t increasing); raises OrbitError."""
