@@ -125,6 +125,56 @@ def scheduler_address(text: str) -> str:
     return f"{scheme}://{rest}"
 
 
+def _dask_client(address: str):
+    """A client of the Dask scheduler at a checked address, within CONNECT_TIMEOUT (the
+    client's own timeout does not hold against a port that accepts and never answers, such as
+    a web server's: the connection is made in a daemon thread that is abandoned)."""
+    import logging
+
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ExecutorError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
+    # the client's own logs (a closed comm, its reconnection attempts, with tracebacks):
+    # what matters to the run, it says itself, in one line
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    out: dict = {}
+
+    def connect():
+        try:
+            # not the default client: one abandoned half-way must not become what dask
+            # (and xarray's writes) use next in this process
+            out["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT}s",
+                                   set_as_default=False)  # fmt: skip
+        except BaseException as exc:  # noqa: BLE001  (reported below)
+            out["error"] = exc
+
+    thread = threading.Thread(target=connect, daemon=True, name="hmspipe-connect")
+    thread.start()
+    thread.join(CONNECT_TIMEOUT + 1.0)
+    if "client" not in out:
+        exc = out.get("error")
+        why = f"({type(exc).__name__})" if exc is not None else \
+            f"within {CONNECT_TIMEOUT:g} s"  # fmt: skip
+        raise ExecutorError(f"--scheduler {address}: no Dask scheduler answers {why}")
+    return out["client"]
+
+
+def _process_pool(workers: int, steady: bool) -> cf.ProcessPoolExecutor:
+    """A local pool of worker processes, forked where the platform can, each set up by
+    _init_worker (and, for steady tasks, with the kernels warmed up)."""
+    for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                "MKL_NUM_THREADS"):  # fmt: skip
+        os.environ[var] = "1"  # for spawned workers, read before they import numpy
+    method = START_METHOD if START_METHOD in multiprocessing.get_all_start_methods() \
+        else "spawn"  # fmt: skip
+    return cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context(method),
+        initializer=_init_steady_worker if steady else _init_worker,
+    )
+
+
 class Pool:
     """Where tasks run: the calling process (one worker), a local process pool, or a Dask
     cluster. A local pool broken by a lost worker is replaced by a new one (`renew`)."""
@@ -139,39 +189,9 @@ class Pool:
             self._connect(scheduler)
 
     def _connect(self, address: str) -> None:
-        """A client of the Dask scheduler at address, within CONNECT_TIMEOUT (the client's
-        own timeout does not hold against a port that accepts and never answers, such as a
-        web server's: the connection is made in a daemon thread that is abandoned)."""
+        """The pool on the Dask cluster whose scheduler is at address (see _dask_client)."""
         address = scheduler_address(address)
-        import logging
-
-        try:
-            from distributed import Client
-        except ImportError:
-            raise ExecutorError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
-        # the client's own logs (a closed comm, its reconnection attempts, with tracebacks):
-        # what matters to the run, it says itself, in one line
-        logging.getLogger("distributed").setLevel(logging.CRITICAL)
-        out: dict = {}
-
-        def connect():
-            try:
-                # not the default client: one abandoned half-way must not become what dask
-                # (and xarray's writes) use next in this process
-                out["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT}s",
-                                       set_as_default=False)  # fmt: skip
-            except BaseException as exc:  # noqa: BLE001  (reported below)
-                out["error"] = exc
-
-        thread = threading.Thread(target=connect, daemon=True, name="hmspipe-connect")
-        thread.start()
-        thread.join(CONNECT_TIMEOUT + 1.0)
-        if "client" not in out:
-            exc = out.get("error")
-            why = f"({type(exc).__name__})" if exc is not None else \
-                f"within {CONNECT_TIMEOUT:g} s"  # fmt: skip
-            raise ExecutorError(f"--scheduler {address}: no Dask scheduler answers {why}")
-        self._client = out["client"]
+        self._client = _dask_client(address)
         self.address = address
         self.executor = self._client.get_executor()
         self.slots = max(1, sum(self._client.nthreads().values()))
@@ -193,16 +213,7 @@ class Pool:
 
     def start(self):
         if self.executor is None and not self.serial:
-            for var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                        "MKL_NUM_THREADS"):  # fmt: skip
-                os.environ[var] = "1"  # for spawned workers, read before they import numpy
-            method = START_METHOD if START_METHOD in multiprocessing.get_all_start_methods() \
-                else "spawn"  # fmt: skip
-            self.executor = cf.ProcessPoolExecutor(
-                max_workers=self.workers,
-                mp_context=multiprocessing.get_context(method),
-                initializer=_init_steady_worker if self.steady else _init_worker,
-            )
+            self.executor = _process_pool(self.workers, self.steady)
             self.slots = self.workers
         return self.executor
 

@@ -60,6 +60,37 @@ def _decode(payload: bytes) -> dict:
     return {"flat": int(meta["flat"]), "summary": meta["summary"], "series": series}
 
 
+def _frame(rec: dict) -> bytes:
+    """One case as a frame: the mark, the payload's length and crc32, the payload."""
+    payload = _encode(rec)
+    return SYNC + _FRAME.pack(len(payload), zlib.crc32(payload)) + payload
+
+
+def _header_line(scene_hash: str, dims: list | None) -> bytes:
+    """The header line of a journal: MAGIC, the JSON naming the scene and its case
+    dimensions, a space, the JSON's crc32 in hex."""
+    body = json.dumps({"scene_hash": scene_hash, "dims": dims}).encode()
+    return MAGIC + body + b" " + f"{zlib.crc32(body):08x}".encode() + b"\n"
+
+
+def _parse_header(line: bytes) -> dict | None:
+    """The header a journal's first line holds (see Journal.header_of)."""
+    if line.startswith(LEGACY_MAGIC):
+        try:
+            return json.loads(line[len(LEGACY_MAGIC) :]) | {"legacy": True}
+        except ValueError:
+            return {"damaged": True}
+    if not line.startswith(MAGIC):
+        return {"damaged": True} if line[:8] == MAGIC[:8] else None
+    body, _, crc = line[len(MAGIC) :].rstrip(b"\n").rpartition(b" ")
+    try:
+        if int(crc, 16) != zlib.crc32(body):
+            return {"damaged": True}
+        return json.loads(body)
+    except ValueError:
+        return {"damaged": True}
+
+
 class Scan:
     """What reading a journal found besides its records: where the last whole record ends,
     and the damage seen: stretches skipped in the middle (a flipped byte; the cases they held
@@ -91,20 +122,7 @@ class Journal:
                 line = fh.readline(4096)
         except OSError:
             return None
-        if line.startswith(LEGACY_MAGIC):
-            try:
-                return json.loads(line[len(LEGACY_MAGIC) :]) | {"legacy": True}
-            except ValueError:
-                return {"damaged": True}
-        if not line.startswith(MAGIC):
-            return {"damaged": True} if line[:8] == MAGIC[:8] else None
-        body, _, crc = line[len(MAGIC) :].rstrip(b"\n").rpartition(b" ")
-        try:
-            if int(crc, 16) != zlib.crc32(body):
-                return {"damaged": True}
-            return json.loads(body)
-        except ValueError:
-            return {"damaged": True}
+        return _parse_header(line)
 
     def scan(self):
         """Every whole record, in order, one at a time (memory O(one case)); a damaged frame
@@ -138,9 +156,9 @@ class Journal:
         return list(self.scan())
 
     def create(self) -> None:
-        body = json.dumps({"scene_hash": self.scene_hash, "dims": self.dims}).encode()
+        line = _header_line(self.scene_hash, self.dims)
         with open(self.path, "wb") as fh:
-            fh.write(MAGIC + body + b" " + f"{zlib.crc32(body):08x}".encode() + b"\n")
+            fh.write(line)
 
     def rewrite(self) -> None:
         """The journal again without its damage: its whole records copied into a new journal
@@ -169,8 +187,8 @@ class Journal:
     def append(self, rec: dict) -> None:
         """One frame, written and flushed whole; OSError (a full disk) leaves at most a torn
         frame, which the next scan cuts off."""
-        payload = _encode(rec)
-        self._fh.write(SYNC + _FRAME.pack(len(payload), zlib.crc32(payload)) + payload)
+        frame = _frame(rec)
+        self._fh.write(frame)
         self._fh.flush()
 
     def close(self) -> None:

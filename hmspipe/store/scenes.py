@@ -369,135 +369,21 @@ def _report(texts, num: dict, linear: dict, done) -> dict:
     return out
 
 
-class SweepSink:
-    """The runner's sink for a scene's store file: journal first, then the file in place.
+class CaseTally:
+    """What a sink keeps in memory of every case, the summary's needs only: which cases are
+    done, their status, the truncation estimates (and the lines' U_cr, if asked for)."""
 
-    Holds the store's lock from creation to close(); keeps in memory only what the summary
-    needs (which cases are done, their status, the truncation estimates). A write that fails
-    (a full disk) stops the run with a DiskFull or StoreError naming the store; the file is
-    not touched again, the journal keeps every finished case, and --resume rewrites every
-    journaled case into the file (the file is only ever behind the journal)."""
-
-    def __init__(self, scene: Scene, store: Path, resume: bool = False, force: bool = False,
-                 warn=None, linear=None):  # fmt: skip
-        """linear: a function giving the U_cr of each line (output linear_ucr), called when
-        the store is created."""
-        self.scene, self.store = scene, Path(store)
-        self.linear_of = linear
-        self.layout = Layout(scene)
-        self.file = SweepFile(self.store, self.layout)
-        self.lock = StoreLock(self.store)
-        self.warn = warn or (lambda text: print(text, file=sys.stderr))
-        self.lock.acquire()
-        self.computed = 0
-        self.broken = False
-        try:
-            self._open(resume, force)
-        except BaseException:
-            self.journal.close()
-            self.lock.release()
-            raise
-        self.pending: list[dict] = []
-        self.write_log: list[tuple[int, float]] = []  # (cases, seconds) of each write
-        self.journal_seconds = 0.0
-
-    def _open(self, resume: bool, force: bool) -> None:
-        store, scene, lay = self.store, self.scene, self.layout
-        clean_temporaries(store)
-        journal = self.journal = Journal(journal_path(store), scene.hash(), lay.dims)
-        legacy = parts_dir(store)
-        exists = store.exists() or journal.path.exists() or legacy.exists()
-        if exists and not (resume or force):
-            raise StoreError(f"{shown(store)}: exists; --resume to finish it, --force to start "
-                             "over")  # fmt: skip
-        head = Journal.header_of(journal.path) if journal.path.exists() else None
-        ours = head is not None and head.get("scene_hash") == scene.hash()
-        if store.exists() and store_kind(store) is None and not ours:
-            # (with this scene's journal beside it, an unreadable store is ours, damaged by a
-            # write that failed: the journal rebuilds it)
-            raise StoreError(f"{shown(store)}: exists and is not an hmspipe store; hmspipe "
-                             "never replaces it (choose another name)")  # fmt: skip
-        shape = lay.shape
+    def __init__(self, layout: Layout):
+        self.layout = layout
+        shape = layout.shape
         self.done_mask = np.zeros(shape, dtype=bool)
         self.texts = np.full(shape, "", dtype=object)
         self.num = {k: np.full(shape, np.nan) for k in ("truncation_error", "U_cr_truncation",
-                    "U_cr") if k in lay.numbers}  # fmt: skip
+                    "U_cr") if k in layout.numbers}  # fmt: skip
         self.linear = {}
-        if force or not exists:
-            for p in (store, journal.path):
-                p.unlink(missing_ok=True)
-            shutil.rmtree(legacy, ignore_errors=True)
-            self._create()
-            return
-        if head is not None and head.get("damaged"):
-            raise StoreError(f"{shown(journal.path)}: the journal's header is damaged (it names "
-                             "the scene); --force to start over")  # fmt: skip
-        if head is not None and head.get("scene_hash") != scene.hash():
-            raise StoreError(f"{shown(journal.path)}: journal of a different scene; --force to "
-                             "start over")  # fmt: skip
-        if journal.path.exists() and head is None:
-            raise StoreError(f"{shown(journal.path)}: not a journal; --force to start over")
-        ds = None
-        if store.exists():
-            try:
-                ds = open_store(store, kind=lay.kind, merge_parts=False)
-            except StoreError:
-                if head is None:
-                    raise
-            if ds is not None and ds.attrs.get("scene_hash") != scene.hash():
-                raise StoreError(f"{shown(store)}: holds a different scene; --force to overwrite "
-                                 "it")  # fmt: skip
-            if ds is not None and list(ds[case_var(ds)].dims) != lay.dims:
-                raise StoreError(
-                    f"{shown(store)}: holds the scene's cases in another layout "
-                    f"({', '.join(ds[case_var(ds)].dims)}); --force to start over"
-                )
-        if ds is None:  # a journal without a readable file: rebuild the file from it
-            store.unlink(missing_ok=True)
-            self._create(journal_exists=True)
-        else:
-            self._load(ds)
-        if head is None:
-            journal.create()
-            journal.open_for_append()
-            return
-        if head.get("dims") is not None and list(head["dims"]) != lay.dims:
-            raise StoreError(f"{shown(journal.path)}: holds the scene's cases in another layout "
-                             f"({', '.join(head['dims'])}); --force to start over")  # fmt: skip
-        self._replay()
 
-    def _replay(self) -> None:
-        """Every journaled case into the file (the file may hold fewer, or hold some only in
-        part where a write failed), then append after the last whole frame; damage in the
-        middle of the journal is reported, and the journal rewritten without it."""
-        journal = self.journal
-        batch: list[dict] = []
-        scan = journal.scan()
-        for rec in scan:
-            self._note(rec)
-            batch.append(rec)
-            if len(batch) >= 4096:
-                self._write(batch)
-                batch = []
-        self._write(batch)
-        seen = journal.last_scan
-        if seen.skipped:
-            self.warn(f"{shown(journal.path)}: {len(seen.skipped)} damaged stretch(es) skipped "
-                      f"(from byte {seen.skipped[0]}); their cases are computed again")  # fmt: skip
-            journal.rewrite()
-            journal.open_for_append()
-        else:
-            journal.open_for_append(seen.end)
-
-    def _create(self, journal_exists: bool = False) -> None:
-        if self.linear_of is not None:
-            self.linear = self.linear_of()
-        self.file.create(self.linear)
-        if not journal_exists:
-            self.journal.create()
-            self.journal.open_for_append()
-
-    def _load(self, ds) -> None:
+    def load(self, ds) -> None:
+        """The cases a store file holds already."""
         have = ds[case_var(ds)].values.astype(str) != ""
         self.done_mask |= have
         self.texts[have] = ds[self.layout.count_var].values.astype(str)[have]
@@ -508,7 +394,7 @@ class SweepSink:
             if k in ds and "U_cr_truncation" not in self.num:
                 self.linear[k] = (ds[k].dims, ds[k].values)
 
-    def _note(self, rec: dict) -> None:
+    def note(self, rec: dict) -> None:
         idx = np.unravel_index(rec["flat"], self.layout.shape) if self.layout.shape else ()
         self.done_mask[idx] = True
         self.texts[idx] = str(rec["summary"].get(self.layout.count_var) or "")
@@ -521,7 +407,43 @@ class SweepSink:
     def n_done(self) -> int:
         return int(self.done_mask.sum())
 
-    def _stop(self, exc: OSError, what: str):
+    def report(self) -> dict:
+        return _report(self.texts, self.num, self.linear, self.done_mask)
+
+
+class StoreWriter:
+    """A sink's store file and journal, and the one way their writes stop: the first write
+    that fails (to the file or to the journal) marks the writer broken, the file is not
+    touched again, and the run stops with one line naming the store and what it needs."""
+
+    def __init__(self, store: Path, layout: Layout, journal: Journal, n_done):
+        """n_done: a function giving how many cases are finished (for the stopping line)."""
+        self.store, self.layout, self.journal, self.n_done = store, layout, journal, n_done
+        self.file = SweepFile(store, layout)
+        self.broken = False
+
+    def create(self, linear: dict | None, journal: bool) -> None:
+        """The empty file, then (unless a journal is there to rebuild it from) the journal."""
+        self.file.create(linear)
+        if journal:
+            self.journal.create()
+            self.journal.open_for_append()
+
+    def append(self, rec: dict) -> None:
+        try:
+            self.journal.append(rec)
+        except OSError as exc:
+            self.stop(exc, "the journal")
+
+    def write(self, records: list[dict]) -> None:
+        if self.broken or not records:
+            return
+        try:
+            self.file.write(records)
+        except OSError as exc:
+            self.stop(exc, "the store file")
+
+    def stop(self, exc: OSError, what: str):
         """A write failed: stop with one line naming the store and what it needs."""
         self.broken = True
         kept = f"the {self.n_done():,} finished cases are kept in {self.journal.path.name}"
@@ -540,54 +462,211 @@ class SweepSink:
         raise StoreError(f"{shown(self.store)}: cannot write {what} ({exc.strerror or exc}); "
                          f"stopped, {kept}; --resume when it can be written") from None  # fmt: skip
 
-    def _write(self, records: list[dict]) -> None:
-        if self.broken or not records:
-            return
+    def seal(self) -> None:
+        """A complete store verified (every chunk read back, its checksum and digest holding,
+        every case in the file itself) and made durable before its journal is removed."""
+        verify(self.store)
+        if not self.file.holds_every_case():
+            raise StoreError(f"{shown(self.store)}: the file lacks cases its journal holds; "
+                             "the journal is kept; --resume writes them")  # fmt: skip
+        _fsync(self.store)
+        self.journal.remove()
+
+
+class SweepSink:
+    """The runner's sink for a scene's store file: journal first, then the file in place.
+
+    Holds the store's lock from creation to close(); keeps in memory only what the summary
+    needs (which cases are done, their status, the truncation estimates). A write that fails
+    (a full disk) stops the run with a DiskFull or StoreError naming the store; the file is
+    not touched again, the journal keeps every finished case, and --resume rewrites every
+    journaled case into the file (the file is only ever behind the journal)."""
+
+    def __init__(self, scene: Scene, store: Path, resume: bool = False, force: bool = False,
+                 warn=None, linear=None):  # fmt: skip
+        """linear: a function giving the U_cr of each line (output linear_ucr), called when
+        the store is created."""
+        self.scene, self.store = scene, Path(store)
+        self.linear_of = linear
+        self.layout = Layout(scene)
+        self.lock = StoreLock(self.store)
+        self.warn = warn or (lambda text: print(text, file=sys.stderr))
+        self.lock.acquire()
+        self.computed = 0
         try:
-            self.file.write(records)
-        except OSError as exc:
-            self._stop(exc, "the store file")
+            self._open(resume, force)
+        except BaseException:
+            self.journal.close()
+            self.lock.release()
+            raise
+        self.pending: list[dict] = []
+        self.write_log: list[tuple[int, float]] = []  # (cases, seconds) of each write
+        self.journal_seconds = 0.0
+
+    def _open(self, resume: bool, force: bool) -> None:
+        """Start over (--force, or nothing there yet), or take up what an earlier run left:
+        the file as it is (rebuilt from the journal if unreadable), the journal replayed."""
+        store, scene, lay = self.store, self.scene, self.layout
+        clean_temporaries(store)
+        journal = self.journal = Journal(journal_path(store), scene.hash(), lay.dims)
+        self.writer = StoreWriter(store, lay, journal, self.n_done)
+        legacy = parts_dir(store)
+        exists = store.exists() or journal.path.exists() or legacy.exists()
+        head = _admitted_head(store, journal.path, scene, exists, resume, force)
+        self.tally = CaseTally(lay)
+        if force or not exists:
+            _start_over(store, journal.path, legacy)
+            self._create()
+            return
+        _check_journal_head(journal.path, head, scene)
+        ds = _readable_store(store, head, lay, scene)
+        if ds is None:  # a journal without a readable file: rebuild the file from it
+            store.unlink(missing_ok=True)
+            self._create(journal_exists=True)
+        else:
+            self.tally.load(ds)
+        _continue_journal(journal, head, lay.dims, self.tally.note, self.writer.write, self.warn)
+
+    def _create(self, journal_exists: bool = False) -> None:
+        if self.linear_of is not None:
+            self.tally.linear = self.linear_of()
+        self.writer.create(self.tally.linear, journal=not journal_exists)
+
+    def done(self, flat: int) -> bool:
+        return self.tally.done(flat)
+
+    def n_done(self) -> int:
+        return self.tally.n_done()
 
     def add(self, rec: dict) -> None:
-        if self.broken:
+        if self.writer.broken:
             raise StoreError(f"{shown(self.store)}: the store stopped taking cases")
         t = time.perf_counter()
-        try:
-            self.journal.append(rec)
-        except OSError as exc:
-            self._stop(exc, "the journal")
+        self.writer.append(rec)
         self.journal_seconds += time.perf_counter() - t
-        self._note(rec)
+        self.tally.note(rec)
         self.pending.append(rec)
         self.computed += 1
 
     def flush(self) -> None:
-        if not self.pending or self.broken:
+        if not self.pending or self.writer.broken:
             return
         t = time.perf_counter()
-        self._write(self.pending)
+        self.writer.write(self.pending)
         self.write_log.append((len(self.pending), time.perf_counter() - t))
         self.pending = []
 
     def finish(self) -> dict:
-        """The summary; a complete store is verified (every chunk read back, its checksum and
-        digest holding, every case in the file itself) and made durable before its journal
-        is removed."""
+        """The summary; a complete store is sealed, and its journal removed (StoreWriter.seal)."""
         self.flush()
-        out = _report(self.texts, self.num, self.linear, self.done_mask)
-        if out["complete"] and not self.broken:
-            verify(self.store)
-            if not self.file.holds_every_case():
-                raise StoreError(f"{shown(self.store)}: the file lacks cases its journal holds; "
-                                 "the journal is kept; --resume writes them")  # fmt: skip
-            _fsync(self.store)
-            self.journal.remove()
+        out = self.tally.report()
+        if out["complete"] and not self.writer.broken:
+            self.writer.seal()
         self.close()
-        return out | {"store": str(self.store), "complete": out["complete"] and not self.broken}
+        complete = out["complete"] and not self.writer.broken
+        return out | {"store": str(self.store), "complete": complete}
 
     def close(self) -> None:
         self.journal.close()
         self.lock.release()
+
+
+# ----------------------------------------------------------- how a sink opens its store
+
+
+def _admitted_head(store: Path, journal: Path, scene: Scene, exists: bool, resume: bool,
+                   force: bool) -> dict | None:  # fmt: skip
+    """The header of the store's journal (None without one), once the store is one the sink
+    may open: not there, or there with --resume or --force, and an hmspipe store."""
+    if exists and not (resume or force):
+        raise StoreError(f"{shown(store)}: exists; --resume to finish it, --force to start "
+                         "over")  # fmt: skip
+    head = Journal.header_of(journal) if journal.exists() else None
+    ours = head is not None and head.get("scene_hash") == scene.hash()
+    if store.exists() and store_kind(store) is None and not ours:
+        # (with this scene's journal beside it, an unreadable store is ours, damaged by a
+        # write that failed: the journal rebuilds it)
+        raise StoreError(f"{shown(store)}: exists and is not an hmspipe store; hmspipe "
+                         "never replaces it (choose another name)")  # fmt: skip
+    return head
+
+
+def _start_over(store: Path, journal: Path, legacy: Path) -> None:
+    """Remove the store, its journal and the parts of earlier versions (--force)."""
+    for p in (store, journal):
+        p.unlink(missing_ok=True)
+    shutil.rmtree(legacy, ignore_errors=True)
+
+
+def _check_journal_head(journal: Path, head: dict | None, scene: Scene) -> None:
+    """Refuse to take up a journal that is damaged, another scene's, or not a journal."""
+    if head is not None and head.get("damaged"):
+        raise StoreError(f"{shown(journal)}: the journal's header is damaged (it names "
+                         "the scene); --force to start over")  # fmt: skip
+    if head is not None and head.get("scene_hash") != scene.hash():
+        raise StoreError(f"{shown(journal)}: journal of a different scene; --force to "
+                         "start over")  # fmt: skip
+    if journal.exists() and head is None:
+        raise StoreError(f"{shown(journal)}: not a journal; --force to start over")
+
+
+def _readable_store(store: Path, head: dict | None, lay: Layout, scene: Scene):
+    """The store file to take up, or None if there is none, or if it cannot be read and a
+    journal can rebuild it; refuses one holding another scene or another layout."""
+    ds = None
+    if store.exists():
+        try:
+            ds = open_store(store, kind=lay.kind, merge_parts=False)
+        except StoreError:
+            if head is None:
+                raise
+        if ds is not None and ds.attrs.get("scene_hash") != scene.hash():
+            raise StoreError(f"{shown(store)}: holds a different scene; --force to overwrite "
+                             "it")  # fmt: skip
+        if ds is not None and list(ds[case_var(ds)].dims) != lay.dims:
+            raise StoreError(
+                f"{shown(store)}: holds the scene's cases in another layout "
+                f"({', '.join(ds[case_var(ds)].dims)}); --force to start over"
+            )
+    return ds
+
+
+def _continue_journal(journal: Journal, head: dict | None, dims: list, note, write,
+                      warn) -> None:  # fmt: skip
+    """The journal an earlier run left, open for appending once every case it holds is
+    replayed into the file (a new journal if that run left none); refuses one holding the
+    scene's cases in another layout."""
+    if head is None:
+        journal.create()
+        journal.open_for_append()
+        return
+    if head.get("dims") is not None and list(head["dims"]) != dims:
+        raise StoreError(f"{shown(journal.path)}: holds the scene's cases in another layout "
+                         f"({', '.join(head['dims'])}); --force to start over")  # fmt: skip
+    _replay(journal, note, write, warn)
+
+
+def _replay(journal: Journal, note, write, warn) -> None:
+    """Every journaled case into the file (the file may hold fewer, or hold some only in
+    part where a write failed), then append after the last whole frame; damage in the
+    middle of the journal is reported, and the journal rewritten without it."""
+    batch: list[dict] = []
+    scan = journal.scan()
+    for rec in scan:
+        note(rec)
+        batch.append(rec)
+        if len(batch) >= 4096:
+            write(batch)
+            batch = []
+    write(batch)
+    seen = journal.last_scan
+    if seen.skipped:
+        warn(f"{shown(journal.path)}: {len(seen.skipped)} damaged stretch(es) skipped "
+             f"(from byte {seen.skipped[0]}); their cases are computed again")  # fmt: skip
+        journal.rewrite()
+        journal.open_for_append()
+    else:
+        journal.open_for_append(seen.end)
 
 
 def _fsync(path: Path) -> None:
