@@ -14,9 +14,8 @@ to a sink (hmspipe.store writes them; see `Sink`). Every loop that computes case
 
 - cases: a scene's cases and tasks;
 - results: one case, from the configuration to a result and a record (the worker's side);
-- pool: the executors (the calling process, a local pool, a Dask cluster);
-- progress: the progress line;
-- run: the pipeline (cases -> tasks -> pool -> records -> sink);
+- pool: the executors (the calling process, a local pool, a Dask cluster), one loop for all;
+- run: the pipeline (cases -> tasks -> pool -> records -> sink) and its progress line;
 - sweep: a scene into its store, continuations, the library's maps and loci.
 """
 
@@ -29,7 +28,6 @@ from .pool import (
     Pool,
     scheduler_address,
 )
-from .progress import Progress
 from .results import (
     continuation_result,
     initial_state,
@@ -41,7 +39,7 @@ from .results import (
     steady_record,
     steady_result,
 )
-from .run import MAX_ATTEMPTS, Sink, Terminated, run
+from .run import MAX_ATTEMPTS, Progress, Sink, Terminated, run
 from .sweep import eigenvalue_loci, in_store_order, run_continuation, run_sweep, stability_map
 
 __all__ = [

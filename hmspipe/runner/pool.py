@@ -175,9 +175,25 @@ def _process_pool(workers: int, steady: bool) -> cf.ProcessPoolExecutor:
     )
 
 
+class InProcess(cf.Executor):
+    """The calling process as an executor: a task runs when it is submitted and comes back as
+    a finished future, its result or its exception, so that one loop serves one worker and
+    many. Ctrl-C and SIGTERM (not Exceptions) leave at once, as from a plain loop."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut = cf.Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except Exception as exc:  # noqa: BLE001  (the task's failure is its future's)
+            fut.set_exception(exc)
+        return fut
+
+
 class Pool:
     """Where tasks run: the calling process (one worker), a local process pool, or a Dask
-    cluster. A local pool broken by a lost worker is replaced by a new one (`renew`)."""
+    cluster, each behind a concurrent.futures.Executor. A local pool broken by a lost worker
+    is replaced by a new one (`renew`). `in_flight`: the tasks to keep submitted (one in the
+    calling process, which runs each as it is submitted; a few per worker elsewhere)."""
 
     def __init__(self, workers: int = 1, scheduler: str | None = None, steady: bool = True):
         self.workers, self.scheduler, self.steady = workers, scheduler, steady
@@ -212,10 +228,20 @@ class Pool:
         return True
 
     def start(self):
-        if self.executor is None and not self.serial:
-            self.executor = _process_pool(self.workers, self.steady)
-            self.slots = self.workers
+        if self.executor is None:
+            self.executor = InProcess() if self.serial else _process_pool(self.workers,
+                                                                          self.steady)  # fmt: skip
+            self.slots = self.workers if not self.serial else 1
         return self.executor
+
+    @property
+    def in_flight(self) -> int:
+        return 1 if self.serial else 3 * self.slots
+
+    def results(self, fn, jobs: list[tuple]) -> list:
+        """fn(*job) for every job, in order, over the pool (started if it is not)."""
+        ex = self.start()
+        return [f.result() for f in [ex.submit(fn, *job) for job in jobs]]
 
     def submit(self, fn, *args):
         """Submit to the executor; a local pool whose processes cannot be started (a process

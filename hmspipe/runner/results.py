@@ -99,18 +99,20 @@ def run_task(config: dict, task: list[Case], groups: tuple, stability_only: bool
     return records
 
 
-def line_stability(scene: Scene) -> dict:
-    """The linear U_cr of each line along U (output linear_ucr): name -> (dims, array)."""
+def line_stability(scene: Scene, pool) -> dict:
+    """The linear U_cr of each line along U (output linear_ucr): name -> (dims, array); the
+    lines computed over the pool (runner.pool.Pool)."""
     names = [k for k in scene.axes if k != "U"]
     shape = tuple(len(scene.axes[k]) for k in names)
     outs = schema.linear_outputs()
     arrays = {o.name: np.full(shape, "" if o.dtype == "s" else np.nan, dtype=object if
               o.dtype == "s" else float) for o in outs}  # fmt: skip
     U_max = max(schema.U_MAX, 1.5 * max(scene.axes["U"]))
-    for idx in itertools.product(*(range(n) for n in shape)):
-        values = {k: scene.axes[k][i] for k, i in zip(names, idx, strict=True)}
-        rec = linear_record(0, linear_result(scene.config, values, U_max, truncation=True))
-        for k, v in rec["summary"].items():
+    at = list(itertools.product(*(range(n) for n in shape)))
+    jobs = [(scene.config, {k: scene.axes[k][i] for k, i in zip(names, idx, strict=True)},
+             U_max, True) for idx in at]  # fmt: skip
+    for idx, result in zip(at, pool.results(linear_result, jobs), strict=True):
+        for k, v in linear_record(0, result)["summary"].items():
             arrays[k][idx] = v
     keep = ("U_cr", "frequency", "kind", "U_cr_truncation")
     return {k: (names, a.astype(str) if a.dtype == object else a) for k, a in arrays.items()

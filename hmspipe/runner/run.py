@@ -1,11 +1,13 @@
 """The pipeline: the cases of a scene the sink does not hold yet, as tasks, over a pool, into
-the sink; lost work run again, signals and stops keeping what is finished."""
+the sink, with a progress line; lost work run again, signals and stops keeping what is
+finished."""
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import math
 import signal
+import sys
 import threading
 import time
 from concurrent.futures.process import BrokenProcessPool
@@ -17,7 +19,6 @@ from ..errors import HmspipeError
 from ..signals import Terminated
 from .cases import case_at, cases, tasks
 from .pool import ExecutorLost, Pool, lost_work_errors
-from .progress import Progress
 from .results import run_task
 
 
@@ -33,6 +34,52 @@ class Sink(Protocol):
     def flush(self) -> None: ...
 
     def finish(self) -> dict: ...
+
+
+class Progress:
+    """A bar with rate and ETA on a terminal, plain lines otherwise; a line per failure."""
+
+    def __init__(self, total: int, done: int, stream=None, quiet: bool = False):
+        self.total, self.done, self.start_done = total, done, done
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.quiet = quiet
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+        self.printed = -1  # the count of the last line printed (off a terminal)
+
+    def case(self, label: str, summary: dict) -> None:
+        self.done += 1
+        if summary.get("status") == "failed" and not self.quiet:
+            self._clear()
+            print(f"failed: {label}: {summary.get('reason', '')}", file=self.stream)
+        self.show()
+
+    def _clear(self):
+        if self.tty:
+            print("\r\033[K", end="", file=self.stream)
+
+    def show(self, final: bool = False) -> None:
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        el = now - self.t0
+        new = self.done - self.start_done
+        rate = new / el if el > 0 else 0.0
+        left = self.total - self.done
+        eta = left / rate if rate > 0 else math.inf
+        eta_s = f"{eta:.0f} s" if math.isfinite(eta) else "?"
+        if self.tty:
+            width = 30
+            fill = int(width * self.done / max(self.total, 1))
+            bar = "#" * fill + "." * (width - fill)
+            print(f"\r[{bar}] {self.done}/{self.total}  {rate:.2f} cases/s  ETA {eta_s}",
+                  end="\n" if final else "", file=self.stream, flush=True)  # fmt: skip
+        elif (final or now - self.last > 10.0 or self.done == self.total) \
+                and self.printed != self.done:  # fmt: skip
+            print(f"{self.done}/{self.total} cases, {rate:.2f} cases/s, ETA {eta_s}",
+                  file=self.stream, flush=True)  # fmt: skip
+            self.last, self.printed = now, self.done
 
 
 MAX_ATTEMPTS = 4  # a task whose worker dies is run again, up to this many times in all
@@ -95,12 +142,7 @@ def run(
         signals.raising(True)
     try:
         signals.check()  # a signal that came before the run
-        queue = iter(tasks(scene, todo))
-        if pool.serial:
-            for task in queue:
-                take(run_task(scene.config, task, scene.outputs, scene.stability_only))
-        else:
-            lost = _run_pooled(scene, pool, queue, take)
+        lost = _run_pooled(scene, pool, iter(tasks(scene, todo)), take)
     except KeyboardInterrupt as exc:
         interrupted, terminated = True, isinstance(exc, Terminated)
         signals.clear()  # handled: raised again below, with the summary
@@ -128,14 +170,14 @@ def run(
 
 
 def _run_pooled(scene: Scene, pool: Pool, queue, take) -> list:
-    """Keep a few tasks per worker in flight; rerun those whose worker died."""
+    """Keep pool.in_flight tasks submitted; rerun those whose worker died."""
     lost_errors = lost_work_errors()
     attempts: dict[int, int] = {}
     retry: list = []
     lost: list = []
     running: dict = {}
     pool.start()
-    window = 3 * pool.slots
+    window = pool.in_flight
     exhausted = broken = False
     while True:
         while not broken and len(running) < window and (retry or not exhausted):

@@ -80,7 +80,7 @@ def run_sweep(
     try:
         linear = None
         if "linear_ucr" in scene.outputs and not scene.stability_only:
-            linear = lambda: line_stability(scene)  # noqa: E731  (called if it is created)
+            linear = lambda: line_stability(scene, pool)  # noqa: E731  (if it is created)
         sink = SweepSink(scene, store, resume, force, linear=linear)
         try:
             return run(scene, sink, pool=pool, quiet=quiet, stream=stream,
@@ -130,16 +130,11 @@ def run_continuation(
     lines = {}
     with StoreLock(store):
         try:
-            if pool.serial:
-                for idx, values in jobs.items():
-                    lines[idx] = continuation_result(scene.config, values, (min(U), max(U)))
-            else:
-                ex = pool.start()
-                span = (min(U), max(U))
-                futures = {ex.submit(continuation_result, scene.config, values, span): idx
-                           for idx, values in jobs.items()}  # fmt: skip
-                for fut, idx in futures.items():
-                    lines[idx] = fut.result()
+            span = (min(U), max(U))
+            found = pool.results(
+                continuation_result, [(scene.config, values, span) for values in jobs.values()]
+            )
+            lines = dict(zip(jobs, found, strict=True))
         finally:
             pool.close()
         inputs = Layout(scene).inputs() | {"U_range": [min(U), max(U)]}
