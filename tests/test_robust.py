@@ -311,6 +311,49 @@ def test_torn_temporaries_are_cleaned_and_damage_is_refused(tmp_path, capsys, re
     assert hits >= 1
 
 
+
+def global_heap_collections(data: bytes) -> list[int]:
+    """Offsets of the HDF5 global heap collections of a file ("GCOL", version 1)."""
+    found, pos = [], 0
+    while (at := data.find(b"GCOL", pos)) >= 0:
+        if data[at + 4] == 1 and data[at + 5 : at + 8] == bytes(3):
+            found.append(at)
+        pos = at + 4
+    return found
+
+
+def test_a_zeroed_global_heap_is_one_line_not_a_read_that_never_ends(tmp_path, capsys,
+                                                                       reference):  # fmt: skip
+    """HDF5 2.0 walks a global heap collection (the dimension scales' references, the one
+    metadata without a checksum) until its end; zeroed objects inside it stop the walk from
+    advancing, and reading the file never returns. Every way in refuses such a file with one
+    line: plot, resume, -o over it, info."""
+    from hmspipe.store.hdf import heap_damage
+
+    scene = write(tmp_path, SCENE)
+    store = tmp_path / "s.h5"
+    assert main(["sweep", str(scene), "-o", str(store), "--workers", "1", "--quiet"]) == 0
+    data = store.read_bytes()
+    assert heap_damage(store) is None
+    collections = global_heap_collections(data)
+    assert collections
+    damaged = tmp_path / "heap.h5"
+    copy = bytearray(data)
+    at = collections[-1]
+    copy[at + 16 : at + 4096] = bytes(4096 - 16)  # every object of the collection, zeroed
+    damaged.write_bytes(bytes(copy))
+    assert "global heap" in heap_damage(damaged)  # checked first: the reads below would hang
+    for args in (
+        ["plot", str(damaged), "-o", str(tmp_path / "p.png")],
+        ["sweep", str(scene), "-o", str(damaged), "--resume", "--quiet"],
+        ["stability", "--beta", "0.142", "-o", str(damaged)],
+        ["info", str(damaged)],
+    ):
+        assert main(args) == 2, args
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and str(damaged) in err and "Traceback" not in err, args
+    assert damaged.read_bytes() == bytes(copy)
+
 def test_the_store_is_written_in_place_and_carries_provenance(tmp_path):
     from hmspipe.config import load_scene
     from hmspipe.runner import run_sweep

@@ -22,7 +22,7 @@ import xarray as xr
 
 from .. import schema
 from ..errors import StoreError
-from .hdf import ENGINE, check_digest, open_read
+from .hdf import ENGINE, check_digest, check_heaps, open_read
 
 SERIES_DIMS = {o.name: o.dims for o in schema.OUTPUTS if o.dims}
 KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches")
@@ -132,6 +132,7 @@ def open_store(
 def _read(path: Path) -> xr.Dataset:
     """Every variable of a file, read (chunk checksums verified) and its digest checked."""
     try:
+        check_heaps(path)
         with xr.open_dataset(path, engine=ENGINE, phony_dims="sort") as lazy:
             ds = lazy.load()
         with open_read(path) as f:

@@ -164,11 +164,78 @@ def digest_of(f) -> str:
     return h.hexdigest()[:32]
 
 
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def heap_damage(path) -> str | None:
+    """Why the global heap of an HDF5 file cannot be read safely, or None.
+
+    The global heap (where the object references of the dimension scales live) is the one
+    piece of metadata without a checksum, and HDF5 2.0 reads a collection by walking its
+    objects until the end: an object with index 0 and size 0 (zeroed bytes) does not
+    advance the walk, and the read never returns. This walks every collection the way HDF5
+    does (format spec III.E: "GCOL", version 1, three reserved bytes, the collection size,
+    then objects of index, reference count, reserved, size and data padded to 8 bytes;
+    index 0 is the free space, its size counting its header) and names the first that would
+    not end. Files that are not HDF5 pass: h5py refuses them with its own error."""
+    import mmap
+
+    try:
+        with open(path, "rb") as fh:
+            block = fh.read(16)
+            if block[:8] != HDF5_SIGNATURE or len(block) < 16:
+                return None
+            lengths = block[10] if block[8] >= 2 else block[14]  # superblock: size of lengths
+            if lengths not in (2, 4, 8):
+                return None
+            with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+                end_of_file, pos = len(mm), 0
+                while (at := mm.find(b"GCOL", pos)) >= 0:
+                    pos = at + 4
+                    head = mm[at + 4 : at + 8 + lengths]
+                    if len(head) < 4 + lengths or head[0] != 1 or head[1:4] != bytes(3):
+                        continue  # four such bytes in the raw data, not a collection
+                    size = int.from_bytes(head[4:], "little")
+                    if not 8 + lengths < size <= end_of_file - at:
+                        continue
+                    if (why := _collection_damage(mm, at, size, lengths)) is not None:
+                        return f"its global heap collection at byte {at} {why}"
+    except OSError:
+        return None
+    return None
+
+
+def _collection_damage(mm, at: int, size: int, lengths: int) -> str | None:
+    header = 8 + lengths
+    p, end = at + header, at + size
+    while p < end:
+        if p + header > end:  # too little left for an object header: free space
+            return None
+        index = int.from_bytes(mm[p : p + 2], "little")
+        obj = int.from_bytes(mm[p + 8 : p + 8 + lengths], "little")
+        need = header + -(-obj // 8) * 8 if index > 0 else obj
+        if need == 0:
+            return "has an empty free-space object (HDF5 would read it forever)"
+        if p + need > end:
+            return "has an object that runs past its end"
+        p += need
+    return None
+
+
+def check_heaps(path) -> None:
+    """StoreError naming the file if its global heap cannot be read safely (heap_damage)."""
+    why = heap_damage(path)
+    if why is not None:
+        raise StoreError(f"{path}: damaged ({why})")
+
+
 def open_read(path):
     """An h5py.File for reading, with the file-locking setting this process already opened
-    it with (xarray's is HDF5's default; HDF5 refuses to open one file twice with two)."""
+    it with (xarray's is HDF5's default; HDF5 refuses to open one file twice with two).
+    StoreError for a file whose global heap HDF5 would not come back from (heap_damage)."""
     import h5py
 
+    check_heaps(path)
     try:
         return h5py.File(path, "r")
     except OSError as exc:

@@ -29,6 +29,7 @@ from .guards import shown, store_kind
 from .hdf import (
     DiskFull,
     add_variable,
+    check_heaps,
     free_text,
     is_disk_full,
     open_in_place,
@@ -695,6 +696,7 @@ def stored_dims(scene: Scene, store: Path) -> list | None:
         return head.get("dims")
     if store.exists():
         try:
+            check_heaps(store)
             with xr.open_dataset(store, engine="h5netcdf", phony_dims="sort") as ds:
                 if ds.attrs.get("scene_hash") == scene.hash():
                     return list(ds[case_var(ds)].dims)
