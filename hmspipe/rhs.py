@@ -86,6 +86,18 @@ def _cumulative2(f, g, outf, outg, LcT, wref, half_h, accf, accg):
         offg += hh * totg
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def _cumulate(F, I, LT, LcT, wref, half_h, acc1, acc2):
+    """I[r] = int_0^s F[r] at the nodes for every row r of F (an even number of rows): one
+    dense product F L^T where the grid has a matrix LT, else panel by panel, rows in pairs."""
+    if LT.shape[0] == F.shape[1]:
+        np.dot(F, LT, I)
+    else:
+        half = F.shape[0] // 2
+        for j in range(half):
+            _cumulative2(F[j], F[half + j], I[j], I[half + j], LcT, wref, half_h, acc1, acc2)
+
+
 # Taylor coefficients (-1)^k / (2k+1)! and (-1)^k / (2k)!, k = 1..8
 _S = (-1.6666666666666666e-01, 8.3333333333333332e-03, -1.9841269841269841e-04,
       2.7557319223985893e-06, -2.5052108385441720e-08, 1.6059043836821613e-10,
@@ -194,13 +206,7 @@ def pipe_rhs(t, y, args, dy):
         v2 = tht[k] * tht[k]
         F[2 * n, k] = v2 * co[k]
         F[2 * n + 1, k] = v2 * si[k]
-    if LT.shape[0] == q:
-        np.dot(F, LT, I)
-    else:
-        for j in range(n):
-            _cumulative2(F[j], F[n + j], I[j], I[n + j], LcT, wref, half_h, work[6], work[7])
-        m2 = 2 * n
-        _cumulative2(F[m2], F[m2 + 1], I[m2], I[m2 + 1], LcT, wref, half_h, work[6], work[7])
+    _cumulate(F, I, LT, LcT, wref, half_h, work[6], work[7])
 
     # force density: gamma T sin + P lam sin(th - angle) + U^2 sin(th1 - th), folded into A, B
     c1 = np.cos(th1)
@@ -234,3 +240,131 @@ def pipe_rhs(t, y, args, dy):
         dy[j] = y[n + j]
         dy[n + j] = r[j]
     return ok
+
+
+@njit(cache=True)
+def _cholesky_solve_columns(L, X, n):
+    """X <- M^-1 X for the Cholesky factor L of M in the lower triangle (from _cholesky_solve)."""
+    for c in range(X.shape[1]):
+        for i in range(n):
+            v = X[i, c]
+            for k in range(i):
+                v -= L[i, k] * X[k, c]
+            X[i, c] = v / L[i, i]
+        for i in range(n - 1, -1, -1):
+            v = X[i, c]
+            for k in range(i + 1, n):
+                v -= L[k, i] * X[k, c]
+            X[i, c] = v / L[i, i]
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def pipe_jacobian(t, y, args, dy, J):
+    """dy = f(t, y) as pipe_rhs, and J = df/dy of the discrete equations, exact to round-off
+    (docs/MODEL.md, Sec. 3.5); returns False if M(p) is not SPD.
+
+    With a = p'' and E(p, p', a) = M a + q + g + D p' + K p + f = 0, the lower half of J is
+    -M^-1 [dE/dp, dE/dp']. Every derivative of a cumulative integral is moved onto the tail
+    integrals int_s^1 of its partner (the exchange of Sec. 2.4, exact for the Gauss rule on
+    the grid's interpolants), so that no N^2 family of cumulative integrals is formed: the
+    cost is one cumulative pass over 2N + 4 integrands and two matrix products, O(Q N^2).
+    """
+    ok = pipe_rhs(t, y, args, dy)
+    if not ok:
+        return False
+    phi, w, wmu, phiw, LT, LcT, wref, half_h, A, B, phi_tip, K, D, scal, work, F, I, R, G, wmat = (
+        args
+    )
+    n, q = phi.shape
+    U2, cor = scal[0], scal[1]
+    tht, co, si = work[1], work[2], work[3]
+    L = wmat[:, :n]  # its lower triangle: the Cholesky factor left by pipe_rhs
+
+    th1 = 0.0
+    for j in range(n):
+        th1 += phi_tip[j] * y[j]
+    c1 = np.cos(th1)
+    s1 = np.sin(th1)
+    acc = np.zeros(q)  # alpha = sum a_j phi_j
+    Px = np.empty(q)  # x-part of r_tt's projection partner: sum a_j C_j - b
+    Py = np.empty(q)  # sum a_j S_j + a
+    for k in range(q):
+        Px[k] = -I[2 * n + 1, k]
+        Py[k] = I[2 * n, k]
+    for j in range(n):
+        aj = dy[n + j]
+        for k in range(q):
+            acc[k] += aj * phi[j, k]
+            Px[k] += aj * I[j, k]
+            Py[k] += aj * I[n + j, k]
+
+    # tails int_s^1 of mu C_j, mu S_j, mu Px, mu Py, theta_t cos, theta_t sin
+    m = 2 * n + 4
+    H = np.empty((m, q))
+    for k in range(q):
+        mu = wmu[k] / w[k]
+        for j in range(n):
+            H[j, k] = mu * I[j, k]
+            H[n + j, k] = mu * I[n + j, k]
+        H[2 * n, k] = mu * Px[k]
+        H[2 * n + 1, k] = mu * Py[k]
+        H[2 * n + 2, k] = tht[k] * co[k]
+        H[2 * n + 3, k] = tht[k] * si[k]
+    T = np.empty((m, q))
+    _cumulate(H, T, LT, LcT, wref, half_h, work[6], work[7])
+    for r in range(m):
+        total = 0.0
+        for k in range(q):
+            total += w[k] * H[r, k]
+        for k in range(q):
+            T[r, k] = total - T[r, k]
+
+    # dE_i/dp_k = int phi_i phi_k h + int phi_k [TC_i (-u) + TS_i z - C_i cor tht sin
+    #             + S_i cor tht cos] + K_ik + phi_k(1) U^2 int phi_i cos(th1 - th)
+    # dE_i/dp'_k = int phi_k [-2 tht (TC_i sin - TS_i cos) + cor (C_i cos + S_i sin)] + D_ik
+    left = np.empty((n, 4 * q))
+    right = np.empty((2 * n, 4 * q))
+    hw = np.empty(q)
+    tipw = np.empty(q)
+    for k in range(q):
+        c, s, v = co[k], si[k], tht[k]
+        u = acc[k] * s + v * v * c
+        z = acc[k] * c - v * v * s
+        hw[k] = w[k] * (
+            -s * T[2 * n, k] + c * T[2 * n + 1, k]
+            + cor * (-s * T[2 * n + 2, k] + c * T[2 * n + 3, k])
+            + (A[k] - U2 * c1) * c - (B[k] + U2 * s1) * s
+        )  # fmt: skip
+        tipw[k] = U2 * (s1 * s + c1 * c)
+        for j in range(n):
+            left[j, k] = T[j, k]
+            left[j, q + k] = T[n + j, k]
+            left[j, 2 * q + k] = I[j, k]
+            left[j, 3 * q + k] = I[n + j, k]
+            pw = phi[j, k] * w[k]
+            right[j, k] = -pw * u
+            right[j, q + k] = pw * z
+            right[j, 2 * q + k] = -pw * cor * v * s
+            right[j, 3 * q + k] = pw * cor * v * c
+            right[n + j, k] = -2.0 * pw * v * s
+            right[n + j, q + k] = 2.0 * pw * v * c
+            right[n + j, 2 * q + k] = pw * cor * c
+            right[n + j, 3 * q + k] = pw * cor * s
+    E = np.dot(left, right.T)
+    for i in range(n):
+        ftip = 0.0
+        for k in range(q):
+            ftip += phiw[i, k] * tipw[k]
+        for j in range(n):
+            gram = 0.0
+            for k in range(q):
+                gram += phi[i, k] * phi[j, k] * hw[k]
+            E[i, j] += gram + K[i, j] + phi_tip[j] * ftip
+            E[i, n + j] += D[i, j]
+    _cholesky_solve_columns(L, E, n)
+    for i in range(n):
+        for j in range(2 * n):
+            J[i, j] = 0.0
+            J[n + i, j] = -E[i, j]
+        J[i, n + i] = 1.0
+    return True
