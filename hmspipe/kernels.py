@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from .integrate import base, dop853, dopri5, explicit, radau5, sections
-from .rhs import pipe_rhs
+from .rhs import pipe_jacobian, pipe_rhs
 from .sources import kernels_fingerprint
 
 
@@ -33,6 +33,9 @@ def _fingerprint() -> int:
     any change to those sources misses the cache and recompiles."""
     return kernels_fingerprint()
 
+
+# Radau IIA with the pipe's own Jacobian (rhs.pipe_jacobian: one kernel call, not 2N)
+RADAU_STEP, RADAU_SOLVE, RADAU_RUN_SECTIONS = radau5.make_method(radau5.analytic(pipe_jacobian))
 
 # A cached entry point must not close over another dispatcher (it would miss numba's cache in
 # every new process): the entry points call module-level functions and close over an int.
@@ -62,12 +65,11 @@ def _bind(fingerprint: int):
 
     @njit(cache=True)
     def rhs_jacobian(t, y, args):
-        """Forward-difference Jacobian of the kernel at (t, y)."""
+        """The Jacobian of the kernel at (t, y) (rhs.pipe_jacobian; NaN where it fails)."""
         _ = fingerprint
-        f0 = np.empty_like(y)
-        pipe_rhs(t, y, args, f0)
         J = np.empty((y.size, y.size))
-        base.fd_jacobian(pipe_rhs, t, y, args, f0, J, np.empty_like(y), np.empty_like(y))
+        if not pipe_jacobian(t, y, args, np.empty_like(y), J):
+            J[:] = np.nan
         return J
 
     @njit(cache=True)
@@ -120,10 +122,10 @@ def _bind(fingerprint: int):
 
     @njit(cache=True)
     def solve_radau5(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
-        """radau5.solve for the pipe kernel: states at t_eval into Y."""
+        """radau5's solve for the pipe kernel and its Jacobian: states at t_eval into Y."""
         _ = fingerprint
         ws, rc, ctrl = radau5.new_workspace(y0.size, y0.size // 2)  # see radau5_workspace
-        return radau5.solve(
+        return RADAU_SOLVE(
             pipe_rhs, args, t0, y0.copy(), t_eval, rtol, atol, h_max, max_steps, Y, stats, ws, rc,
             ctrl,
         )  # fmt: skip
@@ -133,10 +135,10 @@ def _bind(fingerprint: int):
         args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
         decay_amp, still_tol, y_sec, out, samples,
     ):  # fmt: skip
-        """radau5.run_sections for the pipe kernel."""
+        """radau5's run_sections for the pipe kernel and its Jacobian."""
         _ = fingerprint
         coef = np.zeros(radau5.COEF_SIZE)
-        return radau5.run_sections(
+        return RADAU_RUN_SECTIONS(
             pipe_rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
             min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
         )  # fmt: skip

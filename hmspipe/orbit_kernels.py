@@ -42,7 +42,8 @@ from numba import njit
 from . import sources
 from .integrate import dop853, radau5
 from .integrate.base import MAX_STEPS, NONFINITE, OK, RHS_FAILED, initial_step
-from .rhs import pipe_rhs
+from .kernels import RADAU_STEP
+from .rhs import pipe_jacobian, pipe_rhs
 
 # slots of the control vector `ctl` of the variational argument tuple
 C_HALF, C_STEP, C_DPAR, C_NPAR, C_SCALE = range(5)
@@ -132,97 +133,114 @@ def _jacobian(rhs, t, y, args, half, step, w, J, yp, fp, fm):
     return ok
 
 
-@njit(inline="always")  # takes a kernel argument (see integrate.base)
-def _radau_variational(rhs, vargs, t0, y, t_end, rtol, atol, h_max, max_steps, S, stats):
-    """y(t_end) by Radau IIA (integrate.radau5) from (t0, y), y in place, and S = [Phi, psi]
-    (n x (n + npar), Phi(t0) = I and psi(t0) = 0 on entry) carried through every accepted
-    step by the derivative of that step's own stage equations (internal differentiation):
-    the stages Y_i = y + h sum_j a_ij f(Y_j, U) give dY = (I - h (A x I) diag(J_j))^-1
-    (1 x dy + h (A x I) f_U(Y)), and the new state is the last stage (c_3 = 1). The stage
-    Jacobians J_j and f_U are the central differences of _variational (same steps, same
-    weights). The implicit counterpart of the variational system for stiff spaces (the
-    Legendre basis at N >= 8), where DOP853's step is bound by stability; its cost is three
-    Jacobians and one LU of size 3n per step. stats as dop853.solve's, with the difference
-    evaluations added."""
-    args, args_p, args_m, ctl, w = vargs[0], vargs[1], vargs[2], vargs[3], vargs[4]
-    n = y.size
-    half = int(ctl[C_HALF])
-    fd_step = ctl[C_STEP]
-    dpar = ctl[C_DPAR]
-    npar = int(ctl[C_NPAR])
-    ws, rc, ctrl = radau5.new_workspace(n, half)
-    m = 3 * n
-    M = np.empty((m, m))
-    ip = np.empty(m)
-    b = np.empty(m)
-    Js = np.empty((3, n, n))
-    fu = np.zeros((3, n))
-    yo, ys, yp, fp, fm = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    if not rhs(t0, y, args, ws[radau5.K1]):
-        return RHS_FAILED
-    h = initial_step(rhs, args, t0, y, ws[radau5.K1], radau5.ORDER, rtol, atol, h_max,
-                     ws[radau5.Y1], ws[radau5.K2])  # fmt: skip
-    h_min = 1e-14 * max(1.0, abs(t_end))
-    t = t0
-    steps = 0
-    extra = 0.0
-    status = OK
-    while t < t_end:
-        if steps >= max_steps:
-            status = MAX_STEPS
-            break
-        h = min(h, t_end - t)
-        yo[:] = y
-        status, h_used, h_next = radau5.step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws,
-                                             rc, ctrl)  # fmt: skip
-        if status != OK:
-            break
-        ok = True
-        for s in range(3):
-            z = ws[radau5.Z1 + s]
-            for i in range(n):
-                ys[i] = yo[i] + z[i]
-            ts = t + radau5.NODES[s] * h_used
-            ok = _jacobian(rhs, ts, ys, args, half, fd_step, w, Js[s], yp, fp, fm) and ok
-            if npar > 0:
-                ok = rhs(ts, ys, args_p, fp) and rhs(ts, ys, args_m, fm) and ok
+def make_radau_variational(step, jacobian, exact: bool):
+    """radau_variational with the steps of `step` (a radau5.make_method step) and the stage
+    Jacobians of jacobian(rhs, t, y, args, half, fd_step, w, J, yp, fp, fm) -> bool
+    (_jacobian's central differences, or a kernel's own; exact: it costs one call)."""
+
+    @njit(inline="always")  # takes a kernel argument (see integrate.base)
+    def radau_variational(rhs, vargs, t0, y, t_end, rtol, atol, h_max, max_steps, S, stats):
+        """y(t_end) by Radau IIA (integrate.radau5) from (t0, y), y in place, and S = [Phi, psi]
+        (n x (n + npar), Phi(t0) = I and psi(t0) = 0 on entry) carried through every accepted
+        step by the derivative of that step's own stage equations (internal differentiation):
+        the stages Y_i = y + h sum_j a_ij f(Y_j, U) give dY = (I - h (A x I) diag(J_j))^-1
+        (1 x dy + h (A x I) f_U(Y)), and the new state is the last stage (c_3 = 1). The stage
+        Jacobians J_j come from `jacobian` (make_radau_variational), f_U from central
+        differences between the argument tuples of U +- dU. The implicit counterpart of the
+        variational system for stiff spaces (the Legendre basis at N >= 8), where DOP853's step
+        is bound by stability; its cost is three Jacobians and one LU of size 3n per step.
+        stats as dop853.solve's, with the Jacobians' kernel calls added."""
+        args, args_p, args_m, ctl, w = vargs[0], vargs[1], vargs[2], vargs[3], vargs[4]
+        n = y.size
+        half = int(ctl[C_HALF])
+        fd_step = ctl[C_STEP]
+        dpar = ctl[C_DPAR]
+        npar = int(ctl[C_NPAR])
+        ws, rc, ctrl = radau5.new_workspace(n, half)
+        m = 3 * n
+        M = np.empty((m, m))
+        ip = np.empty(m)
+        b = np.empty(m)
+        Js = np.empty((3, n, n))
+        fu = np.zeros((3, n))
+        yo, ys, yp, fp, fm = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        if not rhs(t0, y, args, ws[radau5.K1]):
+            return RHS_FAILED
+        h = initial_step(rhs, args, t0, y, ws[radau5.K1], radau5.ORDER, rtol, atol, h_max,
+                         ws[radau5.Y1], ws[radau5.K2])  # fmt: skip
+        h_min = 1e-14 * max(1.0, abs(t_end))
+        t = t0
+        steps = 0
+        extra = 0.0
+        status = OK
+        while t < t_end:
+            if steps >= max_steps:
+                status = MAX_STEPS
+                break
+            h = min(h, t_end - t)
+            yo[:] = y
+            status, h_used, h_next = step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc,
+                                          ctrl)  # fmt: skip
+            if status != OK:
+                break
+            ok = True
+            for s in range(3):
+                z = ws[radau5.Z1 + s]
                 for i in range(n):
-                    fu[s, i] = (fp[i] - fm[i]) / (2.0 * dpar)
-        extra += 3.0 * (2 * n + 2 * npar)
-        if not ok:
-            status = RHS_FAILED
-            break
-        for bi in range(3):
-            for bj in range(3):
-                a = h_used * radau5.A[bi, bj]
-                for r in range(n):
-                    for c in range(n):
-                        M[bi * n + r, bj * n + c] = -a * Js[bj, r, c]
-                    if bi == bj:
-                        M[bi * n + r, bj * n + r] += 1.0
-        if not radau5.lu_real(M, ip):
-            status = NONFINITE
-            break
-        for k in range(S.shape[1]):
+                    ys[i] = yo[i] + z[i]
+                ts = t + radau5.NODES[s] * h_used
+                ok = jacobian(rhs, ts, ys, args, half, fd_step, w, Js[s], yp, fp, fm) and ok
+                if npar > 0:
+                    ok = rhs(ts, ys, args_p, fp) and rhs(ts, ys, args_m, fm) and ok
+                    for i in range(n):
+                        fu[s, i] = (fp[i] - fm[i]) / (2.0 * dpar)
+            extra += 3.0 * ((1 if exact else 2 * n) + 2 * npar)
+            if not ok:
+                status = RHS_FAILED
+                break
             for bi in range(3):
+                for bj in range(3):
+                    a = h_used * radau5.A[bi, bj]
+                    for r in range(n):
+                        for c in range(n):
+                            M[bi * n + r, bj * n + c] = -a * Js[bj, r, c]
+                        if bi == bj:
+                            M[bi * n + r, bj * n + r] += 1.0
+            if not radau5.lu_real(M, ip):
+                status = NONFINITE
+                break
+            for k in range(S.shape[1]):
+                for bi in range(3):
+                    for r in range(n):
+                        acc = S[r, k]
+                        if k >= n:
+                            for bj in range(3):
+                                acc += h_used * radau5.A[bi, bj] * fu[bj, r]
+                        b[bi * n + r] = acc
+                radau5.solve_real(M, ip, b)
                 for r in range(n):
-                    acc = S[r, k]
-                    if k >= n:
-                        for bj in range(3):
-                            acc += h_used * radau5.A[bi, bj] * fu[bj, r]
-                    b[bi * n + r] = acc
-            radau5.solve_real(M, ip, b)
-            for r in range(n):
-                S[r, k] = b[2 * n + r]
-        t += h_used
-        h = h_next
-        steps += 1
-    stats[0] = steps
-    stats[1] = ctrl[radau5.S_NREJ]
-    stats[2] = ctrl[radau5.S_NEVAL] + 1.0 + extra
-    stats[3] = 0.0
-    stats[4] = t
-    return status
+                    S[r, k] = b[2 * n + r]
+            t += h_used
+            h = h_next
+            steps += 1
+        stats[0] = steps
+        stats[1] = ctrl[radau5.S_NREJ]
+        stats[2] = ctrl[radau5.S_NEVAL] + 1.0 + extra
+        stats[3] = 0.0
+        stats[4] = t
+        return status
+
+    return radau_variational
+
+
+@njit(inline="always")
+def _pipe_jacobian(rhs, t, y, args, half, step, w, J, yp, fp, fm):
+    """The pipe's own Jacobian (rhs.pipe_jacobian) in the form of _jacobian."""
+    return pipe_jacobian(t, y, args, fp, J)
+
+
+_radau_variational = make_radau_variational(radau5.step, _jacobian, False)
+_pipe_radau_variational = make_radau_variational(RADAU_STEP, _pipe_jacobian, True)
 
 
 @njit(cache=True)
@@ -239,7 +257,8 @@ class Kernels:
     """The entry points for one kernel.
 
     rhs_value(t, y, args) -> f (NaN where the kernel fails)
-    jacobian(t, y, args, half, step, w, J) -> bool           central differences into J
+    jacobian(t, y, args, half, step, w, J) -> bool           df/dy into J: central differences,
+                                                              or the kernel's own (exact_jacobian)
     solve(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats) -> status
     var_solve(vargs, t0, Y0, t_eval, rtol, atol, h_max, max_steps, Y, stats) -> status
     var_rhs(t, Y, vargs, dY) -> bool                          the variational kernel
@@ -256,6 +275,7 @@ class Kernels:
     cached: bool
     solve_implicit: object = None
     var_solve_implicit: object = None
+    exact_jacobian: bool = False  # `jacobian` is the kernel's own, not differences
 
 
 def _bind(fingerprint: int) -> Kernels:
@@ -269,9 +289,7 @@ def _bind(fingerprint: int) -> Kernels:
     @njit(cache=True)
     def jacobian(t, y, args, half, step, w, J):
         _ = fingerprint
-        n = y.size
-        e = np.empty(n)
-        return _jacobian(pipe_rhs, t, y, args, half, step, w, J, e, np.empty(n), np.empty(n))
+        return pipe_jacobian(t, y, args, np.empty(y.size), J)
 
     @njit(cache=True)
     def solve(args, t0, y0, t_eval, rtol, atol, h_max, max_steps, Y, stats):
@@ -294,13 +312,13 @@ def _bind(fingerprint: int) -> Kernels:
     @njit(cache=True)
     def var_solve_implicit(vargs, t0, y0, t_end, rtol, atol, h_max, max_steps, S, stats):
         _ = fingerprint
-        return _radau_variational(pipe_rhs, vargs, t0, y0, t_end, rtol, atol, h_max, max_steps,
-                                  S, stats)  # fmt: skip
+        return _pipe_radau_variational(pipe_rhs, vargs, t0, y0, t_end, rtol, atol, h_max,
+                                       max_steps, S, stats)  # fmt: skip
 
     from .kernels import rhs_value, solve_radau5  # bound once, for the pipe
 
     return Kernels(pipe_rhs, rhs_value, jacobian, solve, var_solve, _pipe_variational, True,
-                   solve_radau5, var_solve_implicit)  # fmt: skip
+                   solve_radau5, var_solve_implicit, exact_jacobian=True)  # fmt: skip
 
 
 PIPE = _bind(sources.fingerprint(__file__))

@@ -86,24 +86,6 @@ def initial_step(rhs, args, t, y, f0, order, rtol, atol, h_max, y1, f1):
     return min(100.0 * h, h1, h_max)
 
 
-@njit(inline="always")  # takes a kernel argument (see module docstring)
-def fd_jacobian(rhs, t, y, args, f0, J, yp, fp):
-    """Forward-difference Jacobian J = df/dy at (t, y), f0 = f(t, y); yp, fp are scratch.
-
-    (No allocation here: numba cannot cache a caller that allocates in a function taking a
-    kernel argument.)"""
-    n = y.size
-    for i in range(n):
-        yp[i] = y[i]
-    for j in range(n):
-        d = 1.5e-8 * max(1.0, abs(y[j]))
-        yp[j] = y[j] + d
-        rhs(t, yp, args, fp)
-        for i in range(n):
-            J[i, j] = (fp[i] - f0[i]) / d
-        yp[j] = y[j]
-
-
 STIFF_COUNT, NONSTIFF_RESET = 15, 6
 
 

@@ -37,13 +37,15 @@ y' = f(t, y) (identity mass matrix, dense Jacobian, n <= ~100):
   quadratic through the stage slopes, extrapolated on [0, c1] and O(h^3) only, and the
   section times (the period) would carry that error (7e-8 instead of 6e-9 on the pipe's
   stiff case at rtol 1e-8);
-- the Jacobian by forward differences inside numba; with the structure flag S_M1 = m (set
-  by workspace(n, m1=m)) the first m components of f are taken to be y[m:2m] exactly, and
-  the top m rows of J are set to [0, I] instead of differenced (second-order systems).
+- the Jacobian by forward differences inside numba (`difference_jacobian`), or from a kernel
+  that computes its own (`analytic`; `make_method` binds either); with the structure flag
+  S_M1 = m (set by workspace(n, m1=m)) the first m components of f are taken to be y[m:2m]
+  exactly, and the top m rows of J are set to [0, I] instead of differenced (second-order
+  systems).
 
 What RADAU5 has and this code leaves out: mass matrices, banded Jacobians, the reduction of
 the linear algebra for the y'_i = y_{i+M2} structure (IWORK(9); only the Jacobian uses it
-here), a user-supplied analytic Jacobian, STARTN and the Hessenberg option.
+here), STARTN and the Hessenberg option.
 
 Failures are status codes of integrate.base, never exceptions: a stage or end point the
 kernel cannot evaluate (or a non-finite value) rejects the step with h / 10 as the explicit
@@ -503,7 +505,7 @@ def _structured_rows(J, m1):
 
 
 @njit(inline="always")  # takes a kernel argument (see integrate.base)
-def jacobian(rhs, args, t, y, ws, ctrl):
+def difference_jacobian(rhs, args, t, y, ws, ctrl):
     """J = df/dy at (t, y) by forward differences (ws[K1] = f(t, y)); rows below S_M1 only
     when the structure is declared. False if the kernel fails at a perturbed point."""
     n = y.size
@@ -608,123 +610,145 @@ def _transformed_tolerances(rtol, atol):
     return rtol, atol
 
 
-@njit(inline="always")  # takes a kernel argument (see integrate.base)
-def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
-    """Take one accepted step from (t, y) with trial size h (ws[K1] = f(t, y) on entry).
+def make_step(jacobian):
+    """`step` with J from jacobian(rhs, args, t, y, ws, ctrl) -> bool into ws[MJ:MJ + n]:
+    difference_jacobian for any kernel, or analytic(jac) for one that has its own."""
 
-    On return y and ws[K1] hold the new state and its derivative, rc the coefficients of the
-    collocation polynomial of the step, and the result is (status, h_used, h_next). A stage
-    the kernel cannot evaluate (or a non-finite value) rejects the step with h / 10:
-    RHS_FAILED (or NONFINITE) only once h is down to 10 h_min.
-    """
-    n = y.size
-    rt, at = _transformed_tolerances(rtol, atol)
-    fnewt = max(10.0 * UROUND / rt, min(0.03, np.sqrt(rt)))
-    _scale(ws, y, rt, at)
-    caljac = False  # J was computed at (t, y) during this call
-    need_jac = ctrl[S_NEEDJAC] > 0.0
-    err = 1.0
-    quot = 1.0
-    h_new = h
-    while True:
-        if h < h_min:
-            return STEP_UNDERFLOW, h, h
-        if need_jac:
-            if not jacobian(rhs, args, t, y, ws, ctrl):
-                return RHS_FAILED, h, h
-            need_jac = False
-            caljac = True
-            ctrl[S_NEEDJAC] = 0.0
-            ctrl[S_HFACT] = 0.0
-        if h != ctrl[S_HFACT]:
-            if not _factorize(ws, h, n, ctrl):
+    @njit(inline="always")  # takes a kernel argument (see integrate.base)
+    def step(rhs, args, t, y, h, h_max, h_min, rtol, atol, ws, rc, ctrl):
+        """Take one accepted step from (t, y) with trial size h (ws[K1] = f(t, y) on entry).
+
+        On return y and ws[K1] hold the new state and its derivative, rc the coefficients of the
+        collocation polynomial of the step, and the result is (status, h_used, h_next). A stage
+        the kernel cannot evaluate (or a non-finite value) rejects the step with h / 10:
+        RHS_FAILED (or NONFINITE) only once h is down to 10 h_min.
+        """
+        n = y.size
+        rt, at = _transformed_tolerances(rtol, atol)
+        fnewt = max(10.0 * UROUND / rt, min(0.03, np.sqrt(rt)))
+        _scale(ws, y, rt, at)
+        caljac = False  # J was computed at (t, y) during this call
+        need_jac = ctrl[S_NEEDJAC] > 0.0
+        err = 1.0
+        quot = 1.0
+        h_new = h
+        while True:
+            if h < h_min:
+                return STEP_UNDERFLOW, h, h
+            if need_jac:
+                if not jacobian(rhs, args, t, y, ws, ctrl):
+                    return RHS_FAILED, h, h
+                need_jac = False
+                caljac = True
+                ctrl[S_NEEDJAC] = 0.0
                 ctrl[S_HFACT] = 0.0
-                ctrl[S_NSING] += 1.0
-                if ctrl[S_NSING] >= 5.0:
-                    return NONFINITE, h, h
-                h *= 0.5
-                ctrl[S_REJECTED] = 1.0
-                ctrl[S_NREJ] += 1.0
-                need_jac = not caljac
-                continue
-            ctrl[S_HFACT] = h
-        _starting_values(ws, rc, h, ctrl)
-        outcome, newt, hhfac, ok = newton(rhs, args, t, y, h, fnewt, ws, ctrl)
-        if outcome == N_CONVERGED:
-            err = _error_first(ws, h, n)
-            if err >= 1.0 and (ctrl[S_FIRST] > 0.0 or ctrl[S_REJECTED] > 0.0):
-                ysv = ws[YS]
-                er = ws[ER]
-                for i in range(n):
-                    ysv[i] = y[i] + er[i]
-                ctrl[S_NEVAL] += 1.0
-                if rhs(t, ysv, args, ws[FP]) and all_finite(ws[FP]):
-                    err = _error_second(ws, n)
-            if np.isfinite(err):
-                fac = min(SAFE, CFAC / (newt + 2 * NIT))
-                quot = max(FACR, min(FACL, err**0.25 / fac))
-                h_new = h / quot
-                if err < 1.0 or ctrl[S_FIXED] > 0.0:
-                    # f at the new point (the next error estimate and the drivers use it)
-                    ysv = ws[YS]
-                    z3 = ws[Z3]
-                    for i in range(n):
-                        ysv[i] = y[i] + z3[i]
-                    ok = rhs(t + h, ysv, args, ws[FP])
-                    ctrl[S_NEVAL] += 1.0
-                    if ok and all_finite(ws[FP]):
-                        break
-                    outcome = N_FAILED
-                else:
+            if h != ctrl[S_HFACT]:
+                if not _factorize(ws, h, n, ctrl):
+                    ctrl[S_HFACT] = 0.0
+                    ctrl[S_NSING] += 1.0
+                    if ctrl[S_NSING] >= 5.0:
+                        return NONFINITE, h, h
+                    h *= 0.5
                     ctrl[S_REJECTED] = 1.0
                     ctrl[S_NREJ] += 1.0
-                    h = h * 0.1 if ctrl[S_FIRST] > 0.0 else h_new
                     need_jac = not caljac
                     continue
+                ctrl[S_HFACT] = h
+            _starting_values(ws, rc, h, ctrl)
+            outcome, newt, hhfac, ok = newton(rhs, args, t, y, h, fnewt, ws, ctrl)
+            if outcome == N_CONVERGED:
+                err = _error_first(ws, h, n)
+                if err >= 1.0 and (ctrl[S_FIRST] > 0.0 or ctrl[S_REJECTED] > 0.0):
+                    ysv = ws[YS]
+                    er = ws[ER]
+                    for i in range(n):
+                        ysv[i] = y[i] + er[i]
+                    ctrl[S_NEVAL] += 1.0
+                    if rhs(t, ysv, args, ws[FP]) and all_finite(ws[FP]):
+                        err = _error_second(ws, n)
+                if np.isfinite(err):
+                    fac = min(SAFE, CFAC / (newt + 2 * NIT))
+                    quot = max(FACR, min(FACL, err**0.25 / fac))
+                    h_new = h / quot
+                    if err < 1.0 or ctrl[S_FIXED] > 0.0:
+                        # f at the new point (the next error estimate and the drivers use it)
+                        ysv = ws[YS]
+                        z3 = ws[Z3]
+                        for i in range(n):
+                            ysv[i] = y[i] + z3[i]
+                        ok = rhs(t + h, ysv, args, ws[FP])
+                        ctrl[S_NEVAL] += 1.0
+                        if ok and all_finite(ws[FP]):
+                            break
+                        outcome = N_FAILED
+                    else:
+                        ctrl[S_REJECTED] = 1.0
+                        ctrl[S_NREJ] += 1.0
+                        h = h * 0.1 if ctrl[S_FIRST] > 0.0 else h_new
+                        need_jac = not caljac
+                        continue
+                else:
+                    outcome = N_FAILED
+            # the step failed: Newton did not converge, or a value could not be computed
+            ctrl[S_REJECTED] = 1.0
+            ctrl[S_NREJ] += 1.0
+            if outcome == N_FAILED:
+                if h <= h_min * 10.0:
+                    return (NONFINITE if ok else RHS_FAILED), h, h
+                h *= 0.1
+            elif outcome == N_SLOW:
+                h *= hhfac
             else:
-                outcome = N_FAILED
-        # the step failed: Newton did not converge, or a value could not be computed
-        ctrl[S_REJECTED] = 1.0
-        ctrl[S_NREJ] += 1.0
-        if outcome == N_FAILED:
-            if h <= h_min * 10.0:
-                return (NONFINITE if ok else RHS_FAILED), h, h
-            h *= 0.1
-        elif outcome == N_SLOW:
-            h *= hhfac
-        else:
-            h *= 0.5
-        need_jac = not caljac
+                h *= 0.5
+            need_jac = not caljac
 
-    # accepted: Gustafsson's predictive controller, dense output, advance
-    naccpt = ctrl[S_NACCPT] + 1.0
-    if naccpt > 1.0:
-        facgus = (ctrl[S_HACC] / h) * (err * err / ctrl[S_ERRACC]) ** 0.25 / SAFE
-        facgus = max(FACR, min(FACL, facgus))
-        quot = max(quot, facgus)
-        h_new = h / quot
-    ctrl[S_NACCPT] = naccpt
-    ctrl[S_HACC] = h
-    ctrl[S_ERRACC] = max(1e-2, err)
-    _accept(ws, rc, y, h, n)
-    ctrl[S_FIRST] = 0.0
-    ctrl[S_HOLD] = h
-    h_new = min(h_new, h_max)
-    if ctrl[S_REJECTED] > 0.0:
-        h_new = min(h_new, h)
-    ctrl[S_REJECTED] = 0.0
-    ctrl[S_NSING] = 0.0
-    if ctrl[S_FIXED] > 0.0:
-        h_new = h
-        ctrl[S_THETA] = 1.0  # a new Jacobian for every step
-    theta = ctrl[S_THETA]
-    if theta <= THET:
-        qt = h_new / h
-        if QUOT1 <= qt <= QUOT2:
-            h_new = h  # keep the factorizations
-    else:
-        ctrl[S_NEEDJAC] = 1.0
-    return OK, h, h_new
+        # accepted: Gustafsson's predictive controller, dense output, advance
+        naccpt = ctrl[S_NACCPT] + 1.0
+        if naccpt > 1.0:
+            facgus = (ctrl[S_HACC] / h) * (err * err / ctrl[S_ERRACC]) ** 0.25 / SAFE
+            facgus = max(FACR, min(FACL, facgus))
+            quot = max(quot, facgus)
+            h_new = h / quot
+        ctrl[S_NACCPT] = naccpt
+        ctrl[S_HACC] = h
+        ctrl[S_ERRACC] = max(1e-2, err)
+        _accept(ws, rc, y, h, n)
+        ctrl[S_FIRST] = 0.0
+        ctrl[S_HOLD] = h
+        h_new = min(h_new, h_max)
+        if ctrl[S_REJECTED] > 0.0:
+            h_new = min(h_new, h)
+        ctrl[S_REJECTED] = 0.0
+        ctrl[S_NSING] = 0.0
+        if ctrl[S_FIXED] > 0.0:
+            h_new = h
+            ctrl[S_THETA] = 1.0  # a new Jacobian for every step
+        theta = ctrl[S_THETA]
+        if theta <= THET:
+            qt = h_new / h
+            if QUOT1 <= qt <= QUOT2:
+                h_new = h  # keep the factorizations
+        else:
+            ctrl[S_NEEDJAC] = 1.0
+        return OK, h, h_new
+
+    return step
+
+
+def analytic(jac):
+    """The Jacobian of a kernel that computes its own, jac(t, y, args, f, J) -> bool (f(t, y)
+    into f, df/dy into J), in the form make_step takes: one kernel call instead of n."""
+
+    @njit(inline="always")
+    def jacobian(rhs, args, t, y, ws, ctrl):
+        n = y.size
+        J = ws[MJ : MJ + n]
+        ok = jac(t, y, args, ws[FP], J)
+        ctrl[S_NJAC] += 1.0
+        ctrl[S_NEVAL] += 1.0
+        return ok and _all_finite2(J)
+
+    return jacobian
 
 
 @njit(inline="always")  # the shared drivers call it (integrate.explicit)
@@ -771,8 +795,15 @@ def functional_value(coef, theta):
     return coef[0] + s * in1 + coef[4] * big_w, in1 + s * d1 + coef[4] * w
 
 
+def make_method(jacobian):
+    """(step, solve, run_sections) of the method with J from `jacobian` (make_step)."""
+    stepper = make_step(jacobian)
+    drivers = explicit.make_drivers(
+        stepper, prepare_dense, dense, dense_functional, functional_value, ORDER, (K1, Y1, K2),
+        (S_NEVAL, S_NREJ, S_STIFF),
+    )  # fmt: skip
+    return (stepper, *drivers)
+
+
 locate_extremum = explicit.make_locate_extremum(functional_value)
-solve, run_sections = explicit.make_drivers(
-    step, prepare_dense, dense, dense_functional, functional_value, ORDER, (K1, Y1, K2),
-    (S_NEVAL, S_NREJ, S_STIFF),
-)  # fmt: skip
+step, solve, run_sections = make_method(difference_jacobian)

@@ -103,8 +103,11 @@ class VectorField:
         return J
 
     def jacobian4(self, y, U: float) -> np.ndarray:
-        """J by fourth-order central differences (h ~ eps^(1/5)): for the Hopf point, where
-        the O(h^2) error of `jacobian` would show in U_cr."""
+        """J to fourth order at least, for the Hopf point, where the O(h^2) error of central
+        differences would show in U_cr: the kernel's own where it has one, else fourth-order
+        central differences (h ~ eps^(1/5))."""
+        if self.kernels.exact_jacobian:
+            return self.jacobian(y, U)
         y = np.asarray(y, dtype=float)
         delta = EPS**0.2 * (1.0 + float(np.max(np.abs(y) * self.weights)))
         J = np.empty((self.n, self.n))
