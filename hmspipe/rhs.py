@@ -242,20 +242,27 @@ def pipe_rhs(t, y, args, dy):
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _cholesky_solve_columns(L, X, n):
-    """X <- M^-1 X for the Cholesky factor L of M in the lower triangle (from _cholesky_solve)."""
-    for c in range(X.shape[1]):
-        for i in range(n):
-            v = X[i, c]
-            for k in range(i):
-                v -= L[i, k] * X[k, c]
-            X[i, c] = v / L[i, i]
-        for i in range(n - 1, -1, -1):
-            v = X[i, c]
-            for k in range(i + 1, n):
-                v -= L[k, i] * X[k, c]
-            X[i, c] = v / L[i, i]
+    """X <- M^-1 X for the Cholesky factor L of M in the lower triangle (from _cholesky_solve),
+    a row of X at a time so that the updates run along the columns and vectorize."""
+    m = X.shape[1]
+    for i in range(n):
+        for k in range(i):
+            lik = L[i, k]
+            for c in range(m):
+                X[i, c] -= lik * X[k, c]
+        inv = 1.0 / L[i, i]
+        for c in range(m):
+            X[i, c] *= inv
+    for i in range(n - 1, -1, -1):
+        for k in range(i + 1, n):
+            lki = L[k, i]
+            for c in range(m):
+                X[i, c] -= lki * X[k, c]
+        inv = 1.0 / L[i, i]
+        for c in range(m):
+            X[i, c] *= inv
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -265,9 +272,9 @@ def pipe_jacobian(t, y, args, dy, J):
 
     With a = p'' and E(p, p', a) = M a + q + g + D p' + K p + f = 0, the lower half of J is
     -M^-1 [dE/dp, dE/dp']. Every derivative of a cumulative integral is moved onto the tail
-    integrals int_s^1 of its partner (the exchange of Sec. 2.4, exact for the Gauss rule on
+    integral int_s^1 of its partner (the exchange of Sec. 2.4, exact for the Gauss rule on
     the grid's interpolants), so that no N^2 family of cumulative integrals is formed: the
-    cost is one cumulative pass over 2N + 4 integrands and two matrix products, O(Q N^2).
+    cost is one cumulative pass over 2N + 4 integrands and three matrix products, O(Q N^2).
     """
     ok = pipe_rhs(t, y, args, dy)
     if not ok:
@@ -285,81 +292,73 @@ def pipe_jacobian(t, y, args, dy, J):
         th1 += phi_tip[j] * y[j]
     c1 = np.cos(th1)
     s1 = np.sin(th1)
-    acc = np.zeros(q)  # alpha = sum a_j phi_j
-    Px = np.empty(q)  # x-part of r_tt's projection partner: sum a_j C_j - b
-    Py = np.empty(q)  # sum a_j S_j + a
-    for k in range(q):
-        Px[k] = -I[2 * n + 1, k]
-        Py[k] = I[2 * n, k]
-    for j in range(n):
-        aj = dy[n + j]
-        for k in range(q):
-            acc[k] += aj * phi[j, k]
-            Px[k] += aj * I[j, k]
-            Py[k] += aj * I[n + j, k]
+    # acc = sum a_j phi_j; Px = sum a_j C_j - b, Py = sum a_j S_j + a: r_tt's partners in E
+    a_new = dy[n:]
+    acc = np.dot(a_new, phi)
+    Px = np.dot(a_new, I[:n]) - I[2 * n + 1]
+    Py = np.dot(a_new, I[n : 2 * n]) + I[2 * n]
 
     # tails int_s^1 of mu C_j, mu S_j, mu Px, mu Py, theta_t cos, theta_t sin
     m = 2 * n + 4
     H = np.empty((m, q))
+    mu = wmu / w
+    for j in range(2 * n):
+        for k in range(q):
+            H[j, k] = mu[k] * I[j, k]
     for k in range(q):
-        mu = wmu[k] / w[k]
-        for j in range(n):
-            H[j, k] = mu * I[j, k]
-            H[n + j, k] = mu * I[n + j, k]
-        H[2 * n, k] = mu * Px[k]
-        H[2 * n + 1, k] = mu * Py[k]
+        H[2 * n, k] = mu[k] * Px[k]
+        H[2 * n + 1, k] = mu[k] * Py[k]
         H[2 * n + 2, k] = tht[k] * co[k]
         H[2 * n + 3, k] = tht[k] * si[k]
     T = np.empty((m, q))
     _cumulate(H, T, LT, LcT, wref, half_h, work[6], work[7])
+    totals = np.dot(H, w)
     for r in range(m):
-        total = 0.0
         for k in range(q):
-            total += w[k] * H[r, k]
-        for k in range(q):
-            T[r, k] = total - T[r, k]
+            T[r, k] = totals[r] - T[r, k]
 
     # dE_i/dp_k = int phi_i phi_k h + int phi_k [TC_i (-u) + TS_i z - C_i cor tht sin
     #             + S_i cor tht cos] + K_ik + phi_k(1) U^2 int phi_i cos(th1 - th)
     # dE_i/dp'_k = int phi_k [-2 tht (TC_i sin - TS_i cos) + cor (C_i cos + S_i sin)] + D_ik
-    left = np.empty((n, 4 * q))
-    right = np.empty((2 * n, 4 * q))
+    wts = np.empty((8, q))  # the weights of the blocks of `right`, times the quadrature's
     hw = np.empty(q)
     tipw = np.empty(q)
     for k in range(q):
-        c, s, v = co[k], si[k], tht[k]
-        u = acc[k] * s + v * v * c
-        z = acc[k] * c - v * v * s
-        hw[k] = w[k] * (
+        c, s, v, wk = co[k], si[k], tht[k], w[k]
+        wts[0, k] = -wk * (acc[k] * s + v * v * c)
+        wts[1, k] = wk * (acc[k] * c - v * v * s)
+        wts[2, k] = -wk * cor * v * s
+        wts[3, k] = wk * cor * v * c
+        wts[4, k] = -2.0 * wk * v * s
+        wts[5, k] = 2.0 * wk * v * c
+        wts[6, k] = wk * cor * c
+        wts[7, k] = wk * cor * s
+        hw[k] = wk * (
             -s * T[2 * n, k] + c * T[2 * n + 1, k]
             + cor * (-s * T[2 * n + 2, k] + c * T[2 * n + 3, k])
             + (A[k] - U2 * c1) * c - (B[k] + U2 * s1) * s
         )  # fmt: skip
         tipw[k] = U2 * (s1 * s + c1 * c)
-        for j in range(n):
+    left = np.empty((n, 4 * q))
+    right = np.empty((2 * n, 4 * q))
+    phih = np.empty((n, q))
+    for j in range(n):
+        for k in range(q):
             left[j, k] = T[j, k]
             left[j, q + k] = T[n + j, k]
             left[j, 2 * q + k] = I[j, k]
             left[j, 3 * q + k] = I[n + j, k]
-            pw = phi[j, k] * w[k]
-            right[j, k] = -pw * u
-            right[j, q + k] = pw * z
-            right[j, 2 * q + k] = -pw * cor * v * s
-            right[j, 3 * q + k] = pw * cor * v * c
-            right[n + j, k] = -2.0 * pw * v * s
-            right[n + j, q + k] = 2.0 * pw * v * c
-            right[n + j, 2 * q + k] = pw * cor * c
-            right[n + j, 3 * q + k] = pw * cor * s
+            pj = phi[j, k]
+            phih[j, k] = pj * hw[k]
+            for b in range(4):
+                right[j, b * q + k] = pj * wts[b, k]
+                right[n + j, b * q + k] = pj * wts[4 + b, k]
     E = np.dot(left, right.T)
+    gram = np.dot(phih, phi.T)
+    ftip = np.dot(phiw, tipw)
     for i in range(n):
-        ftip = 0.0
-        for k in range(q):
-            ftip += phiw[i, k] * tipw[k]
         for j in range(n):
-            gram = 0.0
-            for k in range(q):
-                gram += phi[i, k] * phi[j, k] * hw[k]
-            E[i, j] += gram + K[i, j] + phi_tip[j] * ftip
+            E[i, j] += gram[i, j] + K[i, j] + phi_tip[j] * ftip[i]
             E[i, n + j] += D[i, j]
     _cholesky_solve_columns(L, E, n)
     for i in range(n):
