@@ -311,7 +311,6 @@ def test_torn_temporaries_are_cleaned_and_damage_is_refused(tmp_path, capsys, re
     assert hits >= 1
 
 
-
 def global_heap_collections(data: bytes) -> list[int]:
     """Offsets of the HDF5 global heap collections of a file ("GCOL", version 1)."""
     found, pos = [], 0
@@ -353,6 +352,7 @@ def test_a_zeroed_global_heap_is_one_line_not_a_read_that_never_ends(tmp_path, c
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and str(damaged) in err and "Traceback" not in err, args
     assert damaged.read_bytes() == bytes(copy)
+
 
 def test_the_store_is_written_in_place_and_carries_provenance(tmp_path):
     from hmspipe.config import load_scene
