@@ -462,10 +462,14 @@ def _sweep_summary(summary: dict) -> str:
     if summary.get("truncation_max") is not None:
         text += "\nlargest modal truncation estimate of the figures (from N, N + 2, N + 4): "
         text += f"{summary['truncation_max']:.2e}"
+        if (words := schema.not_converged(summary["truncation_max"])) is not None:
+            text += f"\n{words}"
     if summary.get("ucr_truncation_max") is not None:
         how = "the tail of the target's N" if summary.get("target") else "N against 2N"
         text += (f"\nlargest truncation estimate of U_cr (relative; {how}): "
                  f"{summary['ucr_truncation_max']:.2e}")  # fmt: skip
+        if (words := schema.not_converged(summary["ucr_truncation_max"])) is not None:
+            text += f"\n{words}"
     return text
 
 
@@ -489,6 +493,8 @@ def _describe_steady(res) -> str:
         )
     if res.error_estimate is not None:
         lines.append(f"  error estimate         {res.error_estimate:.2e} (relative)")
+    if (words := schema.not_converged(res.error_estimate, res.modes)) is not None:
+        lines.append(f"  {words}")
     err = res.settle_error if res.settle_error is not None else float("nan")
     lines.append(
         f"  {res.integrator}: {res.steps} steps ({res.rejected} rejected), tau = {res.t_end:.4g}, "

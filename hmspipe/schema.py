@@ -30,6 +30,20 @@ UNIFORM = "uniform"  # the label of uniform magnetization (lam = 1, the limit n 
 U_LIMIT = 1000.0  # the largest flow velocity: U_cr is 6 to 35 for P from 0 to 1000
 MAX_CASES = 2_000_000  # cases of a scene, unless raised (--max-cases)
 SCAN_POINTS = 10**6  # steps of the U_cr scan, U_max / dU, at most
+NOT_CONVERGED = 1e-2  # a relative error estimate above this is said, in words, not converged
+
+
+def not_converged(estimate: float | None, modes: int | None = None) -> str | None:
+    """The words for an answer whose relative error estimate exceeds NOT_CONVERGED, or None
+    (below it, or no estimate): seven printed digits must say when they are not the pipe's,
+    and how to get the pipe's. An infinite estimate is a result that changes kind with N."""
+    if estimate is None or not estimate > NOT_CONVERGED:  # NaN: not estimated
+        return None
+    at = f" at N = {modes}" if modes else ""
+    size = ("the result changes kind with N" if math.isinf(estimate)
+            else f"estimated error {estimate:.1e} > {NOT_CONVERGED:g}")  # fmt: skip
+    return f"NOT CONVERGED{at}: {size}; --target 1e-3 converges it (basis and N chosen for it)"
+
 
 REAL, INT, CHOICE, BOOL, PATTERN, LAM, STATE, TEXT = (
     "real",

@@ -96,6 +96,10 @@ class StabilityResult:
             text += f"\nmodal truncation |U_cr({n2}) - U_cr({n})| = {self.truncation:.2e}"
         elif self.truncation_modes == -1:
             text += f"\nmodal truncation: not estimated (N = {schema.MAX_MODES} is the largest)"
+        if self.kind != STABLE and self.U_cr > 0 and not np.isnan(self.truncation):
+            words = schema.not_converged(self.truncation / self.U_cr, self.inputs.get("modes"))
+            if words is not None:
+                text += f"\n{words}"
         return text
 
 

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from .. import schema
 from ..errors import StoreError
 from . import bifurcation, branches, linear, period, poincare, scalars
 from .cases import select as _select
@@ -151,6 +152,28 @@ def figure(ds, kind: str, select: str | None = None, overlay=None):
         where = " for the selected cases" if select else ""
         raise StoreError(f"no {kind} plot{where}: this {held!r} store lacks {entry.needs}")
     with mpl.rc_context(style()):
-        if overlay is None:
-            return entry.draw(picked)
-        return entry.draw(picked, overlay=overlay)
+        fig = entry.draw(picked) if overlay is None else entry.draw(picked, overlay=overlay)
+        words = schema.not_converged(largest_estimate(picked))
+        if words is not None:  # a figure of a truncated model says so on its face
+            fig.text(0.995, 0.995, words, ha="right", va="top", fontsize=6, color="#b2182b")
+        return fig
+
+
+def largest_estimate(ds) -> float | None:
+    """The largest relative error estimate a store's figures carry (the figures' own, else
+    their truncation's, and U_cr's relative to U_cr), or None where it holds none."""
+    import numpy as np
+
+    found = []
+    for name in ("error_estimate", "truncation_error"):
+        if name in ds.variables:
+            found.append(np.asarray(ds[name].values, dtype=float).ravel())
+            break
+    if "U_cr_truncation" in ds.variables and "U_cr" in ds.variables:
+        u = np.asarray(ds["U_cr"].values, dtype=float)
+        du = np.asarray(ds["U_cr_truncation"].values, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            found.append(np.where(u > 0, du / u, np.nan).ravel())
+    values = np.concatenate(found) if found else np.array([])
+    values = values[~np.isnan(values)]
+    return float(values.max()) if values.size else None

@@ -1,0 +1,86 @@
+"""The price of a converged answer against the paper's discretization (issue 20, targets), in
+one process, warm, each pair measured side by side:
+
+    .venv/bin/python scripts/bench_converged.py [--repeat 3] [--skip-continuation]
+
+- steady state: the uniform pipe at P = 40, U = 14 converged (`target=1e-3`: Legendre,
+  N chosen, on Radau IIA) against the same case at the paper's N = 4 (target: at most 8x);
+- continuation: the uniform pipe at P = 40 continued over U 10 to 16 on Legendre N = 16
+  (what the target chooses there; Radau IIA flow and monodromy) against the paper's N = 4
+  (DOP853; target: at most 3x).
+
+Prints the CPU model, each time (minimum of --repeat runs; the machine may be shared) and the
+ratios. The times are only read as ratios: both sides of a pair run in this same process.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _bench import cpu_model  # noqa: E402
+
+from hmspipe import Field, Numerics, Pattern, Pipe, orbits, simulate  # noqa: E402
+from hmspipe.kernels import warm_up  # noqa: E402
+
+
+def best(fn, repeat: int) -> tuple[float, object]:
+    out = fn()  # warm: compile or load the cache
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return min(times), out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--skip-continuation", action="store_true")
+    opts = ap.parse_args()
+    warm_up()
+    print(f"CPU: {cpu_model()}")
+    field = Field(P=40.0)
+
+    def paper():
+        return simulate(Pipe(), field, Pattern(), Numerics(), U=14.0)
+
+    def converged():
+        return simulate(Pipe(), field, Pattern(), Numerics(), U=14.0, target=1e-3)
+
+    t4, s4 = best(paper, opts.repeat)
+    tc, sc = best(converged, opts.repeat)
+    print(f"steady state, P = 40, U = 14: N = 4 {t4:.3f} s (theta max {s4.theta_tip_max_deg:.4f}"
+          f" deg); converged {tc:.3f} s (N = {sc.modes_used}, {sc.basis_used}, theta max "
+          f"{sc.theta_tip_max_deg:.4f} deg, estimate {sc.error_estimate:.1e})")  # fmt: skip
+    ratio = tc / t4
+    print(f"    converged / N = 4: {ratio:.1f}x (target at most 8x: "
+          f"{'met' if ratio <= 8.0 else 'NOT met'})")  # fmt: skip
+    if opts.skip_continuation:
+        return
+    rng = (10.0, 16.0)
+
+    def cont(num):
+        return lambda: orbits.continue_branch(Pipe(), field, Pattern(), num, rng)
+
+    repeat = max(1, opts.repeat - 2)
+    b4 = best(cont(Numerics()), repeat)[0]
+    b16 = best(cont(Numerics(modes=16, basis="legendre")), repeat)[0]
+    ratio = b16 / b4
+    print(f"continuation, P = 40, U 10 to 16: N = 4 {b4:.2f} s; Legendre N = 16 {b16:.2f} s")
+    print(f"    converged / N = 4: {ratio:.1f}x (target at most 3x: "
+          f"{'met' if ratio <= 3.0 else 'NOT met'})")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
