@@ -534,11 +534,16 @@ def _describe(config: dict, modes: int | None = None, basis: str | None = None) 
 
 
 def _map_text(ds) -> str:
+    """A row per case: its parameters, the first crossing (U_cr, frequency, kind) and how many
+    crossings (losses and regains) its U range has."""
     names = list(ds.U_cr.dims)
-    lines = ["  ".join(f"{k:>10}" for k in names) + f"  {'U_cr':>11}  {'frequency':>10}  kind"]
-    for row in ds.to_dataframe().reset_index().itertuples(index=False):
+    lines = ["  ".join(f"{k:>10}" for k in names)
+             + f"  {'U_cr':>11}  {'frequency':>10}  {'kind':<10}  crossings"]  # fmt: skip
+    table = ds[["U_cr", "frequency", "kind", "crossings"]].to_dataframe().reset_index()
+    for row in table.itertuples(index=False):
         vals = "  ".join(f"{getattr(row, k):>10.5g}" for k in names)
-        lines.append(f"{vals}  {row.U_cr:>11.6f}  {row.frequency:>10.4f}  {row.kind}")
+        lines.append(f"{vals}  {row.U_cr:>11.6f}  {row.frequency:>10.4f}  {row.kind:<10}  "
+                     f"{row.crossings}")  # fmt: skip
     return "\n".join(lines)
 
 

@@ -434,6 +434,14 @@ OUTPUTS: tuple[Output, ...] = (
     Output("growth_slope", "1", "d max Re(Omega) / dU at U_cr", groups=("linear",)),
     Output("mode", "1", "mode number (by |Omega| at U = 0)",
            groups=("linear",), dtype="i"),
+    Output("crossings", "1", "crossings of max Re(Omega) = 0 up to U_max, losses and regains "
+           "of stability", groups=("linear",), dtype="i"),
+    Output("crossing_U", "1", "U of each loss or regain of stability, in order of U",
+           groups=("linear",), dims=("crossing",)),
+    Output("crossing_sign", "1", "+1 where stability is lost, -1 where it is regained",
+           groups=("linear",), dims=("crossing",)),
+    Output("crossing_frequency", "1", "frequency Im(Omega) of the critical eigenvalue at each "
+           "crossing (0: divergence)", groups=("linear",), dims=("crossing",)),
     Output("Omega_real", "1", "growth rate Re(Omega)", groups=("loci",), dims=("mode",)),
     Output("Omega_imag", "1", "frequency Im(Omega)", groups=("loci",), dims=("mode",)),
 )
@@ -457,14 +465,22 @@ def series_of(groups) -> tuple[Output, ...]:
 
 
 def linear_outputs() -> tuple[Output, ...]:
-    return tuple(o for o in OUTPUTS if "linear" in o.groups)
+    """The scalar outputs of a U_cr search, in the order they are printed and stored."""
+    return tuple(o for o in OUTPUTS if "linear" in o.groups and o.scalar)
+
+
+def linear_series() -> tuple[Output, ...]:
+    """The outputs of a U_cr search over its crossings (dimension `crossing`)."""
+    return tuple(o for o in OUTPUTS if "linear" in o.groups and not o.scalar)
 
 
 # extents of the series dimensions and the coordinates that are not parameters
 S_POINTS = 201
 SECTION_POINTS = 256
+MAX_CROSSINGS = 8  # the crossings of Re(Omega) = 0 a map store holds per case (all are counted)
 COORDS: dict[str, tuple[str, str]] = {
     "section": ("1", "index of a point of the Poincare section (the last one is newest)"),
+    "crossing": ("1", "index of a crossing of Re(Omega) = 0, in order of U"),
     "s": ("1", "arc length from the clamp s"),
     "phase": ("1", "phase within one period (0 to 1)"),
     "mode": ("1", "mode number (by |Omega| at U = 0)"),

@@ -16,13 +16,13 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from . import schema
+from .crossings import DIVERGENCE, FLUTTER, NOISE, every_crossing, scan_grid
 from .errors import ParameterError
 from .galerkin import LinearMatrices, PipeModel
 from .params import Field, Numerics, Pattern, Pipe, as_dict
 from .scipy_core import brentq, linear_sum_assignment
 
-FLUTTER, DIVERGENCE, STABLE = "flutter", "divergence", "stable"
-_NOISE = 1e-10  # relative size of round-off in Re(Omega) (eigenvalues on the imaginary axis)
+STABLE = "stable"
 
 
 class _Companion:
@@ -49,7 +49,7 @@ class _Companion:
 
 def _growth(omega: np.ndarray) -> np.ndarray:
     """Largest Re(Omega) less its round-off allowance, per row."""
-    return np.max(omega.real - _NOISE * (1.0 + np.abs(omega)), axis=-1)
+    return np.max(omega.real - NOISE * (1.0 + np.abs(omega)), axis=-1)
 
 
 @dataclass
@@ -66,6 +66,7 @@ class StabilityResult:
     truncation: float = float("nan")
     truncation_modes: int = 0  # the finer N the truncation estimate compared with
     converged: bool = False  # raised N to a target: truncation is the estimated tail
+    crossings: list = field(default_factory=list)  # every loss and regain (crossings.Crossing)
 
     def to_dict(self) -> dict:
         out = asdict(self)
@@ -96,6 +97,11 @@ class StabilityResult:
             text += f"\nmodal truncation |U_cr({n2}) - U_cr({n})| = {self.truncation:.2e}"
         elif self.truncation_modes == -1:
             text += f"\nmodal truncation: not estimated (N = {schema.MAX_MODES} is the largest)"
+        if len(self.crossings) > 1:
+            text += f"\nevery crossing up to U_max = {self.U_max:g}:"
+            text += "".join(f"\n  {c}" for c in self.crossings)
+        elif self.crossings:
+            text += f"\nno other crossing up to U_max = {self.U_max:g}"
         if self.kind != STABLE and self.U_cr > 0 and not np.isnan(self.truncation):
             words = schema.not_converged(self.truncation / self.U_cr, self.inputs.get("modes"))
             if words is not None:
@@ -108,14 +114,21 @@ class _UcrSearch:
     classification), apart from the eigenproblem it reads through eigenvalues() and
     growth_rate()."""
 
-    def _critical(self, U_max, dU, xtol) -> StabilityResult:
-        """Scan U in blocks of 64 up to the first bracket of a crossing, refine it by brentq
-        and classify it."""
-        U = np.linspace(0.0, U_max, max(3, int(np.ceil(U_max / dU)) + 1))
+    def scan(self, U_max, dU) -> tuple[np.ndarray, np.ndarray]:
+        """The scan's U samples and the eigenvalues there, in the search's blocks of 64."""
+        U = scan_grid(U_max, dU)
+        om = np.concatenate([self.eigenvalues(U[i : i + 64]) for i in range(0, U.size, 64)])
+        return U, om
+
+    def _critical(self, U_max, dU, xtol, om=None) -> StabilityResult:
+        """Scan U in blocks of 64 up to the first bracket of a crossing (om: the scan's
+        eigenvalues, if computed already), refine it by brentq and classify it."""
+        U = scan_grid(U_max, dU)
         rows, g = [], np.empty(0)
         lo = hi = None
         for start in range(0, U.size, 64):
-            block = self.eigenvalues(U[start : start + 64])
+            part = U[start : start + 64]
+            block = self.eigenvalues(part) if om is None else om[start : start + part.size]
             rows.append(block)
             g = np.concatenate([g, _growth(block)])
             if g[0] > 0.0:
@@ -214,6 +227,7 @@ class _TruncationLadder:
         r.truncation = tail
         r.truncation_modes = num.modes
         r.converged = True
+        r.crossings = every_crossing(ls, *ls.scan(U_max, dU), xtol)
         return r
 
     def truncation_estimate(
@@ -275,7 +289,9 @@ class LinearStability(_UcrSearch, _TruncationLadder):
         of the growth rate whose parabolic peak may reach zero between samples is resolved
         by bounded maximization, so that a narrow unstable window is not stepped over.
         """
-        result = self._critical(U_max, dU, xtol)
+        U, om = self.scan(U_max, dU)
+        result = self._critical(U_max, dU, xtol, om)
+        result.crossings = every_crossing(self, U, om, xtol)
         if truncation:
             result.truncation = self.truncation_estimate(result, U_max, dU, xtol)
             n2 = min(2 * self.model.modes, schema.MAX_MODES)

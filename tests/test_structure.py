@@ -17,7 +17,7 @@ LAYERS = {
     "basis": 2, "galerkin": 2,
     "rhs": 3, "integrate": 3, "kernels": 3,
     "observe": 3,
-    "steady": 4, "stability": 4, "motion": 4, "orbits": 4, "convergence": 4,
+    "steady": 4, "stability": 4, "crossings": 4, "motion": 4, "orbits": 4, "convergence": 4,
     "orbit_kernels": 3,
     "config": 5,
     "store": 6,

@@ -42,12 +42,25 @@ def linear_result(config: dict, values: dict, U_max: float | None = None, trunca
 
 
 def linear_record(flat: int, r) -> dict:
+    """A U_cr search (stability.StabilityResult, None for an inclined field) as a record: its
+    scalars, and its first MAX_CROSSINGS crossings as series over `crossing` (NaN after)."""
     if r is None:
-        summary = {"kind": "n/a (inclined field)"}
-    else:
-        summary = {o.name: getattr(r, _LINEAR_FIELD.get(o.name, o.name)) for o in
-                   schema.linear_outputs()}  # fmt: skip
-    return {"flat": flat, "summary": summary, "series": {}}
+        return {"flat": flat, "summary": {"kind": "n/a (inclined field)"}, "series": {}}
+    summary = {o.name: getattr(r, _LINEAR_FIELD.get(o.name, o.name)) for o in
+               schema.linear_outputs() if o.name != "crossings"}  # fmt: skip
+    summary["crossings"] = len(r.crossings)
+    shown = r.crossings[: schema.MAX_CROSSINGS]
+    columns = {
+        "crossing_U": [c.U for c in shown],
+        "crossing_sign": [1.0 if c.direction == "loss" else -1.0 for c in shown],
+        "crossing_frequency": [c.frequency for c in shown],
+    }
+    series = {}
+    for name, values in columns.items():
+        arr = np.full(schema.MAX_CROSSINGS, np.nan)
+        arr[: len(values)] = values
+        series[name] = arr
+    return {"flat": flat, "summary": summary, "series": series}
 
 
 _LINEAR_FIELD = {"U_cr_truncation": "truncation"}

@@ -80,8 +80,11 @@ class Layout:
         self.integers = {o.name: INTEGER[o.dtype] for o in outs if o.dtype in INTEGER}
         self.texts = [o.name for o in outs if o.dtype == "s"]
         n_phase = scene.config["settle"]["n_phase"]
-        self.extent = {"phase": n_phase, "s": schema.S_POINTS, "section": schema.SECTION_POINTS}
-        self.series = {o.name: o.dims for o in schema.series_of(scene.outputs)}
+        self.extent = {"phase": n_phase, "s": schema.S_POINTS, "section": schema.SECTION_POINTS,
+                       "crossing": schema.MAX_CROSSINGS}  # fmt: skip
+        series = schema.linear_series() if scene.stability_only else schema.series_of(
+            scene.outputs)  # fmt: skip
+        self.series = {o.name: o.dims for o in series}
         self.count_var = "status" if "status" in self.texts else "kind"
 
     def coords(self) -> dict:
@@ -96,6 +99,8 @@ class Layout:
             out["s"] = np.linspace(0.0, 1.0, schema.S_POINTS)
         if any("section" in d for d in self.series.values()):
             out["section"] = np.arange(schema.SECTION_POINTS)
+        if any("crossing" in d for d in self.series.values()):
+            out["crossing"] = np.arange(schema.MAX_CROSSINGS)
         return out
 
     def labels(self) -> dict:
