@@ -141,6 +141,11 @@ def main() -> int:
                                 else None)  # fmt: skip
             bad = equal(refs[kind], open_store(store))
             twice = resumed["computed"] != total - kept
+            # a lost worker is rerun (the cut run finishes); a signal is its exit code
+            expected = {"parent SIGKILL": -9, "worker SIGKILL": 0, "SIGTERM": 143,
+                        "SIGINT": 130}[cut]  # fmt: skip
+            if code != expected and not bad:
+                bad = f"exit {code}, not {expected}"
             ok = not bad and not twice
             failures += not ok
             print(f"{label:16s} {cut:15s} after {after:3d}: exit {code:4d}, kept {kept:3d}/"

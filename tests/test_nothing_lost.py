@@ -591,3 +591,44 @@ def test_the_warm_started_motion_sweep_settles_at_u_12_125(tmp_path):
     assert cold.status == res.status == "periodic" and res.multiplicity == cold.multiplicity == 3
     assert res.theta_tip_max_deg == pytest.approx(cold.theta_tip_max_deg, rel=1e-6)
     assert res.period == pytest.approx(cold.period, rel=1e-6)
+
+
+def test_a_pool_broken_before_any_future_says_so_is_renewed_not_a_traceback():
+    """A worker that dies between two submissions breaks the pool before any running future
+    reports it: the next submit raises BrokenProcessPool. That task goes back to the queue
+    and the pool is renewed, as for a lost task (the kill matrix's worker kill after three
+    cases exited 1 with a traceback)."""
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from hmspipe.runner.run import _run_pooled
+
+    class BreaksOnce:
+        in_flight = 2
+
+        def __init__(self):
+            self.submitted, self.renewed = 0, 0
+
+        def start(self):
+            return self
+
+        def renew(self):
+            self.renewed += 1
+
+        def scheduler_lost(self):
+            return False
+
+        def submit(self, fn, config, task, outputs, stability_only):
+            self.submitted += 1
+            if self.submitted == 2:
+                raise BrokenProcessPool("a child process terminated abruptly")
+            done = Future()
+            done.set_result([task])
+            return done
+
+    class Scene:
+        config, outputs, stability_only = {}, (), False
+
+    pool, got = BreaksOnce(), []
+    lost = _run_pooled(Scene, pool, iter(["a", "b", "c"]), got.extend)
+    assert sorted(got) == ["a", "b", "c"] and lost == [] and pool.renewed == 1

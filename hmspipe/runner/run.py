@@ -185,8 +185,13 @@ def _run_pooled(scene: Scene, pool: Pool, queue, take) -> list:
             if task is None:
                 exhausted = True
                 break
-            fut = pool.submit(run_task, scene.config, task, scene.outputs,
-                              scene.stability_only)  # fmt: skip
+            try:
+                fut = pool.submit(run_task, scene.config, task, scene.outputs,
+                                  scene.stability_only)  # fmt: skip
+            except BrokenProcessPool:  # a worker died before any future said so
+                retry.append(task)
+                broken = True
+                break
             running[fut] = task
         if not running:
             if broken:  # every task of the broken pool has come back: start a new one
