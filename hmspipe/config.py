@@ -144,8 +144,14 @@ class Scene:
 
     def hash(self) -> str:
         """Identity of the computation (what a store holds), independent of formatting and
-        of the order of the axes (which is the layout of its store, not what it computes)."""
-        blob = json.dumps(self.config, sort_keys=True, default=str)
+        of the order of the axes (which is the layout of its store, not what it computes).
+        The variables its store holds are part of it: a store or journal written by a
+        version that stored other variables is not this computation's and is not resumed
+        (its records would lack what this version writes)."""
+        held = (schema.linear_outputs() + schema.linear_series() if self.stability_only
+                else schema.steady_scalars() + schema.series_of(self.outputs))  # fmt: skip
+        blob = json.dumps([self.config, sorted(o.name for o in held)], sort_keys=True,
+                          default=str)  # fmt: skip
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

@@ -33,7 +33,11 @@ SCAN_POINTS = 10**6  # steps of the U_cr scan, U_max / dU, at most
 NOT_CONVERGED = 1e-2  # a relative error estimate above this is said, in words, not converged
 
 
-def not_converged(estimate: float | None, modes: int | None = None) -> str | None:
+TO_CONVERGE = "--target 1e-3 converges it (basis and N chosen for it)"
+
+
+def not_converged(estimate: float | None, modes: int | None = None,
+                  advice: str = TO_CONVERGE) -> str | None:  # fmt: skip
     """The words for an answer whose relative error estimate exceeds NOT_CONVERGED, or None
     (below it, or no estimate): seven printed digits must say when they are not the pipe's,
     and how to get the pipe's. An infinite estimate is a result that changes kind with N."""
@@ -42,7 +46,7 @@ def not_converged(estimate: float | None, modes: int | None = None) -> str | Non
     at = f" at N = {modes}" if modes else ""
     size = ("the result changes kind with N" if math.isinf(estimate)
             else f"estimated error {estimate:.1e} > {NOT_CONVERGED:g}")  # fmt: skip
-    return f"NOT CONVERGED{at}: {size}; --target 1e-3 converges it (basis and N chosen for it)"
+    return f"NOT CONVERGED{at}: {size}; {advice}"
 
 
 REAL, INT, CHOICE, BOOL, PATTERN, LAM, STATE, TEXT = (

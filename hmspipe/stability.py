@@ -102,10 +102,18 @@ class StabilityResult:
             text += "".join(f"\n  {c}" for c in self.crossings)
         elif self.crossings:
             text += f"\nno other crossing up to U_max = {self.U_max:g}"
-        if self.kind != STABLE and self.U_cr > 0 and not np.isnan(self.truncation):
-            words = schema.not_converged(self.truncation / self.U_cr, self.inputs.get("modes"))
-            if words is not None:
-                text += f"\n{words}"
+        n = self.inputs.get("modes")
+        if self.converged and np.isinf(self.truncation):
+            text += f"\nNOT CONVERGED: the target was not met up to N = {n}"
+        elif self.converged:
+            words = schema.not_converged(self.truncation / abs(self.U_cr), n,
+                                         "the target asked for allows it")  # fmt: skip
+            text += f"\n{words}" if words and self.kind != STABLE else ""
+        elif np.isinf(self.truncation):
+            text += f"\n{schema.not_converged(np.inf, n)}"
+        elif self.kind != STABLE and self.U_cr > 0 and not np.isnan(self.truncation):
+            words = schema.not_converged(self.truncation / self.U_cr, n)
+            text += f"\n{words}" if words else ""
         return text
 
 

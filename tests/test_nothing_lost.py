@@ -632,3 +632,56 @@ def test_a_pool_broken_before_any_future_says_so_is_renewed_not_a_traceback():
     pool, got = BreaksOnce(), []
     lost = _run_pooled(Scene, pool, iter(["a", "b", "c"]), got.extend)
     assert sorted(got) == ["a", "b", "c"] and lost == [] and pool.renewed == 1
+
+
+def test_the_lines_u_cr_over_a_pool_that_loses_a_worker_are_computed_again():
+    """Pool.results (the lines' linear U_cr of a sweep) reruns the jobs of a broken pool on a
+    renewed one instead of raising BrokenProcessPool as a traceback."""
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from hmspipe.runner.pool import Pool
+
+    class Flaky:
+        def __init__(self):
+            self.calls = 0
+
+        def submit(self, fn, *args):
+            self.calls += 1
+            f = Future()
+            if self.calls == 2:
+                f.set_exception(BrokenProcessPool("a process was terminated abruptly"))
+            elif self.calls == 3:
+                raise BrokenProcessPool("the pool is not usable anymore")
+            else:
+                f.set_result(fn(*args))
+            return f
+
+    pool, executor = Pool(workers=1), Flaky()
+    renewed = []
+    pool.start = lambda: executor
+    pool.renew = lambda: renewed.append(1)
+    assert pool.results(lambda x: x * x, [(1,), (2,), (3,), (4,)]) == [1, 4, 9, 16]
+    assert renewed == [1]
+
+
+def test_a_store_whose_layout_another_version_wrote_is_not_resumed(tmp_path, capsys,
+                                                                     monkeypatch):  # fmt: skip
+    """A map started by a version that stored fewer variables (here: one crossing series
+    instead of three) is another computation: --resume refuses it in one line instead of
+    completing it with records that lack what this version writes."""
+    from hmspipe import schema
+
+    scene = write(tmp_path, "name: map\nnumerics: {modes: 4, truncation: false}\n"
+                            "sweep:\n  beta: 0.1:0.3:5\noutputs: [linear_ucr]\n")  # fmt: skip
+    store = tmp_path / "map.h5"
+    full = schema.linear_series
+    monkeypatch.setattr(schema, "linear_series", lambda: full()[:1])
+    assert main(["sweep", str(scene), "-o", str(store), "--quiet"]) == 0
+    before = store.read_bytes()
+    monkeypatch.setattr(schema, "linear_series", full)
+    capsys.readouterr()
+    assert main(["sweep", str(scene), "-o", str(store), "--resume", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "different scene" in err and str(store) in err
+    assert store.read_bytes() == before

@@ -173,7 +173,7 @@ def largest_estimate(ds) -> float | None:
         u = np.asarray(ds["U_cr"].values, dtype=float)
         du = np.asarray(ds["U_cr_truncation"].values, dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
-            found.append(np.where(u > 0, du / u, np.nan).ravel())
+            found.append(np.where(np.isinf(du), np.inf, np.where(u > 0, du / u, np.nan)).ravel())
     values = np.concatenate(found) if found else np.array([])
     values = values[~np.isnan(values)]
     return float(values.max()) if values.size else None

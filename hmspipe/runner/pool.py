@@ -69,6 +69,9 @@ def _init_steady_worker():
     kernels.warm_up()
 
 
+MAX_ATTEMPTS = 4  # a task whose worker dies is run again, up to this many times in all
+
+
 def lost_work_errors() -> tuple[type[BaseException], ...]:
     """Exceptions that mean a worker died under a task (not that the task failed)."""
     out: list[type[BaseException]] = [BrokenProcessPool]
@@ -239,9 +242,33 @@ class Pool:
         return 1 if self.serial else 3 * self.slots
 
     def results(self, fn, jobs: list[tuple]) -> list:
-        """fn(*job) for every job, in order, over the pool (started if it is not)."""
-        ex = self.start()
-        return [f.result() for f in [ex.submit(fn, *job) for job in jobs]]
+        """fn(*job) for every job, in order, over the pool (started if it is not). Jobs
+        whose worker died are run again on a renewed pool, up to MAX_ATTEMPTS times; then
+        ExecutorLost (one line)."""
+        lost_errors = lost_work_errors()
+        out: list = [None] * len(jobs)
+        todo = list(range(len(jobs)))
+        for _ in range(MAX_ATTEMPTS):
+            ex, running = self.start(), {}
+            try:
+                for i in todo:
+                    running[i] = ex.submit(fn, *jobs[i])
+            except BrokenProcessPool:  # a worker died before any future said so
+                pass
+            lost = []
+            for i in todo:
+                try:
+                    if i not in running:
+                        raise BrokenProcessPool("not submitted")
+                    out[i] = running[i].result()
+                except lost_errors:
+                    lost.append(i)
+            if not lost:
+                return out
+            todo = lost
+            self.renew()
+        raise ExecutorLost(f"{len(todo)} jobs lost their worker {MAX_ATTEMPTS} times; "
+                           "nothing was written for them")  # fmt: skip
 
     def submit(self, fn, *args):
         """Submit to the executor; a local pool whose processes cannot be started (a process

@@ -18,7 +18,7 @@ from ..config import Scene
 from ..errors import HmspipeError
 from ..signals import Terminated
 from .cases import case_at, cases, tasks
-from .pool import ExecutorLost, Pool, lost_work_errors
+from .pool import MAX_ATTEMPTS, ExecutorLost, Pool, lost_work_errors
 from .results import run_task
 
 
@@ -80,9 +80,6 @@ class Progress:
             print(f"{self.done}/{self.total} cases, {rate:.2f} cases/s, ETA {eta_s}",
                   file=self.stream, flush=True)  # fmt: skip
             self.last, self.printed = now, self.done
-
-
-MAX_ATTEMPTS = 4  # a task whose worker dies is run again, up to this many times in all
 
 
 def _failed(task, exc) -> list[dict]:

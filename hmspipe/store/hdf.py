@@ -196,7 +196,7 @@ def heap_damage(path) -> str | None:
                     if len(head) < 4 + lengths or head[0] != 1 or head[1:4] != bytes(3):
                         continue  # four such bytes in the raw data, not a collection
                     size = int.from_bytes(head[4:], "little")
-                    if not 8 + lengths < size <= end_of_file - at:
+                    if not 16 <= size <= end_of_file - at:
                         continue
                     if (why := _collection_damage(mm, at, size, lengths)) is not None:
                         return f"its global heap collection at byte {at} {why}"
@@ -206,7 +206,7 @@ def heap_damage(path) -> str | None:
 
 
 def _collection_damage(mm, at: int, size: int, lengths: int) -> str | None:
-    header = 8 + lengths
+    header = -(-(8 + lengths) // 8) * 8  # both headers padded to 8 bytes (H5HG_ALIGN)
     p, end = at + header, at + size
     while p < end:
         if p + header > end:  # too little left for an object header: free space

@@ -366,12 +366,13 @@ def _report(texts, num: dict, linear: dict, done) -> dict:
     ucr, size = num.get("U_cr_truncation"), num.get("U_cr")
     if ucr is None and "U_cr_truncation" in linear:
         ucr, size = linear["U_cr_truncation"][1], linear["U_cr"][1]
-    if ucr is not None:  # relative, as a target is
+    if ucr is not None:  # relative, as a target is; inf (the kind changes with N) stays inf
+        t, u = np.asarray(ucr, dtype=float), np.abs(np.asarray(size, dtype=float))
         with np.errstate(divide="ignore", invalid="ignore"):
-            ucr = np.asarray(ucr, dtype=float) / np.abs(np.asarray(size, dtype=float))
+            ucr = np.where(np.isinf(t), np.inf, t / u)
     for key, arr in (("truncation_max", num.get("truncation_error")), ("ucr_truncation_max", ucr)):
-        finite = arr[np.isfinite(arr)] if arr is not None else np.empty(0)
-        out[key] = float(finite.max()) if finite.size else None
+        known = arr[~np.isnan(arr)] if arr is not None else np.empty(0)
+        out[key] = float(known.max()) if known.size else None
     return out
 
 
