@@ -354,6 +354,32 @@ def test_a_zeroed_global_heap_is_one_line_not_a_read_that_never_ends(tmp_path, c
     assert damaged.read_bytes() == bytes(copy)
 
 
+@pytest.mark.parametrize("lengths", [4, 8])
+def test_the_heap_check_reads_valid_files_of_either_length_size(tmp_path, lengths):
+    """A valid file with variable-length strings in its global heap passes the check, with
+    HDF5's default 8-byte lengths and with 4-byte ones (both heap headers padded to 8
+    bytes), and the same file with its heap objects zeroed does not."""
+    import h5py
+
+    from hmspipe.store.hdf import heap_damage
+
+    path = tmp_path / f"len{lengths}.h5"
+    fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
+    fcpl.set_sizes(8, lengths)
+    with h5py.File(h5py.h5f.create(bytes(path), h5py.h5f.ACC_TRUNC, fcpl=fcpl)) as f:
+        f.create_dataset("names", data=np.array(["a", "bb", "c" * 100], dtype=object),
+                         dtype=h5py.string_dtype())  # fmt: skip
+    assert heap_damage(path) is None
+    with h5py.File(path) as f:
+        assert f["names"][2] == b"c" * 100
+    data = bytearray(path.read_bytes())
+    at = global_heap_collections(bytes(data))[0]
+    header = 8 + lengths + (-(8 + lengths) % 8)
+    data[at + header : at + 4096] = bytes(4096 - header)
+    path.write_bytes(bytes(data))
+    assert "global heap" in heap_damage(path)
+
+
 def test_the_store_is_written_in_place_and_carries_provenance(tmp_path):
     from hmspipe.config import load_scene
     from hmspipe.runner import run_sweep
