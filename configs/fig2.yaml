@@ -4,6 +4,7 @@
 name: fig2
 pipe: {beta: 0.142, gamma: 18.9, alpha: 0.0018}
 field: {P: 0.0}
+numerics: paper   # the paper's basis (Eq. 19); N is the axis
 sweep:
   U: 6:16:21
   modes: [2, 3, 4]

@@ -5,6 +5,7 @@
 name: fig3
 pipe: {beta: 0.142, gamma: 18.9, alpha: 0.005}
 field: {angle_deg: 60.0}
+numerics: paper   # the paper's discretization: N = 4, Eq. (19)
 sweep:
   U: [10.0]
   P: [10.0]

@@ -2,7 +2,7 @@
 # lam = 1 - s^n and the uniform pipe, without (P = 0) and with (P = 40) the field.
 name: fig5
 pipe: {gamma: 18.9, alpha: 0.0018}
-numerics: {modes: 4, truncation: false}   # U_cr(2N) would double the cost
+numerics: {preset: paper, truncation: false}   # N = 4 as in the paper; U_cr(2N) would double the cost
 sweep:
   beta: 0.01:0.35:35
   P: [0, 40]

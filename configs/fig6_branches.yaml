@@ -4,7 +4,7 @@
 name: fig6_branches
 method: continuation
 pipe: {beta: 0.142, gamma: 18.9, alpha: 0.0018}
-numerics: {modes: 4}
+numerics: paper   # N = 4, each bifurcation checked at N = 6 and 8
 sweep:
   U: [6, 16]
   P: [0, 40]

@@ -3,7 +3,7 @@
 # tip trajectories (Fig. 9), deformed shapes (Fig. 10) and the stress field (Fig. 11, U = 12).
 name: fig7_11
 pipe: {beta: 0.142, gamma: 18.9, alpha: 0.0018}
-numerics: {modes: 4}
+numerics: paper   # N = 4 on Eq. (19), as in the paper
 sweep:
   U: [11, 12, 14]
   P: [0, 40]

@@ -6,7 +6,7 @@
 name: hysteresis
 pipe: {beta: 0.142, gamma: 18.9, alpha: 0.0018}
 field: {P: 80}
-numerics: {modes: 4}
+numerics: paper   # N = 4 on Eq. (19)
 sweep:
   U: 12.2:12.44:13
 continuation: {direction: both}

@@ -4,7 +4,7 @@
 name: motion
 pipe: {beta: 0.142, gamma: 18.9, alpha: 0.0018}
 field: {P: 40.0}
-numerics: {modes: 4, truncation: false}
+numerics: {preset: paper, truncation: false}   # N = 4: see configs/motion_converged.yaml
 sweep:
   U: 12:16:33
 continuation: {direction: both}

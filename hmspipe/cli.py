@@ -154,6 +154,19 @@ def max_cases_option(what: str):
 
 
 FORCE = click.option("--force", is_flag=True, help="replace an existing hmspipe store at -o")
+PAPER = click.option(
+    "--paper", is_flag=True,
+    help=f"the paper's discretization (N = {schema.FIRST_MODES}, Eq. 19) instead of N chosen "
+    f"for the target (numerics: paper)",
+)  # fmt: skip
+
+
+def _preset(sections: dict, paper: bool) -> dict:
+    if paper:
+        sections["numerics.preset"] = "paper"
+    return sections
+
+
 MAX_WORKERS = max(8, 4 * (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                           else (os.cpu_count() or 1)))  # fmt: skip
 
@@ -212,8 +225,9 @@ def cli():
 )
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write an HDF5 store")
 @FORCE
+@PAPER
 @max_cases_option("a map")
-def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, max_cases,
+def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, paper, max_cases,
               **kwargs):  # fmt: skip
     """Linear stability about the hanging state: U_cr, flutter frequency, branch (Eqs. 23-27).
 
@@ -223,6 +237,7 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, ma
     from . import runner
 
     sections, sweep = _split(_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=False)
+    _preset(sections, paper)
     u_max, du = _search(U_max, dU)
     single = not sweep
     sections["numerics.truncation"] = single if truncation is None else truncation
@@ -288,8 +303,9 @@ def _argand(scene, U_range, u_max, output) -> Answer:
     help="write traces, shapes, stress field and envelope to an HDF5 store",
 )
 @FORCE
+@PAPER
 @click.option("--quiet", is_flag=True, help="no progress output")
-def simulate(as_json, output, force, quiet, **kwargs):
+def simulate(as_json, output, force, paper, quiet, **kwargs):
     """One case: integrate to the steady state and print its figures (Sec. 5)."""
     from . import runner
 
@@ -297,6 +313,7 @@ def simulate(as_json, output, force, quiet, **kwargs):
     if "U" not in given:
         raise click.UsageError("Missing option '--U'.")
     sections, sweep = _split(given, one_value=True)
+    _preset(sections, paper)
     outputs = schema.SERIES_GROUPS if output else ()
     scene = scene_from_flags(sections, sweep, outputs)
     if output:
@@ -317,27 +334,32 @@ def simulate(as_json, output, force, quiet, **kwargs):
         return case_dataset(res, inputs)
 
     head = _describe(scene.config, modes=res.modes, basis=res.basis_used)
-    text = f"{head}, U {case.values['U']:g}\n{_describe_steady(res)}"
+    text = f"{head}, U {case.values['U']:g}\n" + _describe_steady(
+        res, scene.config["numerics"]["target"]
+    )
     deliver(Answer(dataset, lambda: json.dumps(res.summary()), lambda: text,
                    code=3 if res.status == "failed" else 0), output, as_json)  # fmt: skip
 
 
 @cli.command("continue")
-@_schema_options(PIPE_KEYS, ranged=False)
+@_schema_options(PIPE_KEYS + ("numerics.target", "numerics.truncation"), ranged=False)
 @click.option("--U", "U_range", required=True, help="the U range to continue over, a:b")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a branches store")
 @FORCE
+@PAPER
 @click.option("--quiet", is_flag=True, help="no progress output")
-def continue_(U_range, as_json, output, force, quiet, **kwargs):
+def continue_(U_range, as_json, output, force, paper, quiet, **kwargs):
     """Branches of cycles and equilibria over U by continuation: the Hopf point and its
     criticality, cycles by shooting with their Floquet multipliers, folds, period doublings
-    and torus bifurcations located along them."""
+    and torus bifurcations located along them, each with its truncation error (the runs at
+    finer N; --no-truncation: the run at a fixed --modes alone)."""
     from . import runner
 
     lo, hi = interval(U_range)
-    sections, _ = _split(_values(kwargs, PIPE_KEYS), one_value=True)
-    scene = scene_from_flags(sections, {"U": [lo, hi]}, ())
+    keys = PIPE_KEYS + ("numerics.target", "numerics.truncation")
+    sections, _ = _split(_values(kwargs, keys), one_value=True)
+    scene = scene_from_flags(_preset(sections, paper), {"U": [lo, hi]}, ())
     if output:
         _check_output(output, force)
     meter = Meter(quiet)
@@ -345,7 +367,8 @@ def continue_(U_range, as_json, output, force, quiet, **kwargs):
 
     def seen(p):
         count["points"] += 1
-        meter(f"U = {p['U']:.5f}, branch {p.get('branch', 0)}, {count['points']} points")
+        meter(f"N = {p.get('modes', '?')}: U = {p['U']:.5f}, branch {p.get('branch', 0)}, "
+              f"{count['points']} points")  # fmt: skip
 
     br = runner.continuation_result(scene.config, {}, (lo, hi), progress=seen)
     meter.close()
@@ -361,22 +384,47 @@ def continue_(U_range, as_json, output, force, quiet, **kwargs):
 
         return _strict_json(branches_json(br))
 
-    text = f"{_describe(scene.config)}, U {lo:g} to {hi:g}\n{_describe_branches(br)}"
+    head = _describe(scene.config, modes=br.modes, basis=br.basis)
+    text = f"{head}, U {lo:g} to {hi:g}\n{_describe_branches(br)}"
     deliver(Answer(dataset, as_dict, lambda: text), output, as_json)
 
 
 def _describe_branches(br) -> str:
+    def err(v) -> str:
+        return "" if v is None else (" (changes kind with N)" if math.isinf(v) else
+                                     f" +- {v:.1e}")  # fmt: skip
+
     lines = []
     h = br.hopf
     if h:
         l1 = h.get("l1", float("nan"))
-        lines.append(f"Hopf point at U = {h['U']:.7f}, frequency {h['frequency']:.6f}, "
-                     f"{h.get('criticality', '')} (l1 = {l1:.3g})")  # fmt: skip
+        lines.append(f"Hopf point at U = {h['U']:.7f}{err(h.get('U_error'))}, frequency "
+                     f"{h['frequency']:.6f}, {h.get('criticality', '')} "
+                     f"(l1 = {l1:.3g})")  # fmt: skip
+    tr = br.truncation or {}
     for b in br.bifurcations:
-        lines.append(f"{b['kind']:>16s} at U = {b['U']:.6f} (branch {b.get('branch', 0)})")
+        text = f"{b['kind']:>16s} at U = {b['U']:.6f}"
+        if b.get("status") == "vanishing":
+            text += (f": VANISHING at N = {tr['modes'][-1]} (an artefact of N = {br.modes}; "
+                     f"there {b.get('instead', '')})")  # fmt: skip
+        else:
+            text += err(b.get("U_error"))
+        lines.append(text + f" (branch {b.get('branch', 0)})")
+    for b in tr.get("vanished", []):
+        lines.append(f"{b['kind']:>16s} at U = {b['U']:.6f} at N = {b['modes']} only: VANISHING "
+                     f"at N = {br.modes} (there {b['instead']})")  # fmt: skip
     n_st = sum(bool(p.get("stable")) for p in br.points)
     lines.append(f"{len(br.points)} points on {len(br.branches)} branches ({n_st} stable), "
                  f"{br.wall_s:.2f} s")  # fmt: skip
+    if tr:
+        modes = ", ".join(str(m) for m in tr["modes"])
+        lines.append(f"truncation estimate (largest, relative; runs at N = {modes}): "
+                     f"{tr['estimate']:.2e}")  # fmt: skip
+        if tr.get("target") is not None and not tr["met"]:
+            lines.append(f"NOT CONVERGED: the target {tr['target']:g} was not met up to "
+                         f"N = {br.modes}")  # fmt: skip
+        elif (words := schema.not_converged(tr["estimate"], br.modes)) is not None:
+            lines.append(words)
     return "\n".join(lines)
 
 
@@ -404,16 +452,19 @@ def _describe_branches(br) -> str:
     metavar="SECTION.KEY=VALUE",
     help="override a scene value, e.g. --set numerics.rtol=1e-9",
 )
+@PAPER
 @click.option("--quiet", is_flag=True, help="no progress output")
 @max_cases_option("a scene")
-def sweep(scene, output, workers, scheduler, resume, force, overrides, quiet, max_cases):
+def sweep(scene, output, workers, scheduler, resume, force, overrides, paper, quiet,
+          max_cases):  # fmt: skip
     """Run a YAML scene's cases over a process pool into one HDF5 store."""
     from pathlib import Path
 
     from .config import load_scene
     from .runner import ExecutorLost, run_sweep
 
-    sc = load_scene(scene, list(overrides), max_cases)
+    sc = load_scene(scene, list(overrides) + (["numerics.preset=paper"] if paper else []),
+                    max_cases)  # fmt: skip
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
     store = Path(output) if output else Path(Path(scene).stem + ".h5")
@@ -473,7 +524,7 @@ def _sweep_summary(summary: dict) -> str:
     return text
 
 
-def _describe_steady(res) -> str:
+def _describe_steady(res, target: float | None = None) -> str:
     head = f"{res.status}" + (f" ({res.reason})" if res.reason else "")
     lines = [head]
     if res.status in ("periodic", "not_settled") and res.period is not None:
@@ -489,7 +540,7 @@ def _describe_steady(res) -> str:
     if res.truncation_error is not None:
         lines.append(
             f"  modal truncation       {res.truncation_error:.2e} (figures at N = {res.modes}, "
-            f"estimated from N, N + 2, N + 4)"
+            f"estimated from {'N - 4, N - 2, N' if target else 'N, N + 2, N + 4'})"
         )
     if res.error_estimate is not None:
         lines.append(f"  error estimate         {res.error_estimate:.2e} (relative)")

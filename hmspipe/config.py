@@ -10,10 +10,12 @@ A scene (all sections optional except `sweep`, which needs `U`):
     pipe:     {beta: 0.142, gamma: 18.9, alpha: 0.0018, phi0: 0.2, density_ratio: 0.1287}
     field:    {P: 0.0, angle_deg: 0.0}
     pattern:  {n: uniform}                 # or a number n > 0 for lam = 1 - s^n
-    numerics: {modes: 4, quadrature: null, roots: exact, basis: cantilever,
+    numerics: {modes: null, quadrature: null, roots: exact, basis: cantilever,
                rtol: null, atol: null,   # 1e-8 and 1e-10; target / 1000 with a target
                t_max: 2000.0, integrator: auto,
-               truncation: true, target: null}   # N vs N + 2; raise N until target
+               truncation: true,         # with a fixed N: N vs N + 2, N + 4
+               target: null,             # 1e-3 unless modes fixes N: raise N until met
+               preset: null}             # or paper (numerics: paper): N = 4, Eq. (19)
     settle:   {tol: 1.0e-6, min_cycles: 6, n_phase: 256, decay_amp: 1.0e-4,
                wall_limit: 300.0, perturbation_deg: 1.0}
     initial:  {state: null}                # or 2N numbers [p, p'] to start every case from
@@ -257,6 +259,8 @@ def _merge(config, key, value, fail):
     default = DEFAULTS[key]
     if key == "pattern" and isinstance(value, str | int | float) and not isinstance(value, bool):
         value = {"n": value} if isinstance(value, int | float) else {"lam": value}
+    if key == "numerics" and isinstance(value, str):  # a preset by name: numerics: paper
+        value = {"preset": value}
     if isinstance(default, dict) and key not in ("sweep",):
         if value is None:
             return
@@ -453,6 +457,7 @@ def _validate(config, fail, text, name, one_case: bool = False,
     if stability_only and not axes and not one_case:
         fail("sweep", "needs at least one axis")
     num = config["numerics"]
+    _resolve_modes(num, "modes" in axes, fail)
     num["rtol"], num["atol"] = time_tolerances(num["rtol"], num["atol"], num["target"])
     state = config["initial"]["state"]
     if state is not None:
@@ -480,6 +485,26 @@ def _validate(config, fail, text, name, one_case: bool = False,
         outputs=tuple(config["outputs"]),
         stability_only=stability_only,
     )
+
+
+def _resolve_modes(num: dict, modes_axis: bool, fail) -> None:
+    """Converged by default: a scene that fixes no N (numerics.modes, a modes axis or the
+    paper preset) gets the target schema.DEFAULT_TARGET, its ladder starting at
+    schema.FIRST_MODES; the paper preset is N = FIRST_MODES (or the N given) on the
+    paper's basis, without a target. A fixed N keeps
+    its truncation estimate. The resolved section says which ran (stored with the results)."""
+    if num["preset"] == "paper":
+        if num["target"] is not None:
+            fail("numerics.target", "the paper preset fixes N; give one of preset and target")
+        if num["basis"] != "cantilever":
+            fail("numerics.basis", "the paper preset is the cantilever basis of Eq. (19)")
+        if num["modes"] is None:
+            num["modes"] = schema.FIRST_MODES
+        return
+    if num["modes"] is None and not modes_axis and num["target"] is None:
+        num["target"] = schema.DEFAULT_TARGET
+    if num["modes"] is None:
+        num["modes"] = schema.FIRST_MODES
 
 
 def _real(x) -> float:
@@ -546,7 +571,7 @@ def case_objects(config: dict, values: dict):
     field_ = Field(P=sec["field"]["P"], angle=math.radians(sec["field"]["angle_deg"]))
     lam = sec["pattern"]["lam"]
     pattern = Pattern.parse(lam) if lam is not None else Pattern(_n(sec["pattern"]["n"]))
-    num = {k: v for k, v in sec["numerics"].items() if k not in ("truncation", "target")}
+    num = {k: v for k, v in sec["numerics"].items() if k not in ("truncation", "target", "preset")}
     num["modes"] = int(num["modes"])
     return pipe, field_, pattern, Numerics(**num), SettleOptions(**sec["settle"])
 

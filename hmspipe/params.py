@@ -94,14 +94,16 @@ _NUMERIC = ("modes", "quadrature", "roots", "basis", "rtol", "atol", "t_max", "i
 class Numerics:
     """Discretization and time-integration settings (ranges in hmspipe.schema).
 
-    modes: number N of Galerkin terms (Eq. 18).
+    modes: number N of Galerkin terms (Eq. 18); the default is the paper's N (and the first N
+        of a target's ladder): these objects are one discretization, and a scene without
+        numerics.modes climbs N from here to its target (steady.simulate, target=...).
     quadrature: points of the quadrature grid along s (None: chosen from N).
     roots: 'exact' roots of 1 + cos l cosh l = 0, or 'paper' for the rounded ones of Eq. (20).
     basis: trial functions; 'cantilever' is the paper's Eq. (19); 'legendre' imposes only
         theta(0) = 0 and converges spectrally for every scene (see basis.LegendreBasis).
     """
 
-    modes: int = _d("numerics.modes")
+    modes: int = schema.FIRST_MODES
     quadrature: int | None = _d("numerics.quadrature")
     roots: str = _d("numerics.roots")
     basis: str = _d("numerics.basis")
@@ -111,6 +113,8 @@ class Numerics:
     integrator: str = _d("numerics.integrator")
 
     def __post_init__(self):
+        if self.modes is None:
+            raise ParameterError("modes", None, schema.BY_KEY["numerics.modes"].allowed)
         _checked(self, "numerics", _NUMERIC)
 
     def with_tolerances(self, target: float | None = None) -> Numerics:

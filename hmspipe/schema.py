@@ -31,9 +31,12 @@ U_LIMIT = 1000.0  # the largest flow velocity: U_cr is 6 to 35 for P from 0 to 1
 MAX_CASES = 2_000_000  # cases of a scene, unless raised (--max-cases)
 SCAN_POINTS = 10**6  # steps of the U_cr scan, U_max / dU, at most
 NOT_CONVERGED = 1e-2  # a relative error estimate above this is said, in words, not converged
+DEFAULT_TARGET = 1e-3  # the relative error every command converges to unless N is fixed
+FIRST_MODES = 4  # the first N of a target's ladder (and the paper's N)
 
 
-TO_CONVERGE = "--target 1e-3 converges it (basis and N chosen for it)"
+TO_CONVERGE = (f"without --modes and --paper N is chosen to meet {DEFAULT_TARGET:g} "
+               "(or --target)")  # fmt: skip
 
 
 def not_converged(estimate: float | None, modes: int | None = None,
@@ -194,8 +197,13 @@ PARAMS: tuple[Param, ...] = (
           long_name="polarity pattern lam(s)", flag="--pattern", axis=True,
           axis_name="pattern", units=""),
     # the discretization (Eqs. 18-20) and the time integration
-    Param("numerics.modes", 4, kind=INT, ok=lambda v: 1 <= v <= MAX_MODES,
-          allowed=f"an integer 1 <= modes <= {MAX_MODES}", help="Galerkin modes N",
+    Param("numerics.preset", None, kind=CHOICE, choices=("paper",), nullable=True,
+          help=f"paper: the paper's discretization (N = {FIRST_MODES}, the cantilever basis of "
+          "Eq. 19, no target), for reproductions", flag="--preset"),
+    Param("numerics.modes", None, kind=INT, ok=lambda v: 1 <= v <= MAX_MODES, nullable=True,
+          allowed=f"an integer 1 <= modes <= {MAX_MODES}",
+          help="Galerkin modes N: fixes N (the truncation estimate is still reported); "
+          f"default: N chosen to meet the target, from N = {FIRST_MODES}",
           long_name="number of Galerkin modes N", flag="--modes", axis=True),
     Param("numerics.quadrature", None, kind=INT, ok=lambda v: 8 <= v <= 4096, nullable=True,
           allowed="an integer 8 <= q <= 4096", help="grid points along s (default from N)",
@@ -225,7 +233,7 @@ PARAMS: tuple[Param, ...] = (
     Param("numerics.target", None, ok=lambda v: 0.0 < v < 1.0, nullable=True,
           allowed="0 < target < 1",
           help="raise N by 2 on the Legendre basis until the error estimate is below this "
-          "(relative)",
+          f"(relative) [default: {DEFAULT_TARGET:g} unless --modes or --paper fixes N]",
           flag="--target"),
     # how a steady state is recognised and resolved (hmspipe.steady)
     Param("settle.tol", 1e-6, ok=lambda v: 0.0 < v < 1.0, allowed="0 < tol < 1",

@@ -319,6 +319,10 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
         if r is not out:
             out.steps += r.steps
             out.evaluations += r.evaluations
+    if target is None and any(r.status != out.status for r in seq[1:]):
+        finer = ", ".join(f"N = {r.modes} {r.status}" for r in seq[1:])
+        note = f"{finer}: the {out.status} motion at N = {out.modes} is not confirmed"
+        out.reason = f"{out.reason}; {note}" if out.reason else note
     if out.status == "failed" or len(changes) < 2 or seq[-1].status == "failed":
         out.truncation_error = math.inf if out.status != "failed" and changes else None
         return out

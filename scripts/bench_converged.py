@@ -5,9 +5,11 @@ one process, warm, each pair measured side by side:
 
 - steady state: the uniform pipe at P = 40, U = 14 converged (`target=1e-3`: Legendre,
   N chosen, on Radau IIA) against the same case at the paper's N = 4 (target: at most 8x);
-- continuation: the uniform pipe at P = 40 continued over U 10 to 16 on Legendre N = 16
-  (what the target chooses there; Radau IIA flow and monodromy) against the paper's N = 4
-  (DOP853; target: at most 3x).
+- continuation: the uniform pipe at P = 40 continued over U 10 to 16 as `hmspipe continue`
+  does by default (orbits.continue_converged at the target 1e-3: the runs its estimates
+  need, on Legendre), and one run on Legendre N = 16, against one run at the paper's N = 4
+  (DOP853; target: at most 3x); and the paper preset's own price, N = 4 with its estimate
+  from the runs at N = 6 and 8.
 
 Prints the CPU model, each time (minimum of --repeat runs; the machine may be shared) and the
 ratios. The times are only read as ratios: both sides of a pair run in this same process.
@@ -73,13 +75,25 @@ def main() -> None:
     def cont(num):
         return lambda: orbits.continue_branch(Pipe(), field, Pattern(), num, rng)
 
+    def ladder(**kw):
+        return lambda: orbits.continue_converged(Pipe(), field, Pattern(), Numerics(), rng, **kw)
+
     repeat = max(1, opts.repeat - 2)
     b4 = best(cont(Numerics()), repeat)[0]
     b16 = best(cont(Numerics(modes=16, basis="legendre")), repeat)[0]
-    ratio = b16 / b4
-    print(f"continuation, P = 40, U 10 to 16: N = 4 {b4:.2f} s; Legendre N = 16 {b16:.2f} s")
-    print(f"    converged / N = 4: {ratio:.1f}x (target at most 3x: "
-          f"{'met' if ratio <= 3.0 else 'NOT met'})")  # fmt: skip
+    bc, brc = best(ladder(target=1e-3), 1)
+    bp, brp = best(ladder(), 1)
+    tr = brc.truncation
+    print(f"continuation, P = 40, U 10 to 16: N = 4 {b4:.2f} s; Legendre N = 16 {b16:.2f} s; "
+          f"the default (target 1e-3) {bc:.2f} s (runs at N = {tr['modes']}, estimate "
+          f"{tr['estimate']:.1e}, {'met' if tr['met'] else 'NOT met'}); the paper preset with "
+          f"its estimate (N = 4, 6, 8) {bp:.2f} s")  # fmt: skip
+    for name, t in (("Legendre N = 16", b16), ("the default", bc), ("the paper preset", bp)):
+        ratio = t / b4
+        print(f"    {name} / one run at N = 4: {ratio:.1f}x (target at most 3x: "
+              f"{'met' if ratio <= 3.0 else 'NOT met'})")  # fmt: skip
+    torus = [b for b in brp.bifurcations if b["kind"] == "torus"]
+    print(f"    the paper preset's torus: {[(round(b['U'], 5), b['status']) for b in torus]}")
 
 
 if __name__ == "__main__":

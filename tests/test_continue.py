@@ -12,7 +12,7 @@ from hmspipe.store import open_store
 
 
 def test_continue_starts_at_the_linear_onset_and_prints_the_branch(capsys):
-    assert main(["continue", "--U", "6:8", "--json"]) == 0
+    assert main(["continue", "--U", "6:8", "--json", "--paper", "--no-truncation"]) == 0
     out = json.loads(capsys.readouterr().out)
     ucr = LinearStability(Pipe(), Field(), Pattern(), Numerics()).critical_flow_velocity()
     assert out["hopf"]["U"] == pytest.approx(ucr.U_cr, abs=1e-7)
@@ -28,7 +28,7 @@ def test_continue_starts_at_the_linear_onset_and_prints_the_branch(capsys):
 
 def test_continue_writes_a_branches_store(tmp_path, capsys):
     out = tmp_path / "br.h5"
-    assert main(["continue", "--U", "6:7", "-o", str(out)]) == 0
+    assert main(["continue", "--U", "6:7", "-o", str(out), "--paper", "--no-truncation"]) == 0
     ds = open_store(out, kind="branches")
     assert {"point", "multiplier"} <= set(ds.sizes)
     assert float(ds.hopf_U) == pytest.approx(6.2049701, abs=1e-6)
@@ -47,7 +47,8 @@ def test_a_bad_range_is_one_line(capsys, bad):
 
 def test_a_scene_continued_line_by_line(tmp_path):
     scene = tmp_path / "c.yaml"
-    scene.write_text("method: continuation\nnumerics: {modes: 3}\nsweep: {U: [6, 7], P: [0, 10]}\n")
+    scene.write_text("method: continuation\nnumerics: {modes: 3, truncation: false}\n"
+                     "sweep: {U: [6, 7], P: [0, 10]}\n")  # fmt: skip
     assert main(["sweep", str(scene), "-o", str(tmp_path / "c.h5"), "--workers", "1",
                  "--quiet"]) == 0  # fmt: skip
     ds = open_store(tmp_path / "c.h5", kind="branches")

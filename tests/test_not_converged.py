@@ -26,11 +26,11 @@ def test_the_words_follow_the_estimate():
 
 @pytest.fixture(scope="module")
 def p40(tmp_path_factory):
-    """The paper's discretization at P = 40, U = 14 (estimate 0.74) and the converged case."""
+    """The paper's discretization at P = 40, U = 14 (estimate 0.74) and the converged case
+    (the default)."""
     d = tmp_path_factory.mktemp("p40")
-    assert main(["simulate", "--U", "14", "--P", "40", "-o", str(d / "n4.h5")]) == 0
-    assert main(["simulate", "--U", "14", "--P", "40", "--target", "1e-3", "-o",
-                 str(d / "target.h5")]) == 0  # fmt: skip
+    assert main(["simulate", "--U", "14", "--P", "40", "--paper", "-o", str(d / "n4.h5")]) == 0
+    assert main(["simulate", "--U", "14", "--P", "40", "-o", str(d / "target.h5")]) == 0
     return d
 
 
@@ -38,13 +38,14 @@ def test_the_paper_discretization_at_p40_is_not_converged_and_says_so(p40, capsy
     """N = 4 misses the converged tip rotation by far more than 1e-2 (95.6 against 73.7 deg),
     so its words are true; the converged case carries none."""
     capsys.readouterr()
-    assert main(["simulate", "--U", "14", "--P", "40"]) == 0
+    assert main(["simulate", "--U", "14", "--P", "40", "--paper"]) == 0
     assert "NOT CONVERGED at N = 4" in capsys.readouterr().out
     n4, conv = open_store(p40 / "n4.h5"), open_store(p40 / "target.h5")
     a, b = float(n4.theta_tip_max_deg), float(conv.theta_tip_max_deg)
     assert abs(a - b) / abs(b) > 10 * schema.NOT_CONVERGED
-    assert main(["simulate", "--U", "14", "--P", "40", "--target", "1e-3"]) == 0
-    assert "NOT CONVERGED" not in capsys.readouterr().out
+    assert main(["simulate", "--U", "14", "--P", "40"]) == 0  # converged by default
+    out = capsys.readouterr().out
+    assert "NOT CONVERGED" not in out and "legendre" in out
 
 
 def test_a_figure_of_a_truncated_model_says_so_on_its_face(p40):

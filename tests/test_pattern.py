@@ -176,7 +176,7 @@ def test_scenes_sweep_patterns_and_their_stores_label_them(tmp_path, capsys):
 def test_every_command_takes_a_pattern(tmp_path, capsys):
     """--pattern on stability, simulate and continue, the same pipe as the library's."""
     lib = critical_flow_velocity(Pipe(), Field(P=40.0), Pattern(lam="exp(-3*s)"), Numerics())
-    assert main(["stability", "--P", "40", "--pattern", "exp(-3*s)", "--json"]) == 0
+    assert main(["stability", "--P", "40", "--pattern", "exp(-3*s)", "--json", "--paper"]) == 0
     import json
 
     out = json.loads(capsys.readouterr().out)

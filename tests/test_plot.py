@@ -1088,6 +1088,25 @@ def test_branches_all_stable_has_no_stability_entries(tmp_path):
     assert not any(lines(ax, "branch:unstable") for ax in fig.axes)
 
 
+def test_a_vanishing_bifurcation_is_drawn_open_and_named_in_the_legend(tmp_path):
+    """A bifurcation the finer runs lack (orbits.truncation: vanishing) is stored with its
+    status, drawn with an open marker and named as such in the legend."""
+    from hmspipe.store import open_store
+
+    br = torus_line()
+    br.bifurcations = [b | {"status": "vanishing", "U_error": math.inf} for b in br.bifurcations]
+    ds = open_store(write_dataset(branches_store({(): br}, {}, {"P": 0.0, "n": "uniform"}),
+                                  tmp_path / "v.h5"))  # fmt: skip
+    assert list(ds.bifurcation_status.values) == ["vanishing"]
+    fig = plot.figure(ds, "branches")
+    assert any("vanishing at finer N" in t for t in legend_texts(fig))
+    marks = [ln for ax in fig.axes for ln in ax.lines if ln.get_gid() == "bifurcation:torus"]
+    assert marks and all(ln.get_markerfacecolor() == "none" for ln in marks)
+    plain = open_store(write_dataset(branches_store({(): torus_line()}, {}, {"P": 0.0}),
+                                     tmp_path / "p.h5"))  # fmt: skip
+    assert not any("vanishing" in t for t in legend_texts(plot.figure(plain, "branches")))
+
+
 def test_multipliers(two_lines):
     """(a) the moduli against U with the unit line, the largest solid or dashed as the
     point is stable, the bifurcations at modulus 1; (b) the complex plane, the unit

@@ -404,8 +404,9 @@ def test_cli_argand_store(tmp_path, capsys, wform):
 
 
 def test_cli_subprocess_json(wform):
-    """The installed `hmspipe` command, cold: one JSON object whose U_cr (N = 4 default) is
-    within 0.2 % of the w-form reference (tests/wform_reference.py)."""
+    """The installed `hmspipe` command, cold: one JSON object whose U_cr, converged by default
+    (the target 1e-3 on the Legendre basis), is within the target of the w-form reference
+    (tests/wform_reference.py) and whose estimate is not below its true error."""
     exe = Path(sys.executable).with_name("hmspipe")
     cmd = str(exe) if exe.exists() else shutil.which("hmspipe")
     assert cmd, "the hmspipe entry point is not installed"
@@ -418,10 +419,10 @@ def test_cli_subprocess_json(wform):
     )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert out["kind"] == "flutter" and out["modes"] == 4
+    assert out["kind"] == "flutter" and out["converged"] and out["basis"] == "legendre"
     U_ref, f_ref = wform()
-    assert out["U_cr"] == pytest.approx(U_ref, rel=2e-3)
-    assert out["frequency"] == pytest.approx(f_ref, rel=5e-3)
+    assert abs(out["U_cr"] - U_ref) <= min(out["truncation"], 1e-3 * U_ref)
+    assert out["frequency"] == pytest.approx(f_ref, rel=1e-3)
 
 
 def test_cli_map_json_is_strict_json(capsys):

@@ -71,7 +71,8 @@ _PARTS = {
     "hopf_point": ("Hopf", "first_lyapunov", "hopf"),
     "kinds": ("KINDS", "Kind"),
     "run": ("Bifurcation", "Branch"),
-    "branches": ("Branches", "continuation", "continue_branch"),
+    "branches": ("Branches", "continuation", "continue_branch", "continue_converged"),
+    "truncation": ("annotate",),
 }  # fmt: skip
 _WHERE = {name: part for part, names in _PARTS.items() for name in names}
 __all__ = sorted(_WHERE)

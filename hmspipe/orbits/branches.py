@@ -55,6 +55,10 @@ class Branches:
     branches: list
     wall_s: float = 0.0
     evaluations: int = 0
+    modes: int | None = None  # the pipe's N and basis (None for a generic system)
+    basis: str | None = None
+    numerics: object = None  # the pipe's Numerics
+    truncation: dict | None = None  # orbits.truncation.annotate's summary, if estimated
 
     def branch_points(self, branch: int) -> list:
         return [p for p in self.points if p["branch"] == branch]
@@ -218,3 +222,100 @@ def continue_branch(
         continuation_options=continuation_options,
         progress=progress,
     )
+
+
+def continue_converged(
+    pipe=None,
+    field=None,
+    pattern=None,
+    numerics=None,
+    U_range=(6.0, 16.0),
+    *,
+    target: float | None = None,
+    truncation: bool = True,
+    continuation_options: ContinuationOptions | None = None,
+    progress=None,
+) -> Branches:
+    """The bifurcation diagram with its truncation error (orbits.truncation): with a target,
+    continued on the Legendre basis at N - 4, N - 2, N, where N is the larger of the N at
+    which the linear U_cr and the steady state at the end of the range meet the target (the
+    largest cycle needs the most modes; steady.simulate), N raised by 2 until every
+    estimate (the Hopf point's and each bifurcation's U, each cycle's figures) is below
+    target (relative), the finest run reported; with a fixed N (target None), the run at N
+    reported, with the runs at N + 2 and N + 4 for its estimates (truncation False: the run
+    at N alone). progress gets each point with the run's N under 'modes'."""
+    from dataclasses import replace as _replace
+
+    from .. import schema
+    from ..convergence import target_numerics
+    from ..params import Numerics
+    from ..steady import FIGURES
+    from .truncation import annotate
+
+    numerics = numerics or Numerics()
+    scales = {k: schema.OUTPUT[k].scale for k in FIGURES}
+    t0 = time.perf_counter()
+
+    def run(num):
+        def seen(p):
+            if progress is not None:
+                progress(p | {"modes": num.modes})
+
+        br = continue_branch(pipe, field, pattern, num, U_range,
+                             continuation_options=continuation_options, progress=seen)  # fmt: skip
+        br.modes, br.basis, br.numerics = num.modes, num.basis, num
+        return br
+
+    if target is None and not truncation:
+        return run(numerics)
+
+    def shooter(runs):
+        def cycle_at(i, U):
+            r = runs[i]
+            system = pipe_system(pipe, field, pattern, r.numerics)
+            first = next((b["id"] for b in r.branches if b["kind"] == CYCLE), None)
+            for bid, _, orbit in r.cycles_at(system, U):
+                if bid == first:
+                    return orbit.figures | {"period": orbit.period}
+            return None
+
+        return cycle_at
+
+    if target is None:
+        nums = [_replace(numerics, modes=numerics.modes + k, quadrature=None) for k in (0, 2, 4)
+                if numerics.modes + k <= schema.MAX_MODES]  # fmt: skip
+    else:
+        from ..stability import LinearStability
+
+        base = target_numerics(numerics)
+        lin = LinearStability(pipe, field, pattern, base).converged(target)
+        guess = max(lin.truncation_modes, _steady_modes(pipe, field, pattern, base, U_range,
+                                                        target))  # fmt: skip
+        first = max(schema.FIRST_MODES, min(guess, schema.MAX_MODES) - 4)
+        nums = [_replace(base, modes=first + k, quadrature=None) for k in (0, 2, 4)]
+    runs = [run(n) for n in nums]
+    while True:
+        last = runs[-3:]
+        summary = annotate(last, [r.modes for r in last], target is None, scales,
+                           shooter(last))  # fmt: skip
+        if target is None or summary["estimate"] <= target or runs[-1].modes + 2 > \
+                schema.MAX_MODES:  # fmt: skip
+            break
+        runs.append(run(_replace(nums[-1], modes=runs[-1].modes + 2, quadrature=None)))
+    rep = runs[0] if target is None else runs[-1]
+    summary["target"] = target
+    summary["met"] = target is None or summary["estimate"] <= target
+    summary["wall_s"] = [r.wall_s for r in runs]
+    rep.truncation = summary
+    rep.wall_s = time.perf_counter() - t0
+    return rep
+
+
+def _steady_modes(pipe, field, pattern, numerics, U_range, target) -> int:
+    """The N at which the steady state at the far end of U_range meets target (0 where it
+    is not a converged cycle there): the ladder's guess of where a branch converges."""
+    from ..steady import simulate
+
+    res = simulate(pipe, field, pattern, numerics, U=max(U_range), target=target)
+    est = res.error_estimate
+    return res.modes if res.status == "periodic" and est is not None and est <= target else 0

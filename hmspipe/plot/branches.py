@@ -50,6 +50,9 @@ SOLID, DASHED = "-", "--"
 CYCLE_KINDS = ("cycle", "hopf")  # the points of a cycle branch (its Hopf point first)
 EQUILIBRIUM = "equilibrium"
 HANGING_TOL = 1e-9  # |theta| below this on every point: the equilibria are the hanging state
+VANISHING = "vanishing"  # orbits.truncation's status of a bifurcation the finer runs lack
+VANISHING_EDGE = "#b2182b"  # its open marker's edge
+
 # the overlay: wide and light under the sweep's markers
 OVERLAY_WIDTH, OVERLAY_ALPHA, OVERLAY_Z = 2.2, 0.45, 1.5
 MATCH_KEYS = ("P", "n")  # always compared when both stores name them
@@ -79,11 +82,14 @@ class Event:
     U: float
     branch: int
     criticality: str = ""
+    vanishing: bool = False  # the finer runs of its truncation estimate do not have it
 
     @property
     def key(self) -> str:
-        """The legend entry: its kind, and the Hopf point's criticality."""
-        return f"hopf:{self.criticality}" if self.kind == "hopf" else self.kind
+        """The legend entry: its kind, and the Hopf point's criticality or vanishing."""
+        if self.kind == "hopf":
+            return f"hopf:{self.criticality}"
+        return f"{self.kind}:{VANISHING}" if self.vanishing else self.kind
 
 
 @dataclass
@@ -196,12 +202,14 @@ def _events(sub) -> list[Event]:
             bs = np.asarray(sub["bifurcation_branch"].values, dtype=float).reshape(-1)
         else:
             bs = np.full(Us.size, np.nan)
-        for k, u, b in zip(kinds, Us, bs, strict=True):
+        gone = (np.asarray(sub["bifurcation_status"].values).astype(str).reshape(-1) ==
+                VANISHING if "bifurcation_status" in sub else np.zeros(Us.size, bool))  # fmt: skip
+        for k, u, b, g in zip(kinds, Us, bs, gone, strict=True):
             if not k or not math.isfinite(u):
                 continue
             if k == "hopf" and math.isfinite(hopf_U) and _close(u, hopf_U):
                 continue
-            out.append(Event(k, float(u), int(b) if math.isfinite(b) else -1))
+            out.append(Event(k, float(u), int(b) if math.isfinite(b) else -1, vanishing=bool(g)))
     return out
 
 
@@ -355,13 +363,13 @@ def _draw_branches(ax, lines, colours, names, gids, prefix="", **kw) -> set:
 
 def _mark_kw(ev: Event, colour) -> dict:
     _, marker = BIFURCATION_MARKS.get(ev.kind, (ev.kind, "o"))
-    open_ = ev.kind == "hopf" and ev.criticality == "subcritical"
+    open_ = (ev.kind == "hopf" and ev.criticality == "subcritical") or ev.vanishing
     return dict(
         color=colour,
         ls="none",
         marker=marker,
         ms=MARK_SIZE,
-        mec=MARK_EDGE,
+        mec=VANISHING_EDGE if ev.vanishing else MARK_EDGE,
         mew=0.6,
         mfc="none" if open_ else colour,
         zorder=4,
@@ -398,19 +406,22 @@ def _event_keys(lines) -> list[str]:
         if kind == "hopf":
             order += [k for k in ("hopf:supercritical", "hopf:subcritical") if k in keys]
             order += sorted(k for k in keys if k.startswith("hopf:") and k not in order)
-        elif kind in keys:
-            order.append(kind)
+        else:
+            order += [k for k in (kind, f"{kind}:{VANISHING}") if k in keys]
     return order + sorted(k for k in keys if k not in order)
 
 
 def _event_handle(key: str):
     kind, _, crit = key.partition(":")
     text, marker = BIFURCATION_MARKS.get(kind, (kind.replace("_", " "), "o"))
-    if crit:
+    gone = crit == VANISHING
+    if gone:
+        text = f"{text}, vanishing at finer N (an artefact of N)"
+    elif crit:
         text = f"{text} ({crit})"
-    face = "none" if crit == "subcritical" else MARK_GREY
+    face = "none" if crit in ("subcritical", VANISHING) else MARK_GREY
     return proxy(text, color=MARK_GREY, ls="none", marker=marker, ms=MARK_SIZE,
-                  mec=MARK_EDGE, mew=0.6, mfc=face)  # fmt: skip
+                  mec=VANISHING_EDGE if gone else MARK_EDGE, mew=0.6, mfc=face)  # fmt: skip
 
 
 def _stability_handles(drawn: set, prefix: str = "", marks=(), **kw) -> list:

@@ -71,12 +71,18 @@ def initial_state(config: dict) -> np.ndarray | None:
     return np.asarray(init, dtype=float) if init is not None else None
 
 
-def steady_result(config: dict, values: dict, groups=(), initial=None, progress=None):
+def steady_result(config: dict, values: dict, groups=(), initial=None, progress=None,
+                  first_modes: int | None = None):  # fmt: skip
     """The steady state of one case (steady.SteadyState) from `initial` (the scene's
-    initial.state, a warm start along U, or None for the first-mode start)."""
+    initial.state, a warm start along U, or None for the first-mode start); first_modes: the
+    N a target's ladder starts at (its neighbour's, for a warm start), else the scene's."""
+    from dataclasses import replace
+
     from ..steady import simulate
 
     pipe, field, pattern, numerics, settle = case_objects(config, values)
+    if first_modes is not None:
+        numerics = replace(numerics, modes=first_modes, quadrature=None)
     wanted = tuple(g for g in groups if g in schema.SERIES_GROUPS)
     return simulate(pipe, field, pattern, numerics, U=values["U"], initial=initial,
                     outputs=wanted, settle=settle, truncation=config["numerics"]["truncation"],
@@ -85,15 +91,22 @@ def steady_result(config: dict, values: dict, groups=(), initial=None, progress=
 
 def continuation_result(config: dict, values: dict, U_range: tuple[float, float],
                         progress=None):  # fmt: skip
-    """The branches of one pipe over U_range by continuation (orbits.Branches)."""
-    from ..orbits import continue_branch
+    """The branches of one pipe over U_range by continuation (orbits.Branches), with the
+    truncation error of every bifurcation and cycle (orbits.continue_converged): at the
+    scene's target, or at its fixed N checked against N + 2 and N + 4 unless
+    numerics.truncation is off."""
+    from ..orbits import continue_converged
 
     pipe, field, pattern, numerics, _ = case_objects(config, values)
-    return continue_branch(pipe, field, pattern, numerics, U_range=U_range, progress=progress)
+    num = config["numerics"]
+    return continue_converged(pipe, field, pattern, numerics, U_range=U_range,
+                              target=num["target"], truncation=num["truncation"],
+                              progress=progress)  # fmt: skip
 
 
 def n_multipliers(scene: Scene) -> int:
-    """Floquet multipliers per point of a branch: 2N for the largest N of the scene."""
+    """Floquet multipliers per point of a branch: 2N for the largest N of the scene (the
+    store takes the largest spectrum the lines have, which a target's N decides)."""
     return 2 * max(int(m) for m in scene.axes.get("modes", [scene.config["numerics"]["modes"]]))
 
 
@@ -102,14 +115,37 @@ def run_task(config: dict, task: list[Case], groups: tuple, stability_only: bool
     if stability_only:
         return [linear_record(c.flat, linear_result(config, c.values)) for c in task]
     warm = config["continuation"]["direction"] != "none"
-    state = initial_state(config)
+    target = config["numerics"]["target"]
+    state, first = initial_state(config), None
     records = []
     for case in task:
-        res = steady_result(config, case.values, groups, initial=state)
+        res = steady_result(config, case.values, groups, initial=state, first_modes=first)
         records.append(steady_record(case.flat, res, groups))
-        if warm and res.modes == case_objects(config, case.values)[3].modes:
-            state = res.warm_start(config["settle"]["perturbation_deg"])
+        if not warm:
+            continue
+        if target is None:
+            if res.modes == case_objects(config, case.values)[3].modes:
+                state = res.warm_start(config["settle"]["perturbation_deg"])
+        else:
+            state, first = neighbour_start(res, config)
     return records
+
+
+LADDER_BACK = 4  # a neighbour-started ladder begins this many modes below its neighbour's N
+
+
+def neighbour_start(res, config: dict):
+    """Where the next case of a line along U starts a target's ladder: LADDER_BACK modes
+    below this case's N (so that its estimate again has three runs, the first of them at or
+    below this N) from this case's state truncated to those modes (the Legendre modes are
+    nested: the truncation is the projection of the state); (None, None), the first-mode
+    start from the scene's N, where this case has no state to start from."""
+    y = res.warm_start(config["settle"]["perturbation_deg"])
+    if y is None or res.basis_used != "legendre":
+        return None, None
+    n = max(config["numerics"]["modes"], res.modes - LADDER_BACK)
+    half = len(y) // 2
+    return np.concatenate([y[:n], y[half : half + n]]), n
 
 
 def line_stability(scene: Scene, pool) -> dict:

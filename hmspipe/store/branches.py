@@ -33,6 +33,15 @@ ATTRS = {
     "bifurcation_kind": ("", ", ".join(k.name for k in KINDS[:-1]) + f" or {KINDS[-1].name}"),
     "bifurcation_U": ("1", "U of a located bifurcation"),
     "bifurcation_branch": ("1", "branch a bifurcation lies on"),
+    "bifurcation_U_error": (
+        "1",
+        "truncation estimate of bifurcation_U (from the runs at finer "
+        "or coarser N; inf: not in every run)",
+    ),
+    "bifurcation_status": ("", "located, or vanishing (the finer runs do not have it)"),
+    "bifurcation_modes": ("1", "Galerkin modes N of the run the bifurcation was located in"),
+    "truncation_error": ("1", "truncation estimate of a cycle's figures (relative)"),
+    "hopf_U_error": ("1", "truncation estimate of hopf_U"),
     "hopf_U": ("1", "U of the Hopf point (the onset of flutter)"),
     "hopf_frequency": ("1", "frequency Im(Omega) at the Hopf point"),
     "hopf_criticality": ("", "supercritical or subcritical onset"),
@@ -51,7 +60,8 @@ def _spectrum(p: dict) -> list:
 
 def _point_table(br, n_mult: int) -> dict:
     pts = br.points
-    out = {k: np.full(len(pts), np.nan) for k in ("U_point", "branch", "stable", "trivial_error")}
+    out = {k: np.full(len(pts), np.nan) for k in ("U_point", "branch", "stable", "trivial_error",
+                                                  "truncation_error")}  # fmt: skip
     out.update({k: np.full(len(pts), np.nan) for k in POINT_FIGURES})
     out["branch_kind"] = np.array([str(p.get("kind", "")) for p in pts], dtype=object)
     mult = np.full((len(pts), n_mult), np.nan + 0j)
@@ -60,6 +70,7 @@ def _point_table(br, n_mult: int) -> dict:
         out["branch"][i] = p.get("branch", 0)
         out["stable"][i] = float(bool(p.get("stable")))
         out["trivial_error"][i] = p.get("trivial_error", np.nan) or np.nan
+        out["truncation_error"][i] = p.get("truncation_error", np.nan)
         for k in POINT_FIGURES:
             v = p.get(k)
             out[k][i] = np.nan if v is None else float(v)
@@ -69,12 +80,23 @@ def _point_table(br, n_mult: int) -> dict:
     return out
 
 
+def every_bifurcation(br) -> list:
+    """The reported run's bifurcations, then those of a target's coarser runs that vanish
+    at its N (orbits.truncation)."""
+    modes = getattr(br, "modes", None)
+    mine = [b | {"modes": b.get("modes", modes)} for b in br.bifurcations]
+    return mine + list((getattr(br, "truncation", None) or {}).get("vanished", []))
+
+
 def _bif_table(br) -> dict:
-    b = br.bifurcations
+    b = every_bifurcation(br)
     return {
         "bifurcation_kind": np.array([str(x["kind"]) for x in b], dtype=object),
         "bifurcation_U": np.array([float(x["U"]) for x in b]),
-        "bifurcation_branch": np.array([float(x.get("branch", 0)) for x in b]),
+        "bifurcation_branch": np.array([float(x.get("branch", np.nan)) for x in b]),
+        "bifurcation_U_error": np.array([float(x.get("U_error", np.nan)) for x in b]),
+        "bifurcation_status": np.array([str(x.get("status", "")) for x in b], dtype=object),
+        "bifurcation_modes": np.array([float(x.get("modes") or np.nan) for x in b]),
     }
 
 
@@ -85,6 +107,7 @@ def _hopf(br) -> dict:
         "hopf_frequency": float(h.get("frequency", np.nan)),
         "hopf_criticality": str(h.get("criticality", "")),
         "hopf_l1": float(h.get("l1", np.nan)),
+        "hopf_U_error": float(h.get("U_error", np.nan)),
     }
 
 
@@ -93,8 +116,10 @@ def branches_dataset(lines: dict, axes: dict, inputs: dict, n_mult: int) -> xr.D
     values; empty for one pipe) to its orbits.Branches."""
     names = list(axes)
     shape = tuple(len(axes[k]) for k in names)
+    spectra = [len(_spectrum(p)) for b in lines.values() for p in b.points]
+    n_mult = max(spectra) if spectra else n_mult  # a target's N is known once it has run
     n_pt = max([len(b.points) for b in lines.values()] + [1])
-    n_bif = max([len(b.bifurcations) for b in lines.values()] + [1])
+    n_bif = max([len(every_bifurcation(b)) for b in lines.values()] + [1])
     data: dict = {}
 
     def put(name, idx, values, extent, kind):
@@ -141,6 +166,7 @@ def branches_json(br) -> dict:
         return None if v is None or (isinstance(v, float) and not np.isfinite(v)) else float(v)
 
     h = br.hopf
+    tr = getattr(br, "truncation", None)
     return {
         "hopf": None
         if h is None
@@ -148,14 +174,36 @@ def branches_json(br) -> dict:
             "U": num(h.get("U")),
             "frequency": num(h.get("frequency")),
             "criticality": h.get("criticality"),
+            "U_error": num(h.get("U_error")),
         },  # fmt: skip
-        "bifurcations": [{"kind": b["kind"], "U": num(b["U"])} for b in br.bifurcations],
+        "modes": getattr(br, "modes", None),
+        "basis": getattr(br, "basis", None),
+        "truncation": None
+        if tr is None
+        else {
+            "modes": tr["modes"],
+            "estimate": num(tr["estimate"]),
+            "target": tr["target"],
+            "met": tr["met"],
+        },  # fmt: skip
+        "bifurcations": [
+            {
+                "kind": b["kind"],
+                "U": num(b["U"]),
+                "U_error": num(b.get("U_error")),
+                "status": b.get("status"),
+                "modes": b.get("modes"),
+                "instead": b.get("instead"),
+            }
+            for b in every_bifurcation(br)
+        ],  # fmt: skip
         "points": [
             {
                 "U": num(p["U"]),
                 "period": num(p.get("period")),
                 "theta_tip_max_deg": num(p.get("theta_tip_max_deg")),
                 "sigma_max": num(p.get("sigma_max")),
+                "truncation_error": num(p.get("truncation_error")),
                 "stable": bool(p.get("stable")),
                 "multipliers": [[float(np.real(m)), float(np.imag(m))] for m in _spectrum(p)],
                 "branch": int(p.get("branch", 0)),

@@ -1,0 +1,111 @@
+"""Every bifurcation with its truncation error (orbits.truncation, orbits.continue_converged):
+the estimate against the true error where the truth is known independently (a sequence of
+known limit, the w-form U_cr), and the N = 4 torus of the uniform pipe at P = 40 reported as
+vanishing at the finer N."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import wform_reference
+
+from hmspipe.orbits import Branches
+from hmspipe.orbits.truncation import LOCATED, VANISHING, annotate, estimate
+
+SCALES = {"period": (), "theta_tip_max_deg": ("theta_tip_min_deg",),
+          "theta_tip_min_deg": ("theta_tip_max_deg",)}  # fmt: skip
+
+
+def _run(modes: int, hopf_U: float, bifs: list, amp) -> Branches:
+    """A diagram of a cycle branch off a Hopf point at hopf_U whose figures at U are given
+    by amp(U) (the tip rotation) and a period of 1/U."""
+    pts = [{"U": hopf_U, "kind": "hopf", "branch": 1, "stable": True, "period": 1 / hopf_U}]
+    for k in range(1, 61):
+        u = hopf_U + 0.1 * k
+        a = amp(u)
+        pts.append({"U": u, "kind": "cycle", "branch": 1, "stable": True, "period": 1 / u,
+                    "theta_tip_max_deg": a, "theta_tip_min_deg": -a})  # fmt: skip
+    return Branches(
+        hopf={"U": hopf_U, "criticality": "supercritical"},
+        bifurcations=[{"kind": k, "U": u, "branch": 1} for k, u in bifs],
+        points=pts,
+        branches=[{"id": 0, "kind": "equilibrium"}, {"id": 1, "kind": "cycle"}],
+        modes=modes,
+    )
+
+
+def test_the_estimate_of_a_geometric_series_is_not_below_its_true_error():
+    """q_N = q_inf + c rho^N (spectral convergence, the Legendre basis): the error of the
+    reported value is known exactly; the estimate covers it, at a fixed N and with a target."""
+    q_inf, c, rho = 10.2559, 0.8, 0.55
+    modes = [8, 10, 12]
+    values = [q_inf + c * rho**n for n in modes]
+    fixed = estimate(values, modes, fixed=True)
+    assert fixed.error >= abs(values[0] - q_inf)
+    target = estimate(values, modes, fixed=False)
+    assert abs(values[-1] - q_inf) <= target.error < 20 * abs(values[-1] - q_inf)
+    # algebraic convergence (the cantilever basis under a tip field): q_N = q_inf + c N^-2
+    values = [q_inf + c * n**-2.0 for n in (4, 6, 8)]
+    assert estimate(values, [4, 6, 8], fixed=True).error >= abs(values[0] - q_inf)
+    assert estimate(values, [4, 6, 8], fixed=False).error >= abs(values[-1] - q_inf)
+    assert math.isinf(estimate([1.0, None, 1.0], [4, 6, 8], fixed=True).error)
+
+
+def test_a_bifurcation_only_the_coarse_run_has_is_vanishing_with_the_motion_there():
+    modes = [4, 6, 8]
+    hopfs = [10.3092, 10.2746, 10.2648]
+    runs = [
+        _run(n, h, [("torus", 14.87)] if n == 4 else [("fold", 13.0 + 0.1 * (n == 6))],
+             lambda u, h=h: 30.0 * math.sqrt(u - h))
+        for n, h in zip(modes, hopfs, strict=True)
+    ]  # fmt: skip
+    summary = annotate(runs, modes, fixed=True, scales=SCALES)
+    (torus,) = runs[0].bifurcations
+    assert torus["status"] == VANISHING and math.isinf(torus["U_error"])
+    assert torus["instead"].startswith("a stable cycle")
+    assert torus["U_by_modes"] == [14.87, None, None]
+    assert runs[0].hopf["U_error"] >= abs(hopfs[0] - hopfs[-1])
+    assert summary["estimate"] >= max(runs[0].hopf["U_error"] / hopfs[0], 0.0)
+    # with a target the finest run is reported, the coarse torus listed as vanished
+    summary = annotate(runs, modes, fixed=False, scales=SCALES)
+    (fold,) = runs[-1].bifurcations
+    assert fold["status"] == LOCATED and math.isinf(fold["U_error"])  # N = 4 lacks it
+    assert [v["kind"] for v in summary["vanished"]] == ["torus"]
+    assert summary["vanished"][0]["modes"] == 4
+
+
+def test_cycle_figures_carry_an_estimate_that_covers_their_true_error():
+    """Figures converging geometrically in N at every U: the estimate of the reported run's
+    cycles (shot nowhere: the cubic through the other runs' points) covers the known error."""
+    modes = [10, 12, 14]
+
+    def amp(n):
+        return lambda u: 40.0 * math.sqrt(u - 10.0) * (1.0 + 0.3 * 0.5**n)
+
+    runs = [_run(n, 10.0, [], amp(n)) for n in modes]
+    annotate(runs, modes, fixed=False, scales=SCALES)
+    checked = [p for p in runs[-1].points if "truncation_error" in p]
+    assert len(checked) >= 10
+    for p in checked:
+        true = 0.3 * 0.5**14 / (1.0 + 0.3 * 0.5**14)
+        assert p["truncation_error"] >= true
+
+
+@pytest.mark.slow
+def test_the_n4_torus_at_p40_vanishes_and_the_hopf_estimate_covers_the_w_form():
+    """The uniform pipe at P = 40 at the paper's N = 4: its torus bifurcation (U = 14.869) is
+    not on the branches at N = 6 and 8, where the cycle there is stable, and the Hopf point's
+    estimate is not below its distance from the w-form U_cr (independent collocation)."""
+    from hmspipe import Field, Numerics, Pattern, Pipe
+    from hmspipe.orbits import continue_converged
+
+    br = continue_converged(Pipe(), Field(P=40.0), Pattern(), Numerics(modes=4),
+                            U_range=(14.5, 15.0))  # fmt: skip
+    assert br.modes == 4 and br.truncation["modes"] == [4, 6, 8]
+    (torus,) = [b for b in br.bifurcations if b["kind"] == "torus"]
+    assert 14.8 < torus["U"] < 14.95
+    assert torus["status"] == VANISHING and torus["instead"].startswith("a stable cycle")
+    ref = wform_reference.critical_flow_velocity(0.142, P=40.0)[0]
+    assert br.hopf["U_error"] >= abs(br.hopf["U"] - ref) > 1e-2
+    assert not br.truncation["estimate"] <= 1e-2  # N = 4 is not converged here
