@@ -93,3 +93,46 @@ def test_a_target_that_cannot_be_met_says_so(monkeypatch):
     assert res.status == "periodic" and res.modes_used == 8
     assert res.error_estimate > TARGET
     assert "target 0.001 not met" in res.reason
+
+
+def test_the_defaults_resolve_to_the_target_unless_n_is_fixed():
+    from hmspipe import schema
+    from hmspipe.config import ConfigError, parse_scene
+
+    def numerics(text: str) -> dict:
+        return parse_scene(text + "sweep: {U: [12]}\n").config["numerics"]
+
+    assert numerics("")["target"] == schema.DEFAULT_TARGET
+    assert numerics("numerics: {modes: 6}\n")["target"] is None
+    assert numerics("numerics: {target: 1.0e-4}\n")["target"] == 1e-4
+    assert parse_scene("sweep: {U: [12], modes: [2, 4]}\n").config["numerics"]["target"] is None
+    paper = numerics("numerics: paper\n")
+    assert (paper["modes"], paper["basis"], paper["target"]) == (4, "cantilever", None)
+    for bad, key in (("numerics: {preset: paper, target: 1.0e-3}\n", "numerics.target"),
+                     ("numerics: {preset: paper, basis: legendre}\n", "numerics.basis"),
+                     ("numerics: papr\n", "numerics.preset")):  # fmt: skip
+        with pytest.raises(ConfigError, match=key):
+            numerics(bad)
+
+
+@pytest.mark.slow
+def test_a_ladder_started_from_its_neighbour_gives_the_converged_answer_of_a_cold_one():
+    """A line along U with a target (runner.run_task): the second case starts its ladder from
+    the first's N and cycle (runner.neighbour_start) and still meets the target against the
+    cold ladder of the same case, and the Legendre reference at N = 24 (independent of both
+    ladders and of the estimate) is within its estimate."""
+    from hmspipe.config import case_objects, parse_scene
+    from hmspipe.runner.results import neighbour_start, steady_result
+
+    sc = parse_scene("field: {P: 40}\nsweep: {U: [13.5, 14]}\ncontinuation: {direction: up}\n")
+    first = steady_result(sc.config, {"U": 13.5})
+    state, modes = neighbour_start(first, sc.config)
+    assert modes == first.modes - 4 and state.size == 2 * modes
+    warm = steady_result(sc.config, {"U": 14.0}, initial=state, first_modes=modes)
+    cold = steady_result(sc.config, {"U": 14.0})
+    assert warm.status == cold.status == "periodic"
+    assert figure_change(warm, cold) < 2 * TARGET
+    pipe, field, pattern, _, _ = case_objects(sc.config, {"U": 14.0})
+    ref = simulate(pipe, field, pattern, Numerics(modes=24, basis="legendre",
+                                                  integrator="radau"), U=14.0)  # fmt: skip
+    assert figure_change(warm, ref) <= warm.error_estimate < TARGET
