@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -212,7 +213,6 @@ def settle_above_noise(opts: SettleOptions, rtol: float) -> SettleOptions:
     tolerance at that level passes by chance or never (the graded pipe n = 5, P = 40,
     U = 11 at N = 28 and rtol 1e-6 ran to tau = 2000 with tol 1e-6; DOPRI5 at rtol 1e-4 on
     the paper's case, docs/work_precision.md)."""
-    from dataclasses import replace
 
     floor = min(NOISE_FACTOR * rtol, 0.1)
     return opts if opts.tol >= floor else replace(opts, tol=floor)
@@ -267,7 +267,6 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
 
 def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
     """The same case with N + 2 modes, started from res's cycle (zeros for the new modes)."""
-    from dataclasses import replace
 
     finer = replace(numerics, modes=res.modes + 2, quadrature=None)
     if finer.basis == "legendre" and finer.modes >= STIFF_LEGENDRE and finer.integrator == "auto":
@@ -286,6 +285,9 @@ def _time_errors(res: SteadyState) -> float:
                if v is not None and not math.isnan(v))  # fmt: skip
 
 
+RUNG_CYCLES = 4  # sections a target's finer rung sees before its settling is tested
+
+
 def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
                      progress=None):  # fmt: skip
     """Modal truncation estimate from three or more N (N, N + 2, N + 4, ...; each finer run
@@ -296,13 +298,17 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
     two changes seen plus the tail estimated from them (tail_estimate). With a target the
     modes are raised by 2 until the whole estimate of the finest result (the tail plus its
     settling and closure errors, error_estimate) meets it (or N = MAX_MODES), and the finest
-    result is returned."""
+    result is returned. Its rungs after the first start from the coarser cycle, which is
+    within the truncation change of theirs: RUNG_CYCLES sections (three cycles, the fewest
+    from which the settling estimate's two changes are read) replace settle.min_cycles
+    there, as the settling estimate still bounds what is left of the transient."""
     seq, changes = [res], []
+    rung = opts if target is None else replace(opts, min_cycles=min(opts.min_cycles, RUNG_CYCLES))
     while True:
         last = seq[-1]
         if last.status == "failed" or last.modes + 2 > schema.MAX_MODES:
             break
-        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, opts)
+        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, rung)
         changes.append(figure_change(last, finer))
         seq.append(finer)
         if progress is not None:
