@@ -23,7 +23,7 @@ import click  # noqa: E402
 
 from . import schema  # noqa: E402
 from .config import ConfigError, axis_count, axis_values, interval, scene_from_flags  # noqa: E402
-from .errors import HmspipeError  # noqa: E402
+from .errors import HmspipeError, ParameterError  # noqa: E402
 from .plot import KINDS  # noqa: E402
 
 PIPE_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", "pattern.n",
@@ -611,6 +611,101 @@ def _loci_text(ds) -> str:
             for m in modes
         ]
         lines.append(f"{U[i]:8.3f}  " + "  ".join(f"{c:>22}" for c in cells))
+    return "\n".join(lines)
+
+
+BOUNDARY_PARAMETERS = ("P", "beta", "gamma", "alpha", "phi0", "n")
+
+
+@cli.command("boundary")
+@_schema_options(PIPE_KEYS + ("numerics.target",), ranged=False)
+@click.option("--q", "q_name", type=click.Choice(BOUNDARY_PARAMETERS), required=True,
+              help="the second parameter, besides U")  # fmt: skip
+@click.option("--range", "q_range", required=True, help="its range, a:b")
+@click.option("--at", "q_at", default=None, help="q values whose every crossing is listed, a,b,c")
+@click.option("--U-max", "U_max", default=None, help=f"{schema.SEARCH[0].help}  "
+              f"[default: {schema.SEARCH[0].default}]")  # fmt: skip
+@click.option(
+    "--lyapunov/--no-lyapunov",
+    default=True,
+    help="the first Lyapunov coefficient along the Hopf curves (soft or hard onset)",
+)
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@PAPER
+def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, paper, **kwargs):
+    """The boundaries of the stable hanging state in (U, q) by continuation: Hopf (flutter)
+    and fold (divergence) curves, their folds in q, every crossing at --at, Hopf-Hopf,
+    zero-Hopf, Bogdanov-Takens and generalized Hopf points (where the onset turns hard)."""
+    from .boundary import converged_boundaries
+    from .config import case_objects, range_parts
+
+    sections, _ = _split(_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=True)
+    scene = scene_from_flags(_preset(sections, paper), {}, ["linear_ucr"])
+    param = schema.axis_param(q_name)
+    try:
+        lo, hi = (param.check(v, q_name) for v in range_parts(q_range, counted=False)[:2])
+    except (ParameterError, ValueError) as exc:
+        text = exc.text() if isinstance(exc, ParameterError) else str(exc)
+        raise ConfigError(f"--range: {text}") from None
+    if not lo < hi or lo == math.inf or hi == math.inf:
+        raise ConfigError(f"--range: {q_range!r}: give the range as a:b with a < b")
+    at = []
+    for v in q_at.split(",") if q_at else []:
+        try:
+            at.append(float(param.check(v.strip(), q_name)))
+        except ParameterError as exc:
+            raise ConfigError(f"--at: {exc.text()}") from None
+    u_max, _ = _search(U_max, None)
+    pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
+    b = converged_boundaries(pipe, field_, pattern, numerics, q_name, (lo, hi),
+                             target=scene.config["numerics"]["target"], U_range=(0.0, u_max),
+                             q_at=at, lyapunov=lyapunov)  # fmt: skip
+    head = _describe(scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"])
+    deliver(Answer(None, lambda: _strict_json(boundary_json(b)),
+                   lambda: f"{head}\n{_describe_boundaries(b, at)}"), None, as_json)  # fmt: skip
+
+
+def boundary_json(b) -> dict:
+    def point(p):
+        return {"U": p.U, "q": p.q, "frequency": p.omega, "l1": p.l1, "label": p.label,
+                "unstable_others": p.unstable, "U_error": p.U_error,
+                "direction": p.direction if p.label else None}  # fmt: skip
+
+    return {
+        "q": b.q, "q_range": list(b.q_range), "U_range": list(b.U_range), "seeds": b.seeds,
+        "inputs": b.inputs, "wall_s": b.wall_s,
+        "curves": [{"kind": c.kind, "stop": c.stop, "special": c.special,
+                    "points": [point(p) for p in c.points]} for c in b.curves],
+    }  # fmt: skip
+
+
+def _describe_boundaries(b, at) -> str:
+    from .boundary import HOPF_CURVE
+
+    lines = [f"{len(b.curves)} boundary curves in (U, {b.q}) over {b.q} = {b.q_range[0]:g} to "
+             f"{b.q_range[1]:g}, {b.wall_s:.2f} s"]  # fmt: skip
+    for k, c in enumerate(b.curves):
+        name = "Hopf (flutter)" if c.kind == HOPF_CURVE else "fold (divergence)"
+        lines.append(f"curve {k}: {name}, {len(c.points)} points; ends: {c.stop}")
+        for sp in c.special:
+            l1 = f", l1 = {sp['l1']:.2g}" if math.isfinite(sp.get("l1", math.nan)) else ""
+            lines.append(f"  {sp['kind']:>18s} at U = {sp['U']:.6f}, {b.q} = {sp['q']:.6g}, "
+                         f"frequency {sp['omega']:.5g}{l1}")  # fmt: skip
+    for qk in at:
+        found = []
+        for c in b.curves:
+            for p in c.at_q(qk):
+                side = "bounds the stable state" if p.unstable == 0 else (
+                    f"{p.unstable} other eigenvalues unstable")  # fmt: skip
+                onset = ""
+                if c.kind == HOPF_CURVE and math.isfinite(p.l1):
+                    onset = ", soft (l1 < 0)" if p.l1 < 0 else ", hard (l1 > 0)"
+                err = f" +- {p.U_error:.1e}" if math.isfinite(p.U_error) else ""
+                kind = "flutter" if c.kind == HOPF_CURVE else "divergence"
+                found.append((p.U, f"  U = {p.U:.7f}{err}: {p.direction}, {kind}, frequency "
+                                   f"{p.omega:.5g}{onset}; {side}"))  # fmt: skip
+        lines.append(f"{b.q} = {qk:g}: {len(found)} crossings")
+        lines += [t for _, t in sorted(found)]
     return "\n".join(lines)
 
 

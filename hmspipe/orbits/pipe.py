@@ -11,14 +11,16 @@ from .base import OrbitError
 from .system import System
 
 
-def pipe_system(pipe=None, field=None, pattern=None, numerics=None) -> System:
+def pipe_system(pipe=None, field=None, pattern=None, numerics=None, linear: bool = True
+                ) -> System:  # fmt: skip
     """The pipe of hmspipe.galerkin as a System: y = [p, p'] (half = N), U the flow velocity,
     the section the tip rotation theta_tip = phi(1) . p (the one hmspipe.steady uses), the
     figures those of hmspipe.steady (computed by its observer), and the arclength weights 1
     for p and 1 / omega for p', omega the flutter frequency of hmspipe.stability (the
     lowest natural frequency at rest where there is none). For a parallel field the linear
     U_cr (stability.py) is the starting guess of hopf(). In a stiff space (stiff_space) the
-    flow and the variational equations are integrated by Radau IIA."""
+    flow and the variational equations are integrated by Radau IIA. linear False: no linear
+    U_cr search (the caller knows its Hopf point; the weights from the frequency at rest)."""
     from ..galerkin import PipeModel
     from ..params import Field, Numerics, Pattern, Pipe
 
@@ -40,7 +42,7 @@ def pipe_system(pipe=None, field=None, pattern=None, numerics=None) -> System:
     sysm.model = model
     sysm.implicit = stiff_space(numerics)
     omega = None
-    if field.angle == 0.0:
+    if field.angle == 0.0 and linear:
         from ..stability import FLUTTER, LinearStability
 
         linear = LinearStability(pipe, field, pattern, numerics).critical_flow_velocity()

@@ -1,0 +1,648 @@
+"""Boundaries of the stable hanging state in two parameters (U, q) by continuation of their
+defining systems, not by grids: Hopf (flutter) curves and fold (divergence) curves, with the
+folds of a curve in q (where an S-shape begins and ends), every crossing at given q (loss and
+regain), Hopf-Hopf and zero-Hopf points, and the first Lyapunov coefficient along a Hopf curve
+with the generalized Hopf (Bautin) points where it changes sign.
+
+The linear problem is the quadratic pencil of Eq. (27),
+Q(Omega; U, q) = Omega^2 Mbar + Omega (U G1 + D) + K + K_gamma + U^2 K_U1 + P K_m1
+(galerkin.LinearMatrices), for q any scalar parameter of the pipe, the field or the pattern.
+Its boundaries are found by MatCont's minimally extended systems (Govaerts, Numerical
+Methods for Bifurcations of Dynamical Equilibria, SIAM 2000, Secs. 4.4 and 10.2; Kuznetsov,
+Elements of Applied Bifurcation Theory, 3rd ed., Sec. 10.2): with borders b, c fixed from a
+point nearby, g solves [[Q, b], [c^H, 0]] [v; g] = [0; 1], so that g = 0 exactly where Q is
+singular. A Hopf curve is g(i omega; U, q) = 0 (two real equations in U, q, omega), a fold
+curve g(0; U, q) = 0 (one real equation in U, q); the derivatives of g are
+g_p = -w^H Q_p v with w from the adjoint bordered system. Each curve is followed by
+pseudo-arclength continuation (tangent: the null vector of the Jacobian) with Newton's
+corrector, from the crossings at a seed value of q (stability.LinearStability's every
+crossing), both ways to the ends of the q range or to where the curve leaves the U range.
+
+Test functions along a curve (located by the secant method along the arclength):
+- fold in q: the q component of the tangent changes sign;
+- crossing at q_k: q - q_k (the curve's points at the q values asked for);
+- Hopf-Hopf (zero-Hopf on a Hopf curve, or fold-Hopf on a fold curve): the largest real part
+  of the other eigenvalues (all but the critical pair, or the critical zero) changes sign;
+- Bogdanov-Takens: omega -> 0 on a Hopf curve (it ends on a fold curve);
+- generalized Hopf: the first Lyapunov coefficient l1 (orbits.first_lyapunov on the nonlinear
+  kernel) changes sign.
+
+Nothing here writes files: curves are plain dataclasses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .errors import HmspipeError
+from .galerkin import PipeModel
+from .params import Field, Numerics, Pattern, Pipe
+
+HOPF_CURVE, FOLD_CURVE = "hopf", "fold"
+FOLD_IN_Q, CROSSING, HOPF_HOPF, ZERO_HOPF = "fold_q", "crossing", "hopf_hopf", "zero_hopf"
+BOGDANOV_TAKENS, BAUTIN = "bogdanov_takens", "generalized_hopf"
+TOL = 1e-11  # Newton's tolerance on g (relative to the size of Q)
+Q_STEP = 1e-6  # relative step of the central difference in q, where q enters non-linearly
+
+
+class BoundaryError(HmspipeError):
+    """A boundary that cannot be followed (no start, a corrector that does not converge)."""
+
+
+class Pencil:
+    """Q(Omega; U, q) of one pipe, field and pattern, q one named scalar (the others fixed).
+
+    Where each matrix is a combination of 1, q and sqrt(q) (P, gamma, alpha linearly; beta
+    through the mass per length beta + (1 - beta) Gamma, the tension and the Coriolis
+    matrix 2 sqrt(beta) G1: galerkin.PipeModel.linear), the matrices are fitted once from
+    three builds over q_range, the fit checked at a fourth q to 1e-12, and Q and its q
+    derivative are exact and cheap; elsewhere (phi0, n) every q rebuilds the matrices and
+    the derivative is a central difference of them."""
+
+    BASIS = (lambda q: 1.0, lambda q: q, lambda q: math.sqrt(max(q, 0.0)))
+    D_BASIS = (lambda q: 0.0, lambda q: 1.0, lambda q: 0.5 / math.sqrt(max(q, 1e-300)))
+
+    def __init__(self, pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics,
+                 q: str, q_range=None):  # fmt: skip
+        self.pipe, self.field, self.pattern, self.numerics, self.q = (
+            pipe, field_, pattern, numerics, q)  # fmt: skip
+        self._cache: dict = {}
+        self.base = PipeModel(pipe, field_, pattern, numerics).linear
+        self.fit = None
+        if q not in ("P", "n") and q_range is not None:
+            self.fit = self._fitted(q_range)
+
+    def _fitted(self, q_range):
+        lo, hi = min(q_range), max(q_range)
+        if not hi > lo:
+            return None
+        at = [lo + f * (hi - lo) for f in (0.0, 0.5, 1.0)]
+        try:
+            built = [self._built(q) for q in at]
+            checks = [lo + f * (hi - lo) for f in (0.37, 0.81)]
+            wanted = [self._built(q) for q in checks]
+        except HmspipeError:
+            return None
+        V = np.array([[f(q) for f in self.BASIS] for q in at])
+        coef = []
+        for k in range(5):
+            stack = np.stack([b[k] for b in built])
+            c = np.tensordot(np.linalg.inv(V), stack, axes=(1, 0))
+            for q, want in zip(checks, wanted, strict=True):
+                got = np.tensordot(np.array([f(q) for f in self.BASIS]), c, axes=(0, 0))
+                if np.max(np.abs(got - want[k])) > 1e-12 * max(1.0, np.max(np.abs(want[k]))):
+                    return None
+            coef.append(c)
+        return coef
+
+    def value(self) -> float:
+        """The q of the pipe this pencil was made for."""
+        if self.q == "n":
+            return float(self.pattern.degree)
+        return float(getattr(self.field if self.q == "P" else self.pipe, self.q))
+
+    def objects(self, q: float):
+        """The pipe, field and pattern at q."""
+        if self.q == "P":
+            return self.pipe, replace(self.field, P=q), self.pattern
+        if self.q == "n":
+            return self.pipe, self.field, Pattern(q)
+        return replace(self.pipe, **{self.q: q}), self.field, self.pattern
+
+    def _built(self, q: float):
+        pipe, fld, pat = self.objects(q)
+        b = PipeModel(pipe, fld, pat, self.numerics).linear
+        return (b.Mbar, b.G1, b.D, b.K + b.K_gamma + fld.P * b.K_m1, b.K_U1)
+
+    def matrices(self, q: float):
+        """(Mbar, G1, D, K0, K_U1) at q: Q = O^2 Mbar + O (U G1 + D) + K0 + U^2 K_U1."""
+        if self.q == "P":
+            b = self.base
+            return b.Mbar, b.G1, b.D, b.K + b.K_gamma + q * b.K_m1, b.K_U1
+        if self.fit is not None:
+            f = np.array([g(q) for g in self.BASIS])
+            return tuple(np.tensordot(f, c, axes=(0, 0)) for c in self.fit)
+        key = float(q)
+        if key not in self._cache:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            self._cache[key] = self._built(q)
+        return self._cache[key]
+
+    def d_dq(self, q: float):
+        """The derivatives of matrices(q) in q."""
+        if self.q == "P":
+            z = np.zeros_like(self.base.K)
+            return z, z, z, self.base.K_m1, z
+        if self.fit is not None:
+            f = np.array([g(q) for g in self.D_BASIS])
+            return tuple(np.tensordot(f, c, axes=(0, 0)) for c in self.fit)
+        h = Q_STEP * max(abs(q), 1.0)
+        a, b = self.matrices(q + h), self.matrices(q - h)
+        return tuple((x - y) / (2.0 * h) for x, y in zip(a, b, strict=True))
+
+    def Q(self, om: complex, U: float, q: float) -> np.ndarray:
+        M, G, D, K0, KU = self.matrices(q)
+        return om * om * M + om * (U * G + D) + K0 + U * U * KU
+
+    def eigenvalues(self, U: float, q: float) -> np.ndarray:
+        """Every Omega of the pencil (its companion linearization)."""
+        M, G, D, K0, KU = self.matrices(q)
+        n = M.shape[0]
+        Minv = np.linalg.inv(M)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -Minv @ (K0 + U * U * KU)
+        A[n:, n:] = -Minv @ (U * G + D)
+        return np.linalg.eigvals(A)
+
+
+@dataclass
+class Borders:
+    """The borders b, c of the extended matrix, from the singular vectors of Q near the curve
+    (kept while they keep it well conditioned)."""
+
+    b: np.ndarray
+    c: np.ndarray
+
+    @classmethod
+    def at(cls, Qm: np.ndarray) -> Borders:
+        u, _, vh = np.linalg.svd(Qm)
+        return cls(b=u[:, -1].copy(), c=vh[-1].conj().copy())
+
+
+def bordered(Qm: np.ndarray, br: Borders):
+    """g and the right and left vectors v, w of [[Q, b], [c^H, 0]]: g_p = -w^H Q_p v."""
+    n = Qm.shape[0]
+    B = np.zeros((n + 1, n + 1), dtype=complex)
+    B[:n, :n], B[:n, n], B[n, :n] = Qm, br.b, br.c.conj()
+    rhs = np.zeros(n + 1, dtype=complex)
+    rhs[n] = 1.0
+    x = np.linalg.solve(B, rhs)
+    y = np.linalg.solve(B.conj().T, rhs)
+    return x[n], x[:n], y[:n]
+
+
+@dataclass
+class CurvePoint:
+    """A point of a boundary: U, q, omega (0 on a fold curve), the tangent, the count of the
+    other eigenvalues with Re(Omega) > 0 (0: the curve bounds the stable region here), and
+    the first Lyapunov coefficient (Hopf curves, where computed)."""
+
+    U: float
+    q: float
+    omega: float
+    tangent: np.ndarray
+    unstable: int
+    others: float  # the largest real part of the other eigenvalues
+    label: str = ""
+    l1: float = math.nan
+    U_error: float = math.nan  # its change at N + 2 (labelled points)
+    growth_slope: float = math.nan  # dRe(Omega)/dU of the critical eigenvalue: > 0 a loss
+
+    @property
+    def direction(self) -> str:
+        """Along U at fixed q: 'loss' where the critical eigenvalue enters Re > 0."""
+        return "loss" if self.growth_slope > 0 else "regain"
+
+
+@dataclass
+class Curve:
+    kind: str  # hopf or fold
+    points: list
+    special: list = field(default_factory=list)  # dicts kind, U, q, omega (, l1)
+    stop: str = ""
+
+    def at_q(self, q: float) -> list:
+        """The curve's points labelled as crossings at q (every one: S-shapes give several)."""
+        return [p for p in self.points if p.label == CROSSING and abs(p.q - q) <= 1e-12 *
+                max(1.0, abs(q))]  # fmt: skip
+
+
+class _Defining:
+    """The minimally extended system of one curve kind: z = (U, q, omega) for Hopf (two real
+    equations), (U, q) for a fold (one)."""
+
+    def __init__(self, pencil: Pencil, kind: str):
+        self.p, self.kind = pencil, kind
+        self.borders: Borders | None = None
+
+    def size(self) -> int:
+        return 3 if self.kind == HOPF_CURVE else 2
+
+    def _parts(self, z):
+        U, q = z[0], z[1]
+        om = 1j * z[2] if self.kind == HOPF_CURVE else 0.0
+        return U, q, om
+
+    def residual_and_jacobian(self, z):
+        U, q, om = self._parts(z)
+        Qm = self.p.Q(om, U, q)
+        if self.borders is None:
+            self.borders = Borders.at(Qm)
+        g, v, w = bordered(Qm, self.borders)
+        M, G, D, K0, KU = self.p.matrices(q)
+        dM, dG, dD, dK0, dKU = self.p.d_dq(q)
+        dQ_dU = om * G + 2.0 * U * KU
+        dQ_dq = om * om * dM + om * (U * dG + dD) + dK0 + U * U * dKU
+
+        def dg(Qp):
+            return -(w.conj() @ Qp @ v)
+
+        cols = [dg(dQ_dU), dg(dQ_dq)]
+        if self.kind == HOPF_CURVE:
+            dQ_dw = 1j * (2.0 * om * M + (U * G + D))
+            cols.append(dg(dQ_dw))
+            F = np.array([g.real, g.imag])
+            J = np.array([[c.real for c in cols], [c.imag for c in cols]])
+        else:
+            F = np.array([g.real])
+            J = np.array([[c.real for c in cols]])
+        return F, J, np.linalg.norm(Qm, 1)
+
+    def refresh_borders(self, z) -> None:
+        U, q, om = self._parts(z)
+        self.borders = Borders.at(self.p.Q(om, U, q))
+
+
+def _null(J: np.ndarray) -> np.ndarray:
+    """The unit null vector of a (k x (k + 1)) Jacobian."""
+    _, _, vh = np.linalg.svd(J)
+    t = vh[-1]
+    return t / np.linalg.norm(t)
+
+
+def _newton(dfn: _Defining, z0: np.ndarray, t: np.ndarray | None, ref=None, S=None,
+            it_max=12):  # fmt: skip
+    """Newton on F(z) = 0 with the arclength condition t . (z - ref) / S = 0, or with q
+    fixed (t None). Returns z or None."""
+    z = z0.astype(float).copy()
+    S = np.ones(z.size) if S is None else S
+    for _ in range(it_max):
+        F, J, scale = dfn.residual_and_jacobian(z)
+        if t is None:  # q fixed
+            A = np.vstack([J, np.eye(z.size)[1]])
+            rhs = np.concatenate([F, [0.0]])
+        else:
+            A = np.vstack([J, t / S])
+            rhs = np.concatenate([F, [t @ ((z - ref) / S)]])
+        try:
+            dz = np.linalg.solve(A, -rhs)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(dz)):
+            return None
+        z = z + dz
+        if np.linalg.norm(dz / S) <= 1e-12 * (1.0 + np.linalg.norm(z / S)):
+            F, _, scale = dfn.residual_and_jacobian(z)
+            return z if np.max(np.abs(F)) <= 1e3 * TOL * scale else None
+    F, _, scale = dfn.residual_and_jacobian(z)
+    return z if np.max(np.abs(F)) <= 1e3 * TOL * scale else None
+
+
+def _tangent(dfn: _Defining, z, S, along=None) -> np.ndarray:
+    """The unit tangent in the scaled variables z / S, oriented along `along`."""
+    _, J, _ = dfn.residual_and_jacobian(z)
+    t = _null(J * S[None, :])
+    return -t if along is not None and t @ along < 0 else t
+
+
+def _others(pencil: Pencil, kind: str, z) -> tuple[int, float]:
+    """The count of eigenvalues with Re > 0 and the largest real part, leaving out the
+    critical pair +-i omega (Hopf) or the eigenvalue nearest 0 (fold)."""
+    ev = pencil.eigenvalues(z[0], z[1])
+    if kind == HOPF_CURVE:
+        for target in (1j * z[2], -1j * z[2]):
+            ev = np.delete(ev, int(np.argmin(np.abs(ev - target))))
+    else:
+        ev = np.delete(ev, int(np.argmin(np.abs(ev))))
+    re = ev.real
+    return int(np.sum(re > 1e-9 * (1.0 + np.abs(ev)))), float(np.max(re)) if re.size else -math.inf
+
+
+@dataclass(frozen=True)
+class CurveOptions:
+    ds: float = 0.02  # first step along the arclength, in the scaled variables
+    ds_min: float = 1e-7
+    ds_max: float = 0.25
+    max_points: int = 2000
+    min_cos: float = 0.95  # a step whose tangent turns more than this is halved
+
+
+def _scales(z, q_range) -> np.ndarray:
+    """Scaled variables: U and omega by their size, q by a tenth of its range."""
+    qs = max(abs(q_range[1] - q_range[0]) / 10.0, 1e-12)
+    out = [max(1.0, abs(z[0])), qs]
+    return np.array(out + ([max(1.0, abs(z[2]))] if z.size == 3 else []))
+
+
+def follow(pencil: Pencil, kind: str, start, q_range, U_range, q_at=(),
+           options: CurveOptions | None = None, lyapunov=None) -> Curve:  # fmt: skip
+    """The curve of `kind` through start = (U, q[, omega]) both ways, within q_range and
+    U_range, with its special points and its points at the q values q_at; lyapunov: a
+    function of a Hopf point z = (U, q, omega) -> l1 (None: not computed)."""
+    opts = options or CurveOptions()
+    dfn = _Defining(pencil, kind)
+    z0 = _newton(dfn, np.asarray(start, float), None)
+    if z0 is None:
+        raise BoundaryError(f"no {kind} point near U = {start[0]:g}, q = {start[1]:g}")
+    S = _scales(z0, q_range)
+    t0 = _tangent(dfn, z0, S)
+    if t0[1] < 0:
+        t0 = -t0
+    halves = []
+    for sign in (1.0, -1.0):
+        dfn.refresh_borders(z0)
+        halves.append(_march(dfn, kind, z0, sign * t0, S, q_range, U_range, opts))
+    (fwd, why_f), (back, why_b) = halves
+    pts = [(z, -t) for z, t in reversed(back[1:])] + fwd
+    curve = Curve(kind=kind, points=[], stop=f"q falling: {why_b}; q rising: {why_f}")
+    for z, t in pts:
+        n_un, top = _others(pencil, kind, z)
+        curve.points.append(CurvePoint(U=z[0], q=z[1], omega=z[2] if kind == HOPF_CURVE else 0.0,
+                                       tangent=t, unstable=n_un, others=top))  # fmt: skip
+    for p in curve.points:
+        if any(abs(p.q - qk) <= 1e-12 * max(1.0, abs(qk)) for qk in q_at):
+            p.label = CROSSING
+    _locate_events(curve, dfn, pencil, S, q_at, lyapunov, U_range)
+    for p in curve.points:
+        if p.label:
+            p.growth_slope = growth_slope(pencil, kind, p)
+    return curve
+
+
+def growth_slope(pencil: Pencil, kind: str, p: CurvePoint) -> float:
+    """dRe(Omega)/dU of the critical eigenvalue at a curve point: -w^H Q_U v / w^H Q_O v with
+    v, w the right and left null vectors of Q (eigenvalue perturbation of the pencil)."""
+    om = 1j * p.omega if kind == HOPF_CURVE else 0.0
+    Qm = pencil.Q(om, p.U, p.q)
+    _, v, w = bordered(Qm, Borders.at(Qm))
+    M, G, D, _, KU = pencil.matrices(p.q)
+    num = w.conj() @ (om * G + 2.0 * p.U * KU) @ v
+    den = w.conj() @ (2.0 * om * M + (p.U * G + D)) @ v
+    return float((-num / den).real)
+
+
+def _march(dfn, kind, z0, t, S, q_range, U_range, opts):
+    out = [(z0.copy(), t.copy())]
+    z, ds = z0, opts.ds
+    qlo, qhi = min(q_range), max(q_range)
+    ulo, uhi = min(U_range), max(U_range)
+    stop = "max_points"
+    while len(out) < opts.max_points:
+        pred = z + ds * S * t
+        znew = _newton(dfn, pred, t, pred, S)
+        tn = None if znew is None else _tangent(dfn, znew, S, t)
+        if znew is None or tn @ t < opts.min_cos:
+            ds *= 0.5
+            if ds < opts.ds_min:
+                stop = "the corrector failed"
+                break
+            dfn.refresh_borders(z)
+            continue
+        z, t = znew, tn
+        out.append((z.copy(), t.copy()))
+        if kind == HOPF_CURVE and z[2] <= 1e-9:
+            stop = "omega -> 0 (Bogdanov-Takens)"
+            break
+        if not (qlo <= z[1] <= qhi):
+            stop = "the end of the q range"
+            break
+        if not (ulo <= z[0] <= uhi):
+            stop = "the end of the U range"
+            break
+        ds = min(opts.ds_max, ds * 1.5)
+        if len(out) % 8 == 0:
+            dfn.refresh_borders(z)
+    return out, stop
+
+
+def _secant(fn, a: float, b: float, fa: float, fb: float, tol=1e-13, it_max=60) -> float:
+    """A zero of fn in [a, b] (fa fb < 0) by the Illinois method."""
+    side = 0
+    for _ in range(it_max):
+        c = (a * fb - b * fa) / (fb - fa)
+        fc = fn(c)
+        if abs(fc) == 0.0 or abs(b - a) <= tol * (1.0 + abs(c)):
+            return c
+        if fc * fb < 0:
+            a, fa = b, fb
+            side = 0
+        else:
+            fa *= 0.5 if side == -1 else 1.0
+            side = -1
+        b, fb = c, fc
+    return b
+
+
+def _other_is_real(pencil: Pencil, kind: str, z) -> bool:
+    """Whether the other eigenvalue nearest the imaginary axis at z is real."""
+    ev = pencil.eigenvalues(z[0], z[1])
+    if kind == HOPF_CURVE:
+        for target in (1j * z[2], -1j * z[2]):
+            ev = np.delete(ev, int(np.argmin(np.abs(ev - target))))
+    else:
+        ev = np.delete(ev, int(np.argmin(np.abs(ev))))
+    near = ev[int(np.argmin(np.abs(ev.real)))]
+    return abs(near.imag) <= 1e-6 * (1.0 + abs(near))
+
+
+def _locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> None:
+    """Between each two points: folds in q, crossings at q_at, Hopf-Hopf or zero-Hopf, and
+    sign changes of l1, each located on the segment (the curve re-solved across the chord
+    at the Illinois method's fraction); the located points join the curve with their label."""
+    kind = curve.kind
+    pts = curve.points
+    if lyapunov is not None and kind == HOPF_CURVE:
+        for p in pts:
+            p.l1 = lyapunov(np.array([p.U, p.q, p.omega]))
+
+    def vec(p):
+        return np.array([p.U, p.q] + ([p.omega] if kind == HOPF_CURVE else []))
+
+    tests = [(FOLD_IN_Q, lambda z, t, p: t[1])]
+    tests += [(CROSSING, lambda z, t, p, qk=qk: z[1] - qk) for qk in q_at]
+    tests.append(
+        (
+            HOPF_HOPF if kind == HOPF_CURVE else ZERO_HOPF,
+            lambda z, t, p: p.others if p is not None else _others(pencil, kind, z)[1],
+        )
+    )
+    if lyapunov is not None and kind == HOPF_CURVE:
+        tests.append((BAUTIN, lambda z, t, p: p.l1 if p is not None else lyapunov(z)))
+    extra = []
+    for a, b in zip(pts, pts[1:], strict=False):
+        za, zb = vec(a), vec(b)
+        chord = (zb - za) / S
+        n = chord / np.linalg.norm(chord)
+
+        def on(s, za=za, zb=zb, n=n, ta=a.tangent):
+            ref = za + s * (zb - za)
+            z = _newton(dfn, ref, n, ref, S)
+            return (None, None) if z is None else (z, _tangent(dfn, z, S, ta))
+
+        for label, test in tests:
+            fa, fb = test(za, a.tangent, a), test(zb, b.tangent, b)
+            if not (np.isfinite(fa) and np.isfinite(fb) and fa * fb < 0):
+                continue
+
+            def f(s, test=test):
+                z, t = on(s)
+                return math.nan if z is None else test(z, t, None)
+
+            z, t = on(_secant(f, 0.0, 1.0, fa, fb))
+            if z is None:
+                continue
+            if not (min(U_range) <= z[0] <= max(U_range)):
+                continue
+            n_un, top = _others(pencil, kind, z)
+            if label in (HOPF_HOPF, ZERO_HOPF):  # what crosses: a pair, or a real eigenvalue
+                label = ZERO_HOPF if (kind == HOPF_CURVE) == _other_is_real(pencil, kind, z) \
+                    else HOPF_HOPF  # fmt: skip
+                if kind == FOLD_CURVE and label == HOPF_HOPF:
+                    label = BOGDANOV_TAKENS  # two real eigenvalues at 0 on a fold curve
+            p = CurvePoint(U=z[0], q=z[1], omega=z[2] if kind == HOPF_CURVE else 0.0,
+                           tangent=t, unstable=n_un, others=top, label=label)  # fmt: skip
+            if lyapunov is not None and kind == HOPF_CURVE:
+                p.l1 = lyapunov(z)
+            extra.append((a, p))
+    for a, p in reversed(extra):
+        curve.points.insert(curve.points.index(a) + 1, p)
+    for p in curve.points:
+        if p.label and p.label != CROSSING:
+            curve.special.append({"kind": p.label, "U": p.U, "q": p.q, "omega": p.omega,
+                                  "l1": p.l1})  # fmt: skip
+    if kind == HOPF_CURVE and curve.points and curve.points[-1].omega <= 1e-9:
+        last = curve.points[-1]
+        curve.special.append({"kind": BOGDANOV_TAKENS, "U": last.U, "q": last.q, "omega": 0.0,
+                              "l1": math.nan})  # fmt: skip
+
+
+def lyapunov_of(pencil: Pencil):
+    """z = (U, q, omega) -> the first Lyapunov coefficient of the hanging state at the Hopf
+    point z (Kuznetsov's formula on the nonlinear kernel: orbits.first_lyapunov): negative
+    for a soft (supercritical) onset, positive for a hard one."""
+    from .orbits import pipe_system
+    from .orbits.hopf_point import first_lyapunov
+
+    def l1(z) -> float:
+        U, q, om = float(z[0]), float(z[1]), float(z[2])
+        system = pipe_system(*pencil.objects(q), pencil.numerics, linear=False)
+        y = np.zeros(system.n)
+        A = system.jacobian4(y, U)
+        lam, V = np.linalg.eig(A)
+        k = int(np.argmin(np.abs(lam - 1j * om)))
+        v = V[:, k] / np.linalg.norm(V[:, k])
+        lamT, W = np.linalg.eig(A.T)
+        p = W[:, int(np.argmin(np.abs(lamT - lam[k].conj())))]
+        p = p / np.conj(np.vdot(p, v))
+        return first_lyapunov(system, y, U, A, float(lam[k].imag), v, p)
+
+    return l1
+
+
+@dataclass
+class Boundaries:
+    """Every boundary curve found over q_range (Hopf and fold curves), and the inputs."""
+
+    q: str
+    q_range: tuple
+    U_range: tuple
+    curves: list
+    seeds: list
+    inputs: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    def crossings_at(self, q: float) -> list:
+        """Every crossing of the stability boundary at q: (U, kind, frequency), by U."""
+        out = []
+        for c in self.curves:
+            out += [(p.U, c.kind, p.omega) for p in c.at_q(q)]
+        return sorted(out)
+
+
+def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, q: str,
+               q_range, U_range=(0.0, 30.0), q_at=(), seeds=None, lyapunov: bool = True,
+               options: CurveOptions | None = None) -> Boundaries:  # fmt: skip
+    """The Hopf and fold curves of the hanging state in (U, q) over q_range: each started
+    from the crossings (stability.every_crossing) at the seed values of q (default: the ends
+    and the middle of the range), a crossing already on a traced curve skipped; the curves'
+    points at q_at and at the seeds labelled as crossings."""
+    import time
+
+    from .stability import LinearStability
+
+    t0 = time.perf_counter()
+    lo, hi = float(min(q_range)), float(max(q_range))
+    seeds = [lo, 0.5 * (lo + hi), hi] if seeds is None else list(seeds)
+    marks = sorted(set(float(x) for x in list(q_at) + seeds))
+    pencil = Pencil(pipe, field_, pattern, numerics, q, (lo, hi))
+    l1 = lyapunov_of(pencil) if lyapunov else None
+    curves: list[Curve] = []
+    for qs in seeds:
+        pipe_s, fld_s, pat_s = pencil.objects(qs)
+        ls = LinearStability(pipe_s, fld_s, pat_s, numerics)
+        res = ls.critical_flow_velocity(U_max=max(U_range))
+        for cr in res.crossings:
+            kind = FOLD_CURVE if cr.kind == "divergence" else HOPF_CURVE
+            known = any(c.kind == kind and any(abs(p.U - cr.U) <= 1e-6 * max(1.0, cr.U)
+                                               for p in c.at_q(qs)) for c in curves)  # fmt: skip
+            if known or not (min(U_range) <= cr.U <= max(U_range)):
+                continue
+            start = (cr.U, qs, cr.frequency) if kind == HOPF_CURVE else (cr.U, qs)
+            try:
+                curves.append(follow(pencil, kind, start, (lo, hi), U_range, marks, options,
+                                     l1 if kind == HOPF_CURVE else None))  # fmt: skip
+            except BoundaryError:
+                continue
+    from .params import as_dict
+
+    return Boundaries(q=q, q_range=(lo, hi), U_range=tuple(U_range), curves=curves,
+                      seeds=seeds, inputs=as_dict(pipe, field_, pattern) | {
+                          "modes": numerics.modes, "basis": numerics.basis},
+                      wall_s=time.perf_counter() - t0)  # fmt: skip
+
+
+def converged_boundaries(
+    pipe: Pipe,
+    field_: Field,
+    pattern: Pattern,
+    numerics: Numerics,
+    q: str,
+    q_range,
+    target: float | None = None,
+    **kw,
+) -> Boundaries:
+    """boundaries() with their truncation error: with a target, on the Legendre basis at the
+    largest N at which U_cr meets the target at the seeds (stability's ladder); then every
+    crossing of every curve re-solved at N + 2 (q held) and its U's change stored as
+    `U_error` on the point (inf where it is not found there)."""
+    from .convergence import target_numerics
+    from .stability import LinearStability
+
+    lo, hi = float(min(q_range)), float(max(q_range))
+    seeds = kw.get("seeds") or [lo, 0.5 * (lo + hi), hi]
+    kw["seeds"] = seeds
+    if target is not None:
+        base = target_numerics(numerics)
+        pen = Pencil(pipe, field_, pattern, base, q)
+        modes = max(LinearStability(*pen.objects(s), base).converged(target).truncation_modes
+                    for s in seeds)  # fmt: skip
+        numerics = replace(base, modes=modes, quadrature=None)
+    out = boundaries(pipe, field_, pattern, numerics, q, (lo, hi), **kw)
+    finer = replace(numerics, modes=numerics.modes + 2, quadrature=None)
+    fine = Pencil(pipe, field_, pattern, finer, q, (lo, hi))
+    for c in out.curves:
+        dfn = _Defining(fine, c.kind)
+        for p in c.points:
+            if p.label != CROSSING:
+                continue
+            z0 = np.array([p.U, p.q] + ([p.omega] if c.kind == HOPF_CURVE else []))
+            dfn.borders = None
+            z = _newton(dfn, z0, None)
+            p.U_error = abs(z[0] - p.U) if z is not None else math.inf
+    out.inputs |= {"modes": numerics.modes, "basis": numerics.basis, "target": target}
+    return out

@@ -1,0 +1,116 @@
+"""Boundaries of the hanging state by continuation (hmspipe.boundary, issue 21 item 1), each
+checked against something the continuation does not use: the grid search's U_cr, the
+independent w-form collocation's crossings, the eigenvalues themselves at the special
+points, and the sign of l1 on either side of a generalized Hopf point."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from test_crossings import wform_crossings
+
+from hmspipe.boundary import (
+    BAUTIN,
+    FOLD_CURVE,
+    FOLD_IN_Q,
+    HOPF_CURVE,
+    ZERO_HOPF,
+    boundaries,
+)
+from hmspipe.cli import main
+from hmspipe.params import Field, Numerics, Pattern, Pipe
+from hmspipe.stability import LinearStability
+
+LEGENDRE = Numerics(modes=12, basis="legendre")
+
+
+def test_a_single_valued_hopf_curve_is_the_grid_u_cr():
+    """The flutter boundary of the uniform pipe over P in [0, 60] at N = 8: its points at
+    P = 0, 20, 60 against the grid search's U_cr (refined to 1e-9) at those P, to 1e-8."""
+    num = Numerics(modes=8, basis="legendre")
+    b = boundaries(Pipe(), Field(), Pattern(), num, "P", (0.0, 60.0), q_at=(20.0,),
+                   lyapunov=False)  # fmt: skip
+    (curve,) = b.curves
+    assert curve.kind == HOPF_CURVE
+    for P in (0.0, 20.0, 60.0):
+        (hit,) = curve.at_q(P)
+        grid = LinearStability(Pipe(), Field(P=P), Pattern(), num).critical_flow_velocity()
+        assert abs(hit.U - grid.U_cr) < 1e-8
+        assert hit.omega == pytest.approx(grid.frequency, rel=1e-7)
+        assert hit.direction == "loss" and hit.unstable == 0
+
+
+def test_the_s_curve_of_the_classical_pipe_against_the_wform():
+    """gamma = alpha = 0 over beta: the Hopf curve folds twice in beta, so at beta = 0.295 it
+    crosses three times (loss, regain, loss) where the w-form finds them, to 1e-6; between
+    the folds' beta values the grid finds three crossings, beyond them one."""
+    pipe = Pipe(beta=0.2, gamma=0.0, alpha=0.0)
+    b = boundaries(pipe, Field(), Pattern(), LEGENDRE, "beta", (0.1, 0.5), q_at=(0.295,),
+                   lyapunov=False)  # fmt: skip
+    (curve,) = b.curves
+    hits = sorted(curve.at_q(0.295), key=lambda p: p.U)
+    ref = wform_crossings(0.295, 0.0, 0.0, 0.0, U_max=10.0)
+    assert [p.direction for p in hits] == [d for _, d, _ in ref] == ["loss", "regain", "loss"]
+    for p, (u, _, f) in zip(hits, ref, strict=True):
+        assert abs(p.U - u) < 1e-6 and p.omega == pytest.approx(f, rel=1e-5)
+    folds = sorted(sp["q"] for sp in curve.special if sp["kind"] == FOLD_IN_Q)
+    assert len(folds) == 2
+    for beta, count in ((0.5 * sum(folds), 3), (folds[1] + 2e-3, 1), (folds[0] - 2e-3, 1)):
+        grid = LinearStability(Pipe(beta=beta, gamma=0.0, alpha=0.0), Field(), Pattern(),
+                               LEGENDRE).critical_flow_velocity(U_max=10.0)  # fmt: skip
+        assert len(grid.crossings) == count, beta
+
+
+def test_divergence_and_flutter_curves_meet_at_a_zero_hopf_point():
+    """The antiparallel field (P < 0): the divergence curve (the flow restabilizes the buckled
+    pipe) and the flutter curve meet where the pencil has 0 and a pair +-i omega at once;
+    at P = -8 the crossings are those of the w-form."""
+    b = boundaries(Pipe(), Field(), Pattern(), LEGENDRE, "P", (-20.0, 0.0), q_at=(-8.0,),
+                   lyapunov=False)  # fmt: skip
+    kinds = sorted(c.kind for c in b.curves)
+    assert kinds == [FOLD_CURVE, HOPF_CURVE]
+    ref = wform_crossings(0.142, 18.9, 0.0018, -8.0, U_max=10.0)
+    found = b.crossings_at(-8.0)
+    assert [k for _, k, _ in found] == [FOLD_CURVE, HOPF_CURVE]
+    assert [abs(u - r[0]) < 1e-6 for (u, _, _), r in zip(found, ref[1:], strict=True)] == [
+        True, True]  # fmt: skip
+    zh = [sp for c in b.curves for sp in c.special if sp["kind"] == ZERO_HOPF]
+    assert len(zh) == 2 and abs(zh[0]["U"] - zh[1]["U"]) < 1e-7
+    U, P, om = zh[0]["U"], zh[0]["q"], max(sp["omega"] for sp in zh)
+    ev = LinearStability(Pipe(), Field(P=P), Pattern(), LEGENDRE).eigenvalues(U)[0]
+    assert np.min(np.abs(ev)) < 1e-6 and np.min(np.abs(ev - 1j * om)) < 1e-6 * om
+
+
+@pytest.mark.slow
+def test_the_onset_turns_hard_at_a_generalized_hopf_point_between_p40_and_p80():
+    """l1 < 0 at P = 40 (the supercritical onset of the continuation) and > 0 at P = 80 (the
+    subcritical one of configs/hysteresis.yaml): the Hopf curve has one generalized Hopf point
+    between, with l1 = 0 there to 1e-6 of its size on the curve and opposite signs on
+    either side."""
+    num = Numerics(modes=8, basis="legendre")
+    b = boundaries(Pipe(), Field(), Pattern(), num, "P", (30.0, 90.0), q_at=(40.0, 80.0))
+    (curve,) = b.curves
+    (gh,) = [sp for sp in curve.special if sp["kind"] == BAUTIN]
+    assert 40.0 < gh["q"] < 80.0
+    scale = max(abs(p.l1) for p in curve.points)
+    assert abs(gh["l1"]) < 1e-6 * scale
+    (a,) = curve.at_q(40.0)
+    (c,) = curve.at_q(80.0)
+    assert a.l1 < 0.0 < c.l1
+    k = next(i for i, p in enumerate(curve.points) if p.label == BAUTIN)
+    assert curve.points[k - 1].l1 * curve.points[k + 1].l1 < 0.0
+
+
+def test_the_boundary_command(capsys):
+    assert main(["boundary", "--q", "P", "--range", "0:40", "--at", "20", "--modes", "6",
+                 "--basis", "legendre", "--no-lyapunov", "--json"]) == 0  # fmt: skip
+    doc = json.loads(capsys.readouterr().out)
+    (curve,) = doc["curves"]
+    (hit,) = [p for p in curve["points"] if p["label"] == "crossing" and p["q"] == 20.0]
+    assert hit["direction"] == "loss" and math.isfinite(hit["U_error"])
+    for bad, flag in ((["--range", "5"], "--range"), (["--range", "4:1"], "--range"),
+                      (["--range", "0:1", "--at", "x"], "--at")):  # fmt: skip
+        assert main(["boundary", "--q", "P", *bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and flag in err
