@@ -209,10 +209,15 @@ class QuadratureGrid:
 
 
 STIFF_LEGENDRE = 8  # from this N the Legendre space is stiff (damped outlier eigenvalues)
+STIFF_CANTILEVER = 6  # and from this N the cantilever one, for orbits (its high modes)
 
 
 def stiff_space(numerics) -> bool:
     """The Galerkin space has damped outlier eigenvalues that bind an explicit step (the
-    Legendre basis from STIFF_LEGENDRE modes), or the implicit path was asked for."""
+    Legendre basis from STIFF_LEGENDRE modes), or high modes that make an explicit monodromy
+    cost more than an implicit one (the cantilever basis from STIFF_CANTILEVER modes: its
+    N = 8 continuation of P = 40 over U 10 to 12 took 35 s on DOP853 and 6 s on Radau IIA,
+    to the same Hopf point and points), or the implicit path was asked for."""
     legendre = numerics.basis == "legendre" and numerics.modes >= STIFF_LEGENDRE
-    return legendre or numerics.integrator == "radau"
+    cantilever = numerics.basis == "cantilever" and numerics.modes >= STIFF_CANTILEVER
+    return legendre or cantilever or numerics.integrator == "radau"

@@ -348,8 +348,14 @@ def simulate(as_json, output, force, paper, quiet, **kwargs):
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a branches store")
 @FORCE
 @PAPER
+@click.option(
+    "--workers",
+    type=click.IntRange(1, MAX_WORKERS),
+    default=None,
+    help="processes for the runs at finer N (default: the core count, at most 3)",
+)
 @click.option("--quiet", is_flag=True, help="no progress output")
-def continue_(U_range, as_json, output, force, paper, quiet, **kwargs):
+def continue_(U_range, as_json, output, force, paper, workers, quiet, **kwargs):
     """Branches of cycles and equilibria over U by continuation: the Hopf point and its
     criticality, cycles by shooting with their Floquet multipliers, folds, period doublings
     and torus bifurcations located along them, each with its truncation error (the runs at
@@ -370,7 +376,18 @@ def continue_(U_range, as_json, output, force, paper, quiet, **kwargs):
         meter(f"N = {p.get('modes', '?')}: U = {p['U']:.5f}, branch {p.get('branch', 0)}, "
               f"{count['points']} points")  # fmt: skip
 
-    br = runner.continuation_result(scene.config, {}, (lo, hi), progress=seen)
+    if workers is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        workers = min(3, cores)
+    ladder = scene.config["numerics"]["target"] is not None or scene.config["numerics"][
+        "truncation"]  # fmt: skip
+    pool = runner.Pool(workers, steady=False) if ladder and workers > 1 else None
+    try:
+        br = runner.continuation_result(scene.config, {}, (lo, hi), progress=seen,
+                                        map_runs=pool.results if pool else None)  # fmt: skip
+    finally:
+        if pool is not None:
+            pool.close()
     meter.close()
 
     def dataset():

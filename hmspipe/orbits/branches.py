@@ -224,6 +224,16 @@ def continue_branch(
     )
 
 
+def run_at(
+    pipe, field, pattern, numerics, U_range, continuation_options=None, progress=None
+) -> Branches:
+    """One run of a ladder: the diagram at these numerics, which it carries (modes, basis)."""
+    br = continue_branch(pipe, field, pattern, numerics, U_range,
+                         continuation_options=continuation_options, progress=progress)  # fmt: skip
+    br.modes, br.basis, br.numerics = numerics.modes, numerics.basis, numerics
+    return br
+
+
 def continue_converged(
     pipe=None,
     field=None,
@@ -235,6 +245,7 @@ def continue_converged(
     truncation: bool = True,
     continuation_options: ContinuationOptions | None = None,
     progress=None,
+    map_runs=None,
 ) -> Branches:
     """The bifurcation diagram with its truncation error (orbits.truncation): with a target,
     continued on the Legendre basis at N - 4, N - 2, N, where N is the larger of the N at
@@ -243,7 +254,9 @@ def continue_converged(
     estimate (the Hopf point's and each bifurcation's U, each cycle's figures) is below
     target (relative), the finest run reported; with a fixed N (target None), the run at N
     reported, with the runs at N + 2 and N + 4 for its estimates (truncation False: the run
-    at N alone). progress gets each point with the run's N under 'modes'."""
+    at N alone). progress gets each point with the run's N under 'modes' (where the runs are
+    made in this process); map_runs(fn, jobs) -> results, e.g. runner.Pool.results, makes
+    the three runs of a ladder side by side (run_at(*job) each)."""
     from dataclasses import replace as _replace
 
     from .. import schema
@@ -261,10 +274,7 @@ def continue_converged(
             if progress is not None:
                 progress(p | {"modes": num.modes})
 
-        br = continue_branch(pipe, field, pattern, num, U_range,
-                             continuation_options=continuation_options, progress=seen)  # fmt: skip
-        br.modes, br.basis, br.numerics = num.modes, num.basis, num
-        return br
+        return run_at(pipe, field, pattern, num, U_range, continuation_options, seen)
 
     if target is None and not truncation:
         return run(numerics)
@@ -293,7 +303,11 @@ def continue_converged(
                                                         target))  # fmt: skip
         first = max(schema.FIRST_MODES, min(guess, schema.MAX_MODES) - 4)
         nums = [_replace(base, modes=first + k, quadrature=None) for k in (0, 2, 4)]
-    runs = [run(n) for n in nums]
+    if map_runs is None:
+        runs = [run(n) for n in nums]
+    else:
+        runs = map_runs(run_at, [(pipe, field, pattern, n, U_range, continuation_options)
+                                 for n in nums])  # fmt: skip
     while True:
         last = runs[-3:]
         summary = annotate(last, [r.modes for r in last], target is None, scales,

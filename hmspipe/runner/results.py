@@ -90,18 +90,19 @@ def steady_result(config: dict, values: dict, groups=(), initial=None, progress=
 
 
 def continuation_result(config: dict, values: dict, U_range: tuple[float, float],
-                        progress=None):  # fmt: skip
+                        progress=None, map_runs=None):  # fmt: skip
     """The branches of one pipe over U_range by continuation (orbits.Branches), with the
     truncation error of every bifurcation and cycle (orbits.continue_converged): at the
     scene's target, or at its fixed N checked against N + 2 and N + 4 unless
-    numerics.truncation is off."""
+    numerics.truncation is off; map_runs: where the ladder's runs are made side by side
+    (runner.Pool.results), else one after the other here."""
     from ..orbits import continue_converged
 
     pipe, field, pattern, numerics, _ = case_objects(config, values)
     num = config["numerics"]
     return continue_converged(pipe, field, pattern, numerics, U_range=U_range,
                               target=num["target"], truncation=num["truncation"],
-                              progress=progress)  # fmt: skip
+                              progress=progress, map_runs=map_runs)  # fmt: skip
 
 
 def n_multipliers(scene: Scene) -> int:
