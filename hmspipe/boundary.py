@@ -123,8 +123,8 @@ class Pencil:
             b = self.base
             return b.Mbar, b.G1, b.D, b.K + b.K_gamma + q * b.K_m1, b.K_U1
         if self.fit is not None:
-            f = np.array([g(q) for g in self.BASIS])
-            return tuple(np.tensordot(f, c, axes=(0, 0)) for c in self.fit)
+            f = [g(q) for g in self.BASIS]
+            return tuple(f[0] * c[0] + f[1] * c[1] + f[2] * c[2] for c in self.fit)
         key = float(q)
         if key not in self._cache:
             if len(self._cache) > 64:
@@ -138,8 +138,8 @@ class Pencil:
             z = np.zeros_like(self.base.K)
             return z, z, z, self.base.K_m1, z
         if self.fit is not None:
-            f = np.array([g(q) for g in self.D_BASIS])
-            return tuple(np.tensordot(f, c, axes=(0, 0)) for c in self.fit)
+            f = [g(q) for g in self.D_BASIS]
+            return tuple(f[1] * c[1] + f[2] * c[2] for c in self.fit)
         h = Q_STEP * max(abs(q), 1.0)
         a, b = self.matrices(q + h), self.matrices(q - h)
         return tuple((x - y) / (2.0 * h) for x, y in zip(a, b, strict=True))
@@ -488,12 +488,18 @@ def _locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> Non
             fa, fb = test(za, a.tangent, a), test(zb, b.tangent, b)
             if not (np.isfinite(fa) and np.isfinite(fb) and fa * fb < 0):
                 continue
+            if label == CROSSING:  # q is known: Newton at that q from the chord's point
+                z0 = za + fa / (fa - fb) * (zb - za)
+                z0[1] = za[1] - fa  # q_k itself
+                z = _newton(dfn, z0, None)
+                t = None if z is None else _tangent(dfn, z, S, a.tangent)
+            else:
 
-            def f(s, test=test):
-                z, t = on(s)
-                return math.nan if z is None else test(z, t, None)
+                def f(s, test=test):
+                    z, t = on(s)
+                    return math.nan if z is None else test(z, t, None)
 
-            z, t = on(_secant(f, 0.0, 1.0, fa, fb))
+                z, t = on(_secant(f, 0.0, 1.0, fa, fb))
             if z is None:
                 continue
             if not (min(U_range) <= z[0] <= max(U_range)):
@@ -566,11 +572,12 @@ class Boundaries:
 
 def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, q: str,
                q_range, U_range=(0.0, 30.0), q_at=(), seeds=None, lyapunov: bool = True,
-               options: CurveOptions | None = None) -> Boundaries:  # fmt: skip
+               options: CurveOptions | None = None, starts=None) -> Boundaries:  # fmt: skip
     """The Hopf and fold curves of the hanging state in (U, q) over q_range: each started
     from the crossings (stability.every_crossing) at the seed values of q (default: the ends
-    and the middle of the range), a crossing already on a traced curve skipped; the curves'
-    points at q_at and at the seeds labelled as crossings."""
+    and the middle of the range; starts: {seed: crossings} found already, at this N or near
+    it), a crossing already on a traced curve skipped; the curves' points at q_at and at the
+    seeds labelled as crossings."""
     import time
 
     from .stability import LinearStability
@@ -583,16 +590,21 @@ def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, 
     l1 = lyapunov_of(pencil) if lyapunov else None
     curves: list[Curve] = []
     for qs in seeds:
-        pipe_s, fld_s, pat_s = pencil.objects(qs)
-        ls = LinearStability(pipe_s, fld_s, pat_s, numerics)
-        res = ls.critical_flow_velocity(U_max=max(U_range))
-        for cr in res.crossings:
+        if starts is not None and qs in starts:
+            found = starts[qs]
+        else:
+            ls = LinearStability(*pencil.objects(qs), numerics)
+            found = ls.critical_flow_velocity(U_max=max(U_range)).crossings
+        for cr in found:
             kind = FOLD_CURVE if cr.kind == "divergence" else HOPF_CURVE
-            known = any(c.kind == kind and any(abs(p.U - cr.U) <= 1e-6 * max(1.0, cr.U)
-                                               for p in c.at_q(qs)) for c in curves)  # fmt: skip
-            if known or not (min(U_range) <= cr.U <= max(U_range)):
+            guess = (cr.U, qs, cr.frequency) if kind == HOPF_CURVE else (cr.U, qs)
+            start = _newton(_Defining(pencil, kind), np.asarray(guess, float), None)
+            if start is None:
                 continue
-            start = (cr.U, qs, cr.frequency) if kind == HOPF_CURVE else (cr.U, qs)
+            known = any(c.kind == kind and any(abs(p.U - start[0]) <= 1e-6 * max(1.0, p.U)
+                                               for p in c.at_q(qs)) for c in curves)  # fmt: skip
+            if known or not (min(U_range) <= start[0] <= max(U_range)):
+                continue
             try:
                 curves.append(follow(pencil, kind, start, (lo, hi), U_range, marks, options,
                                      l1 if kind == HOPF_CURVE else None))  # fmt: skip
@@ -629,9 +641,12 @@ def converged_boundaries(
     if target is not None:
         base = target_numerics(numerics)
         pen = Pencil(pipe, field_, pattern, base, q)
-        modes = max(LinearStability(*pen.objects(s), base).converged(target).truncation_modes
-                    for s in seeds)  # fmt: skip
+        u_max = max(kw.get("U_range", (0.0, 30.0)))
+        ladders = {s: LinearStability(*pen.objects(s), base).converged(target, U_max=u_max)
+                   for s in seeds}  # fmt: skip
+        modes = max(r.truncation_modes for r in ladders.values())
         numerics = replace(base, modes=modes, quadrature=None)
+        kw["starts"] = {s: r.crossings for s, r in ladders.items()}  # Newton takes them to N
     out = boundaries(pipe, field_, pattern, numerics, q, (lo, hi), **kw)
     finer = replace(numerics, modes=numerics.modes + 2, quadrature=None)
     fine = Pencil(pipe, field_, pattern, finer, q, (lo, hi))
