@@ -570,12 +570,21 @@ class Boundaries:
         return sorted(out)
 
 
+SEEDS = 5  # q values, evenly over the range, where every crossing starts a curve
+
+
+def default_seeds(lo: float, hi: float, q_at=()) -> list:
+    """Where the curves are started: SEEDS values evenly over [lo, hi] and the q values
+    asked for (a curve that touches none of them is not found)."""
+    return sorted(set(np.linspace(lo, hi, SEEDS).tolist()) | {float(x) for x in q_at})
+
+
 def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, q: str,
                q_range, U_range=(0.0, 30.0), q_at=(), seeds=None, lyapunov: bool = True,
                options: CurveOptions | None = None, starts=None) -> Boundaries:  # fmt: skip
     """The Hopf and fold curves of the hanging state in (U, q) over q_range: each started
-    from the crossings (stability.every_crossing) at the seed values of q (default: the ends
-    and the middle of the range; starts: {seed: crossings} found already, at this N or near
+    from the crossings (stability.every_crossing) at the seed values of q (default:
+    default_seeds; starts: {seed: crossings} found already, at this N or near
     it), a crossing already on a traced curve skipped; the curves' points at q_at and at the
     seeds labelled as crossings."""
     import time
@@ -584,7 +593,7 @@ def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, 
 
     t0 = time.perf_counter()
     lo, hi = float(min(q_range)), float(max(q_range))
-    seeds = [lo, 0.5 * (lo + hi), hi] if seeds is None else list(seeds)
+    seeds = default_seeds(lo, hi, q_at) if seeds is None else list(seeds)
     marks = sorted(set(float(x) for x in list(q_at) + seeds))
     pencil = Pencil(pipe, field_, pattern, numerics, q, (lo, hi))
     l1 = lyapunov_of(pencil) if lyapunov else None
@@ -636,7 +645,7 @@ def converged_boundaries(
     from .stability import LinearStability
 
     lo, hi = float(min(q_range)), float(max(q_range))
-    seeds = kw.get("seeds") or [lo, 0.5 * (lo + hi), hi]
+    seeds = kw.get("seeds") or default_seeds(lo, hi, kw.get("q_at", ()))
     kw["seeds"] = seeds
     if target is not None:
         base = target_numerics(numerics)

@@ -648,8 +648,10 @@ BOUNDARY_PARAMETERS = ("P", "beta", "gamma", "alpha", "phi0", "n")
     help="the first Lyapunov coefficient along the Hopf curves (soft or hard onset)",
 )
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a boundaries store")
+@FORCE
 @PAPER
-def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, paper, **kwargs):
+def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, paper, **kwargs):
     """The boundaries of the stable hanging state in (U, q) by continuation: Hopf (flutter)
     and fold (divergence) curves, their folds in q, every crossing at --at, Hopf-Hopf,
     zero-Hopf, Bogdanov-Takens and generalized Hopf points (where the onset turns hard)."""
@@ -673,13 +675,21 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, paper, **kwargs):
         except ParameterError as exc:
             raise ConfigError(f"--at: {exc.text()}") from None
     u_max, _ = _search(U_max, None)
+    if output:
+        _check_output(output, force)
     pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
     b = converged_boundaries(pipe, field_, pattern, numerics, q_name, (lo, hi),
                              target=scene.config["numerics"]["target"], U_range=(0.0, u_max),
                              q_at=at, lyapunov=lyapunov)  # fmt: skip
     head = _describe(scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"])
-    deliver(Answer(None, lambda: _strict_json(boundary_json(b)),
-                   lambda: f"{head}\n{_describe_boundaries(b, at)}"), None, as_json)  # fmt: skip
+
+    def dataset():
+        from .store import boundaries_dataset
+
+        return boundaries_dataset(b)
+
+    deliver(Answer(dataset, lambda: _strict_json(boundary_json(b)),
+                   lambda: f"{head}\n{_describe_boundaries(b, at)}"), output, as_json)  # fmt: skip
 
 
 def boundary_json(b) -> dict:

@@ -114,3 +114,29 @@ def test_the_boundary_command(capsys):
         assert main(["boundary", "--q", "P", *bad]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and flag in err
+
+
+def test_a_boundaries_store_is_ragged_curves_that_plot_and_read(tmp_path, capsys):
+    """-o writes the curves as CF contiguous ragged arrays (curve_size sums to the points),
+    hmspipe info verifies it, and the boundary figure draws every curve, soft and hard
+    stretches apart, with the special points named in the legend."""
+    from hmspipe import plot
+    from hmspipe.store import open_store
+
+    store = tmp_path / "b.h5"
+    assert main(["boundary", "--q", "P", "--range", "30:90", "--at", "40,80", "--modes", "8",
+                 "--basis", "legendre", "-o", str(store)]) == 0  # fmt: skip
+    capsys.readouterr()
+    ds = open_store(store, kind="boundaries")
+    assert int(ds.curve_size.sum()) == ds.sizes["point"]
+    assert ds.curve_size.attrs["sample_dimension"] == "point"
+    assert list(ds.special_kind.values) == ["generalized_hopf"]
+    l1 = ds.l1.values
+    assert np.nanmin(l1) < 0.0 < np.nanmax(l1)
+    assert main(["info", str(store)]) == 0
+    fig = plot.figure(ds, "boundary")
+    styles = {ln.get_linestyle() for ax in fig.axes for ln in ax.lines
+              if (ln.get_gid() or "").startswith("curve:")}  # fmt: skip
+    assert styles == {"-", "--"}
+    texts = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    assert any("generalized Hopf" in t for t in texts) and any("hard" in t for t in texts)

@@ -13,7 +13,8 @@ from .style import DPI, style
 
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 # the stores (their hmspipe_kind attribute) that hmspipe plot draws
-STORE_KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches")
+STORE_KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches",
+               "boundaries")  # fmt: skip
 
 
 def output_format(path) -> str:

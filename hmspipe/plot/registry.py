@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from .. import schema
 from ..errors import StoreError
-from . import bifurcation, branches, linear, period, poincare, scalars
+from . import bifurcation, boundaries, branches, linear, period, poincare, scalars
 from .cases import select as _select
 from .errors import OverlayError, PlotError
 from .style import style
@@ -112,6 +112,13 @@ REGISTRY: dict[str, FigureKind] = {
             "continue -o)",
             branches.has_branches,
             branches.branches,
+        ),
+        FigureKind(
+            "boundary",
+            "stability boundaries in (q, U): curves U, q, l1 and special points (hmspipe "
+            "boundary -o)",
+            boundaries.has_boundaries,
+            boundaries.boundaries,
         ),
         FigureKind(
             "multipliers",

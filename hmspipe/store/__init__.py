@@ -7,10 +7,12 @@ it computes nothing (hmspipe.runner does).
 - journal: the append-only record of finished cases, the store lock, clean-up of torn files;
 - scenes: the layout of a scene's store, the file written in place, its sinks;
 - branches: the layout of continued branches;
+- boundaries: the layout of stability boundaries in two parameters (ragged curves);
 - guards: what is checked before anything is computed (writable, replaceable, size, disk);
 - info: what a store holds, verified (`hmspipe info`).
 """
 
+from .boundaries import boundaries_dataset
 from .branches import branches_dataset, branches_json
 from .files import (
     KINDS,
@@ -29,6 +31,7 @@ from .journal import StoreLock, journal_path, read_journal
 from .scenes import Layout, SweepSink, Table, journaled_cases, parts_dir, stored_dims
 
 __all__ = [
+    "boundaries_dataset",
     "branches_dataset",
     "branches_json",
     "ENGINE",

@@ -25,7 +25,7 @@ from ..errors import StoreError
 from .hdf import ENGINE, check_digest, check_heaps, open_read
 
 SERIES_DIMS = {o.name: o.dims for o in schema.OUTPUTS if o.dims}
-KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches")
+KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches", "boundaries")
 
 
 def package_version() -> str:

@@ -1,0 +1,97 @@
+"""The stability boundaries of a boundaries store (hmspipe boundary -o) in the (q, U) plane:
+each flutter curve solid where the onset is soft (l1 < 0) and dashed where it is hard
+(l1 > 0), each divergence curve in its own colour, the parts of a curve that do not bound
+the stable hanging state (other eigenvalues unstable there) thin, and the special points
+marked, one marker per kind, named in the legend."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from .frame import add_legend, legend_row_count, new_frame, proxy
+from .style import LABELS, MARK_GREY
+
+FLUTTER_COLOUR, DIVERGENCE_COLOUR = "#2166ac", "#b2182b"
+SPECIAL_MARKS = {
+    "fold_q": ("fold of the boundary in q", "s"),
+    "hopf_hopf": ("Hopf-Hopf", "D"),
+    "zero_hopf": ("zero-Hopf", "P"),
+    "generalized_hopf": ("generalized Hopf (soft | hard)", "*"),
+    "bogdanov_takens": ("Bogdanov-Takens", "X"),
+}
+
+
+def has_boundaries(ds) -> bool:
+    return ds.attrs.get("hmspipe_kind") == "boundaries" and "curve_size" in ds
+
+
+def boundaries(ds):
+    q = ds.attrs.get("boundary_q", "q")
+    Q = np.asarray(ds[q].values, dtype=float)
+    U = np.asarray(ds["U"].values, dtype=float)
+    l1 = np.asarray(ds["l1"].values, dtype=float)
+    bounding = np.asarray(ds["unstable_others"].values, dtype=float) == 0
+    sizes = np.asarray(ds["curve_size"].values, dtype=int)
+    kinds = np.asarray(ds["curve_kind"].values).astype(str)
+    special = np.asarray(ds["special_kind"].values).astype(str)
+    fig, axes = new_frame(1, row_height=3.2,
+                          legend_rows=legend_row_count(4 + len(set(special)), 2))  # fmt: skip
+    ax = axes[0]
+    handles, seen = [], set()
+    start = 0
+    for size, kind in zip(sizes, kinds, strict=True):
+        sl = slice(start, start + size)
+        start += size
+        colour = FLUTTER_COLOUR if kind == "hopf" else DIVERGENCE_COLOUR
+        x, y, hard, bound = Q[sl], U[sl], l1[sl] > 0, bounding[sl]
+        for i0, i1, ls, lw in _runs(kind, hard, bound):
+            ax.plot(x[i0 : i1 + 1], y[i0 : i1 + 1], color=colour, ls=ls, lw=lw,
+                    gid=f"curve:{kind}")  # fmt: skip
+        key = (kind, bool(np.any(hard)))
+        if kind not in seen:
+            seen.add(kind)
+            name = "flutter (Hopf)" if kind == "hopf" else "divergence (fold)"
+            handles.append(proxy(name + (", soft onset" if kind == "hopf" else ""),
+                                 color=colour, lw=1.6))  # fmt: skip
+        if kind == "hopf" and key[1] and "hard" not in seen:
+            seen.add("hard")
+            handles.append(proxy("flutter, hard onset (l1 > 0)", color=colour, ls="--", lw=1.6))
+    if np.any(~bounding):
+        handles.append(proxy("not bounding the stable state", color=MARK_GREY, lw=0.6))
+    sq = np.asarray(ds["special_q"].values, dtype=float)
+    su = np.asarray(ds["special_U"].values, dtype=float)
+    for kind in dict.fromkeys(special):
+        label, marker = SPECIAL_MARKS.get(kind, (kind, "o"))
+        pick = special == kind
+        ax.plot(sq[pick], su[pick], ls="none", marker=marker, color="k", ms=5,
+                mfc="white" if kind == "fold_q" else "k", gid=f"special:{kind}")  # fmt: skip
+        handles.append(proxy(label, ls="none", marker=marker, color="k", ms=5,
+                             mfc="white" if kind == "fold_q" else "k"))  # fmt: skip
+    q_range = json.loads(ds.attrs.get("inputs", "{}")).get("q_range")
+    if q_range:
+        ax.set_xlim(*q_range)
+    ax.set_xlabel(LABELS.get(q, q))
+    ax.set_ylabel(LABELS["U"])
+    lo = [v for v in (np.nanmin(U) if U.size else math.nan,) if math.isfinite(v)]
+    if lo:
+        ax.set_ylim(bottom=max(0.0, lo[0] - 0.5))
+    add_legend(fig, handles, ncols=2)
+    return fig
+
+
+def _runs(kind: str, hard, bound):
+    """(first, last, linestyle, width) of each stretch of a curve drawn alike: dashed where
+    the onset is hard (a Hopf curve with l1 > 0), thin where the curve does not bound the
+    stable state; consecutive stretches share their end point."""
+    n = len(hard)
+    style = [("--" if kind == "hopf" and hard[i] and hard[i + 1] else "-",
+              1.6 if bound[i] and bound[i + 1] else 0.6) for i in range(n - 1)]  # fmt: skip
+    out, i0 = [], 0
+    for i in range(1, n):
+        if i == n - 1 or style[i] != style[i0]:
+            out.append((i0, i, *style[i0]))
+            i0 = i
+    return out
