@@ -230,9 +230,6 @@ class _Defining:
         self.p, self.kind = pencil, kind
         self.borders: Borders | None = None
 
-    def size(self) -> int:
-        return 3 if self.kind == HOPF_CURVE else 2
-
     def _parts(self, z):
         U, q = z[0], z[1]
         om = 1j * z[2] if self.kind == HOPF_CURVE else 0.0
@@ -310,15 +307,18 @@ def _tangent(dfn: _Defining, z, S, along=None) -> np.ndarray:
     return -t if along is not None and t @ along < 0 else t
 
 
-def _others(pencil: Pencil, kind: str, z) -> tuple[int, float]:
-    """The count of eigenvalues with Re > 0 and the largest real part, leaving out the
-    critical pair +-i omega (Hopf) or the eigenvalue nearest 0 (fold)."""
+def other_eigenvalues(pencil: Pencil, kind: str, z) -> np.ndarray:
+    """The eigenvalues at z but the critical ones: the pair +-i omega (Hopf) or the one
+    nearest 0 (fold)."""
     ev = pencil.eigenvalues(z[0], z[1])
-    if kind == HOPF_CURVE:
-        for target in (1j * z[2], -1j * z[2]):
-            ev = np.delete(ev, int(np.argmin(np.abs(ev - target))))
-    else:
-        ev = np.delete(ev, int(np.argmin(np.abs(ev))))
+    for target in (1j * z[2], -1j * z[2]) if kind == HOPF_CURVE else (0.0,):
+        ev = np.delete(ev, int(np.argmin(np.abs(ev - target))))
+    return ev
+
+
+def _others(pencil: Pencil, kind: str, z) -> tuple[int, float]:
+    """The count of the other eigenvalues with Re > 0, and their largest real part."""
+    ev = other_eigenvalues(pencil, kind, z)
     re = ev.real
     return int(np.sum(re > 1e-9 * (1.0 + np.abs(ev)))), float(np.max(re)) if re.size else -math.inf
 
@@ -440,12 +440,7 @@ def _secant(fn, a: float, b: float, fa: float, fb: float, tol=1e-13, it_max=60) 
 
 def _other_is_real(pencil: Pencil, kind: str, z) -> bool:
     """Whether the other eigenvalue nearest the imaginary axis at z is real."""
-    ev = pencil.eigenvalues(z[0], z[1])
-    if kind == HOPF_CURVE:
-        for target in (1j * z[2], -1j * z[2]):
-            ev = np.delete(ev, int(np.argmin(np.abs(ev - target))))
-    else:
-        ev = np.delete(ev, int(np.argmin(np.abs(ev))))
+    ev = other_eigenvalues(pencil, kind, z)
     near = ev[int(np.argmin(np.abs(ev.real)))]
     return abs(near.imag) <= 1e-6 * (1.0 + abs(near))
 

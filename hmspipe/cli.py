@@ -528,7 +528,8 @@ def _sweep_summary(summary: dict) -> str:
         text += (f"\n{summary['lost']} tasks lost their worker {MAX_ATTEMPTS} times and were "
                  "not recorded; --resume runs them again")  # fmt: skip
     if summary.get("truncation_max") is not None:
-        text += "\nlargest modal truncation estimate of the figures (from N, N + 2, N + 4): "
+        runs = "N - 4, N - 2, N at each case's N" if summary.get("target") else "N, N + 2, N + 4"
+        text += f"\nlargest modal truncation estimate of the figures (from {runs}): "
         text += f"{summary['truncation_max']:.2e}"
         if (words := schema.not_converged(summary["truncation_max"])) is not None:
             text += f"\n{words}"
