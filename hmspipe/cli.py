@@ -737,6 +737,100 @@ def _describe_boundaries(b, at) -> str:
     return "\n".join(lines)
 
 
+DESIGN_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", "numerics.modes",
+               "numerics.basis", "numerics.target")  # fmt: skip
+
+
+@cli.command("design")
+@_schema_options(DESIGN_KEYS, ranged=False)
+@click.option("--coefficients", type=click.IntRange(2, 16), default=8, show_default=True,
+              help="Bernstein coefficients of lam(s)")  # fmt: skip
+@click.option(
+    "--mean-max",
+    "mean_max",
+    type=click.FloatRange(0.0, 1.0, min_open=True),
+    default=None,
+    help="at most this mean of lam (the magnet material used)",
+)
+@click.option(
+    "--starts",
+    type=click.IntRange(1, 4),
+    default=3,
+    show_default=True,
+    help="optimizer starts: uniform, the best 1 - s^n, lam = 1/2, a ramp",
+)
+@click.option("--U-max", "U_max", default=None, help=f"{schema.SEARCH[0].help}  "
+              f"[default: {schema.SEARCH[0].default}]")  # fmt: skip
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@PAPER
+def design(coefficients, mean_max, starts, U_max, as_json, paper, **kwargs):
+    """The magnetization pattern lam(s) with the largest U_cr: SLSQP over Bernstein
+    polynomials (0 <= lam <= 1) with the exact gradient of U_cr, from several starts, against
+    uniform and the best 1 - s^n, with its certificate and its U_cr at finer N."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from .config import case_objects
+    from .convergence import target_numerics
+    from .design import optimize
+    from .stability import LinearStability
+
+    sections, _ = _split(_values(kwargs, DESIGN_KEYS), one_value=True)
+    scene = scene_from_flags(_preset(sections, paper), {}, ["linear_ucr"])
+    u_max, _ = _search(U_max, None)
+    pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
+    target = scene.config["numerics"]["target"]
+    if target is not None:
+        numerics = target_numerics(numerics)
+        n = LinearStability(pipe, field_, pattern, numerics).converged(target).truncation_modes
+        numerics = replace(numerics, modes=n, quadrature=None)
+    d = optimize(pipe, field_, numerics, coefficients, mean_max, starts, U_max=u_max)
+    finer = []
+    for k in (2, 4):
+        num = replace(numerics, modes=min(numerics.modes + k, schema.MAX_MODES), quadrature=None)
+        r = LinearStability(pipe, field_, d.pattern, num).critical_flow_velocity(u_max)
+        finer.append((num.modes, r.U_cr))
+    every = LinearStability(pipe, field_, d.pattern, numerics).critical_flow_velocity(u_max)
+    doc = {
+        "U_cr": d.best.U_cr, "kind": d.best.kind, "frequency": d.best.frequency,
+        "coefficients": [float(c) for c in d.best.c], "pattern": d.pattern.lam,
+        "mean_lam": float(np.mean(d.best.c)), "gradient": [float(g) for g in d.best.gradient],
+        "certificate": d.certificate, "active": d.active, "uniform_U_cr": d.uniform,
+        "best_n": {"n": d.best_n[0], "U_cr": d.best_n[1]}, "starts": d.starts,
+        "evaluations": len(d.history), "modes": numerics.modes, "basis": numerics.basis,
+        "finer": [{"modes": m, "U_cr": u} for m, u in finer],
+        "crossings": [{"U": c.U, "direction": c.direction, "kind": c.kind,
+                       "frequency": c.frequency} for c in every.crossings],
+    }  # fmt: skip
+
+    def text():
+        head = _describe(scene.config, modes=numerics.modes, basis=numerics.basis)
+        gain_u = 100.0 * (d.best.U_cr / d.uniform - 1.0)
+        gain_n = 100.0 * (d.best.U_cr / d.best_n[1] - 1.0)
+        lines = [head.split(", lam =")[0] + f", N = {numerics.modes} ({numerics.basis})",
+                 f"best U_cr = {d.best.U_cr:.7f} ({d.best.kind}, frequency "
+                 f"{d.best.frequency:.5g}) with {coefficients} Bernstein coefficients"
+                 + (f", mean lam <= {mean_max:g}" if mean_max is not None else ""),
+                 f"  {gain_u:+.3f} % over uniform ({d.uniform:.7f}), {gain_n:+.4f} % over the "
+                 f"best 1 - s^n (n = {d.best_n[0]:g}: {d.best_n[1]:.7f})",
+                 "  coefficients " + ", ".join(f"{c:.4f}" for c in d.best.c)
+                 + f" (mean lam {np.mean(d.best.c):.4f})",
+                 f"  certificate: projected gradient {d.certificate:.1e}; active: "
+                 + (", ".join(d.active) or "none"),
+                 "  at finer N: " + ", ".join(f"N = {m}: {u:.7f}" for m, u in finer),
+                 f"  {len(d.starts)} starts, {len(d.history)} evaluations; their ends: "
+                 + ", ".join(f"{st['U_cr']:.7f}" for st in d.starts)]  # fmt: skip
+        if len(every.crossings) > 1:
+            lines.append(
+                "  NOTE: the optimal pipe crosses again above U_cr: "
+                + ", ".join(f"{c.direction} ({c.kind}) at {c.U:.5f}" for c in every.crossings[1:])
+            )
+        return "\n".join(lines)
+
+    deliver(Answer(None, lambda: _strict_json(doc), text), None, as_json)
+
+
 @cli.command("info")
 @click.argument("store", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")

@@ -129,7 +129,14 @@ class PipeModel(_NumpyForms):
     @cached_property
     def linear(self) -> LinearMatrices:
         """Eqs. (24)-(25), corrected (docs/MODEL.md, Sec. 4.1)."""
-        v, m, w = self.values, self.mat, self.grid.w
+        return self.linear_of(self.mat)
+
+    def linear_of(self, m: Material, material_only: bool = False) -> LinearMatrices:
+        """The matrices of Eq. (24) for the material laws m sampled on this grid: Mbar, K,
+        K_gamma and K_m1 are linear in m's mu, J, T and lam, so that m's derivative in a
+        parameter of the pattern gives theirs (material_only: the parts that do not depend
+        on the material, G1, D and K_U1, are then zero)."""
+        v, w = self.values, self.grid.w
         phi, dphi, Phi = v.phi, v.dphi, v.Phi
 
         def gram(a, b, weight):
@@ -137,13 +144,16 @@ class PipeModel(_NumpyForms):
 
         one = np.ones_like(w)
         beta = self.pipe.beta
+        zero = np.zeros((self.modes, self.modes))
         return LinearMatrices(
             Mbar=gram(Phi, Phi, m.mu),
-            G1=2.0 * np.sqrt(beta) * gram(Phi, phi, one),
-            D=self.pipe.alpha * gram(dphi, dphi, one),
+            G1=zero if material_only else 2.0 * np.sqrt(beta) * gram(Phi, phi, one),
+            D=zero if material_only else self.pipe.alpha * gram(dphi, dphi, one),
             K=gram(dphi, dphi, m.J),
             K_gamma=self.pipe.gamma * gram(phi, phi, m.T),
-            K_U1=np.outer(phi @ w, self.tip.phi[:, 0]) - gram(phi, phi, one),
+            K_U1=zero
+            if material_only
+            else np.outer(phi @ w, self.tip.phi[:, 0]) - gram(phi, phi, one),
             K_m1=gram(phi, phi, m.lam),
         )
 
