@@ -41,7 +41,7 @@ from .errors import HmspipeError
 from .galerkin import PipeModel
 from .params import Field, Numerics, Pattern, Pipe
 
-HOPF_CURVE, FOLD_CURVE = "hopf", "fold"
+HOPF_CURVE, FOLD_CURVE = "flutter", "divergence"  # a Hopf curve, a fold curve
 FOLD_IN_Q, CROSSING, HOPF_HOPF, ZERO_HOPF = "fold_q", "crossing", "hopf_hopf", "zero_hopf"
 BOGDANOV_TAKENS, BAUTIN = "bogdanov_takens", "generalized_hopf"
 TOL = 1e-11  # Newton's tolerance on g (relative to the size of Q)

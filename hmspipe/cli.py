@@ -729,8 +729,7 @@ def _describe_boundaries(b, at) -> str:
                 if c.kind == HOPF_CURVE and math.isfinite(p.l1):
                     onset = ", soft (l1 < 0)" if p.l1 < 0 else ", hard (l1 > 0)"
                 err = f" +- {p.U_error:.1e}" if math.isfinite(p.U_error) else ""
-                kind = "flutter" if c.kind == HOPF_CURVE else "divergence"
-                found.append((p.U, f"  U = {p.U:.7f}{err}: {p.direction}, {kind}, frequency "
+                found.append((p.U, f"  U = {p.U:.7f}{err}: {p.direction}, {c.kind}, frequency "
                                    f"{p.omega:.5g}{onset}; {side}"))  # fmt: skip
         lines.append(f"{b.q} = {qk:g}: {len(found)} crossings")
         lines += [t for _, t in sorted(found)]

@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _bench import cpu_model  # noqa: E402
 
 from hmspipe import Field, Numerics, Pattern, Pipe  # noqa: E402
-from hmspipe.boundary import converged_boundaries  # noqa: E402
+from hmspipe.boundary import HOPF_CURVE, converged_boundaries  # noqa: E402
 from hmspipe.stability import LinearStability  # noqa: E402
 
 BETAS = np.linspace(0.01, 0.9, 35)
@@ -69,7 +69,7 @@ def main() -> None:
         tg.append(time.perf_counter() - t)
     worst = 0.0
     for x, r in zip(BETAS, g, strict=True):
-        first = min((u for u, kind, _ in b.crossings_at(float(x)) if kind == "hopf"),
+        first = min((u for u, kind, _ in b.crossings_at(float(x)) if kind == HOPF_CURVE),
                     default=np.nan)  # fmt: skip
         worst = max(worst, abs(first - r.U_cr))
     ratio = min(tb) / min(tg)

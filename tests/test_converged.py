@@ -2,6 +2,7 @@
 the true error, against references independent of the estimate (issue 11; the full matrix of
 17 cases is scripts/converged_accuracy.py, docs/converged_accuracy.md)."""
 
+import numpy as np
 import pytest
 import wform_reference
 
@@ -9,16 +10,17 @@ from hmspipe import Field, LinearStability, Numerics, Pattern, Pipe, simulate
 from hmspipe.steady import figure_change
 
 TARGET = 1e-3
+REF_MODES = 20  # the reference: Legendre N = 20 is within 1e-5 of N = 24 on these cases
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("P", "n", "U"), [(0.0, None, 16.0), (40.0, 5.0, 14.0)])
 def test_a_converged_steady_state_meets_its_target_and_its_estimate_covers_it(P, n, U):
-    """Reference: the Legendre basis at N = 24 on the implicit path (converged: it moves by
-    about 1e-5 from N = 20 to 24 in these cases, see docs/converged_accuracy.md)."""
+    """Reference: the Legendre basis at N = REF_MODES on the implicit path (converged: it
+    moves by about 1e-5 from N = 20 to 24 in these cases, see docs/converged_accuracy.md)."""
     pipe, field, pattern = Pipe(), Field(P=P), Pattern(n)
     res = simulate(pipe, field, pattern, Numerics(), U=U, target=TARGET)
-    ref = simulate(pipe, field, pattern, Numerics(modes=24, basis="legendre",
+    ref = simulate(pipe, field, pattern, Numerics(modes=REF_MODES, basis="legendre",
                                                   integrator="radau"), U=U)  # fmt: skip
     true = figure_change(res, ref)
     assert res.status == ref.status == "periodic"
@@ -119,12 +121,14 @@ def test_the_defaults_resolve_to_the_target_unless_n_is_fixed():
 def test_a_ladder_started_from_its_neighbour_gives_the_converged_answer_of_a_cold_one():
     """A line along U with a target (runner.run_task): the second case starts its ladder from
     the first's N and cycle (runner.neighbour_start) and still meets the target against the
-    cold ladder of the same case, and the Legendre reference at N = 24 (independent of both
-    ladders and of the estimate) is within its estimate."""
+    cold ladder of the same case, and the Legendre reference at N = REF_MODES (independent of
+    both ladders and of the estimate; started from the cold cycle, so that it settles in a
+    few cycles) is within its estimate."""
     from hmspipe.config import case_objects, parse_scene
     from hmspipe.runner.results import neighbour_start, steady_result
 
-    sc = parse_scene("field: {P: 40}\nsweep: {U: [13.5, 14]}\ncontinuation: {direction: up}\n")
+    sc = parse_scene("field: {P: 40}\npattern: {n: 5}\nsweep: {U: [13.5, 14]}\n"
+                     "continuation: {direction: up}\n")  # fmt: skip
     first = steady_result(sc.config, {"U": 13.5})
     state, modes = neighbour_start(first, sc.config)
     assert modes == first.modes - 4 and state.size == 2 * modes
@@ -133,6 +137,11 @@ def test_a_ladder_started_from_its_neighbour_gives_the_converged_answer_of_a_col
     assert warm.status == cold.status == "periodic"
     assert figure_change(warm, cold) < 2 * TARGET
     pipe, field, pattern, _, _ = case_objects(sc.config, {"U": 14.0})
-    ref = simulate(pipe, field, pattern, Numerics(modes=24, basis="legendre",
-                                                  integrator="radau"), U=14.0)  # fmt: skip
+    n = cold.modes
+    start = np.zeros(2 * REF_MODES)
+    start[:n], start[REF_MODES : REF_MODES + n] = cold.state[:n], cold.state[n:]
+    ref = simulate(pipe, field, pattern, Numerics(modes=REF_MODES, basis="legendre",
+                                                  integrator="radau", rtol=1e-8, atol=1e-8),
+                   U=14.0, initial=start)  # fmt: skip
+    assert ref.status == "periodic"
     assert figure_change(warm, ref) <= warm.error_estimate < TARGET

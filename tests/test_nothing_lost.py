@@ -458,6 +458,12 @@ def test_a_signal_at_any_moment_is_its_exit_code_and_one_line(tmp_path, sig, mom
     saying so (issue: -15 with no word in the first 1.6 s; one SIGINT at 2.3 s ignored and
     the run finished with 0)."""
     scene = write(tmp_path, SLOW)
+    # no program can handle a signal before its interpreter runs it: the earliest moment is
+    # kept past twice a bare interpreter's start-up on this machine now (under load it may
+    # exceed 0.15 s)
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    moment = max(moment, 2.0 * (time.perf_counter() - t))
     proc = subprocess.Popen(sweep_cmd(scene, tmp_path / "s.h5", "--workers", "1"),
                             cwd=tmp_path, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(moment)

@@ -18,6 +18,7 @@ LAYERS = {
     "rhs": 3, "integrate": 3, "kernels": 3,
     "observe": 3,
     "steady": 4, "stability": 4, "crossings": 4, "motion": 4, "orbits": 4, "convergence": 4,
+    "boundary": 4, "design": 4,
     "orbit_kernels": 3,
     "config": 5,
     "store": 6,

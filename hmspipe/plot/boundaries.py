@@ -29,6 +29,8 @@ def has_boundaries(ds) -> bool:
 
 
 def boundaries(ds):
+    from ..boundary import HOPF_CURVE
+
     q = ds.attrs.get("boundary_q", "q")
     Q = np.asarray(ds[q].values, dtype=float)
     U = np.asarray(ds["U"].values, dtype=float)
@@ -45,18 +47,18 @@ def boundaries(ds):
     for size, kind in zip(sizes, kinds, strict=True):
         sl = slice(start, start + size)
         start += size
-        colour = FLUTTER_COLOUR if kind == "hopf" else DIVERGENCE_COLOUR
+        colour = FLUTTER_COLOUR if kind == HOPF_CURVE else DIVERGENCE_COLOUR
         x, y, hard, bound = Q[sl], U[sl], l1[sl] > 0, bounding[sl]
-        for i0, i1, ls, lw in _runs(kind, hard, bound):
+        for i0, i1, ls, lw in _runs(kind == HOPF_CURVE, hard, bound):
             ax.plot(x[i0 : i1 + 1], y[i0 : i1 + 1], color=colour, ls=ls, lw=lw,
                     gid=f"curve:{kind}")  # fmt: skip
         key = (kind, bool(np.any(hard)))
         if kind not in seen:
             seen.add(kind)
-            name = "flutter (Hopf)" if kind == "hopf" else "divergence (fold)"
-            handles.append(proxy(name + (", soft onset" if kind == "hopf" else ""),
+            name = "flutter (Hopf)" if kind == HOPF_CURVE else "divergence (fold)"
+            handles.append(proxy(name + (", soft onset" if kind == HOPF_CURVE else ""),
                                  color=colour, lw=1.6))  # fmt: skip
-        if kind == "hopf" and key[1] and "hard" not in seen:
+        if kind == HOPF_CURVE and key[1] and "hard" not in seen:
             seen.add("hard")
             handles.append(proxy("flutter, hard onset (l1 > 0)", color=colour, ls="--", lw=1.6))
     if np.any(~bounding):
@@ -82,12 +84,12 @@ def boundaries(ds):
     return fig
 
 
-def _runs(kind: str, hard, bound):
+def _runs(flutter: bool, hard, bound):
     """(first, last, linestyle, width) of each stretch of a curve drawn alike: dashed where
     the onset is hard (a Hopf curve with l1 > 0), thin where the curve does not bound the
     stable state; consecutive stretches share their end point."""
     n = len(hard)
-    style = [("--" if kind == "hopf" and hard[i] and hard[i + 1] else "-",
+    style = [("--" if flutter and hard[i] and hard[i + 1] else "-",
               1.6 if bound[i] and bound[i + 1] else 0.6) for i in range(n - 1)]  # fmt: skip
     out, i0 = [], 0
     for i in range(1, n):

@@ -32,7 +32,7 @@ ATTRS = {
         "generalized_hopf, or '' for a plain point",
     ),
     "point_curve": ("1", "index of the curve a point lies on"),
-    "curve_kind": ("", "hopf (flutter) or fold (divergence)"),
+    "curve_kind": ("", "flutter (a Hopf curve) or divergence (a fold curve)"),
     "curve_size": ("1", "points of each curve"),
     "curve_stop": ("", "why the curve ends on either side"),
     "special_kind": ("", "fold_q, hopf_hopf, zero_hopf, generalized_hopf, bogdanov_takens"),
