@@ -5,7 +5,15 @@ fluid-conveying cantilevered hard magnetic soft pipe with uniform and nonuniform
 magnetizations". Every layer is usable without the CLI.
 """
 
+import os as _os
+
 __version__ = "0.1.0"
+
+# One BLAS thread unless the user chose otherwise: hmspipe's matrices are small (2N <= 80),
+# and a second thread only spins; on a loaded 2-core machine a Radau step at Legendre N = 22
+# took 9.9 ms with two OpenBLAS threads and 1.9 ms with one (numpy reads these on import).
+for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
 
 _LAZY = {
     "HmspipeError": "errors",
