@@ -163,7 +163,9 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
         def cycle_at(i, U):
             return figures_at(others[i], U, names)
 
-    cycles = [p for p in others[me] if p.get("kind") == CYCLE]
+    # interior cycles only: every run's branch brackets them (the first cycle off the Hopf
+    # point of one run lies below the first of another's, whose Hopf point is not a cycle)
+    cycles = [p for p in others[me] if p.get("kind") == CYCLE][1:-1]
     picked = sorted({round(k * (len(cycles) - 1) / max(CHECKS - 1, 1)) for k in range(CHECKS)})
     for j in picked if cycles else ():
         p = cycles[j]
