@@ -569,9 +569,11 @@ SEEDS = 5  # q values, evenly over the range, where every crossing starts a curv
 
 
 def default_seeds(lo: float, hi: float, q_at=()) -> list:
-    """Where the curves are started: SEEDS values evenly over [lo, hi] and the q values
-    asked for (a curve that touches none of them is not found)."""
-    return sorted(set(np.linspace(lo, hi, SEEDS).tolist()) | {float(x) for x in q_at})
+    """Where the curves are started: SEEDS values evenly over [lo, hi] (a curve that crosses
+    none of them within the U range is not found), and the q values asked for where they
+    are no more than SEEDS (each seed costs a U_cr search, a ladder with a target)."""
+    extra = {float(x) for x in q_at} if len(q_at) <= SEEDS else set()
+    return sorted(set(np.linspace(lo, hi, SEEDS).tolist()) | extra)
 
 
 def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, q: str,
