@@ -140,10 +140,16 @@ def neighbour_start(res, config: dict):
     below this case's N (so that its estimate again has three runs, the first of them at or
     below this N) from this case's state truncated to those modes (the Legendre modes are
     nested: the truncation is the projection of the state); (None, None), the first-mode
-    start from the scene's N, where this case has no state to start from."""
+    start from the scene's N, where this case is no cycle (from rest the growth near the
+    onset is slow at any N, and the cold ladder's low rungs are the cheap ones) or did not
+    meet its target (a case that climbed to N = 40 would start the next one at 36: in a sweep of
+    configs/fig6_converged.yaml one such case near the onset took the rest of its line
+    there)."""
     y = res.warm_start(config["settle"]["perturbation_deg"])
-    if y is None or res.basis_used != "legendre":
-        return None, None
+    target = config["numerics"]["target"]
+    met = res.error_estimate is not None and res.error_estimate <= target
+    if y is None or res.status != "periodic" or res.basis_used != "legendre" or not met:
+        return None, None  # a neighbour that missed its target would pass its N on
     n = max(config["numerics"]["modes"], res.modes - LADDER_BACK)
     half = len(y) // 2
     return np.concatenate([y[:n], y[half : half + n]]), n
