@@ -21,7 +21,7 @@ import sys  # noqa: E402
 
 import click  # noqa: E402
 
-from . import schema  # noqa: E402
+from . import schema, texts  # noqa: E402
 from .config import ConfigError, axis_count, axis_values, interval, scene_from_flags  # noqa: E402
 from .errors import HmspipeError, ParameterError  # noqa: E402
 from .plot import KINDS  # noqa: E402
@@ -262,7 +262,7 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, pa
             return t.dataset()
 
         inp = result.inputs if result is not None else {}
-        head = _describe(scene.config, modes=inp.get("modes"), basis=inp.get("basis"))
+        head = texts.describe(scene.config, modes=inp.get("modes"), basis=inp.get("basis"))
         deliver(Answer(table, lambda: json.dumps(result.to_dict()),
                        lambda: f"{head}\n{result.summary()}"), output, as_json)  # fmt: skip
         return
@@ -272,7 +272,7 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, pa
     runner.run(scene, table, quiet=True)
     ds = table.dataset()
     deliver(Answer(lambda: ds, lambda: _strict_json(ds.to_dict(data="list")),
-                   lambda: _map_text(ds)), output, as_json)  # fmt: skip
+                   lambda: texts.map_text(ds)), output, as_json)  # fmt: skip
 
 
 LOCI_POINTS = 100_000  # U values of an Argand diagram
@@ -290,7 +290,7 @@ def _argand(scene, U_range, u_max, output) -> Answer:
     ds = eigenvalue_loci(Us, pipe, field, pattern, numerics)
     table = not output or sys.stdout.isatty()  # a written store is not also printed to a file
     return Answer(lambda: ds, lambda: _strict_json(ds.to_dict(data="list")),
-                  lambda: _loci_text(ds) if table else None)  # fmt: skip
+                  lambda: texts.loci_text(ds) if table else None)  # fmt: skip
 
 
 @cli.command()
@@ -333,8 +333,8 @@ def simulate(as_json, output, force, paper, quiet, **kwargs):
                                                             "basis": res.basis_used}  # fmt: skip
         return case_dataset(res, inputs)
 
-    head = _describe(scene.config, modes=res.modes, basis=res.basis_used)
-    text = f"{head}, U {case.values['U']:g}\n" + _describe_steady(
+    head = texts.describe(scene.config, modes=res.modes, basis=res.basis_used)
+    text = f"{head}, U {case.values['U']:g}\n" + texts.describe_steady(
         res, scene.config["numerics"]["target"]
     )
     deliver(Answer(dataset, lambda: json.dumps(res.summary()), lambda: text,
@@ -401,48 +401,9 @@ def continue_(U_range, as_json, output, force, paper, workers, quiet, **kwargs):
 
         return _strict_json(branches_json(br))
 
-    head = _describe(scene.config, modes=br.modes, basis=br.basis)
-    text = f"{head}, U {lo:g} to {hi:g}\n{_describe_branches(br)}"
+    head = texts.describe(scene.config, modes=br.modes, basis=br.basis)
+    text = f"{head}, U {lo:g} to {hi:g}\n{texts.describe_branches(br)}"
     deliver(Answer(dataset, as_dict, lambda: text), output, as_json)
-
-
-def _describe_branches(br) -> str:
-    def err(v) -> str:
-        return "" if v is None else (" (changes kind with N)" if math.isinf(v) else
-                                     f" +- {v:.1e}")  # fmt: skip
-
-    lines = []
-    h = br.hopf
-    if h:
-        l1 = h.get("l1", float("nan"))
-        lines.append(f"Hopf point at U = {h['U']:.7f}{err(h.get('U_error'))}, frequency "
-                     f"{h['frequency']:.6f}, {h.get('criticality', '')} "
-                     f"(l1 = {l1:.3g})")  # fmt: skip
-    tr = br.truncation or {}
-    for b in br.bifurcations:
-        text = f"{b['kind']:>16s} at U = {b['U']:.6f}"
-        if b.get("status") == "vanishing":
-            text += (f": VANISHING at N = {tr['modes'][-1]} (an artefact of N = {br.modes}; "
-                     f"there {b.get('instead', '')})")  # fmt: skip
-        else:
-            text += err(b.get("U_error"))
-        lines.append(text + f" (branch {b.get('branch', 0)})")
-    for b in tr.get("vanished", []):
-        lines.append(f"{b['kind']:>16s} at U = {b['U']:.6f} at N = {b['modes']} only: VANISHING "
-                     f"at N = {br.modes} (there {b['instead']})")  # fmt: skip
-    n_st = sum(bool(p.get("stable")) for p in br.points)
-    lines.append(f"{len(br.points)} points on {len(br.branches)} branches ({n_st} stable), "
-                 f"{br.wall_s:.2f} s")  # fmt: skip
-    if tr:
-        modes = ", ".join(str(m) for m in tr["modes"])
-        lines.append(f"truncation estimate (largest, relative; runs at N = {modes}): "
-                     f"{tr['estimate']:.2e}")  # fmt: skip
-        if tr.get("target") is not None and not tr["met"]:
-            lines.append(f"NOT CONVERGED: the target {tr['target']:g} was not met up to "
-                         f"N = {br.modes}")  # fmt: skip
-        elif (words := schema.not_converged(tr["estimate"], br.modes)) is not None:
-            lines.append(words)
-    return "\n".join(lines)
 
 
 @cli.command()
@@ -492,15 +453,15 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, paper, qu
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the finished cases are kept
         summary = exc.args[0] if exc.args and isinstance(exc.args[0], dict) else None
         if summary:
-            click.echo(_sweep_summary(summary), err=True)
+            click.echo(texts.sweep_summary(summary), err=True)
         code = signals.exit_code(exc)
         click.echo(signals.message(code), err=True)
         raise SystemExit(code) from None
     except ExecutorLost as exc:
         if exc.summary:
-            click.echo(_sweep_summary(exc.summary), err=True)
+            click.echo(texts.sweep_summary(exc.summary), err=True)
         raise
-    click.echo(_sweep_summary(summary))
+    click.echo(texts.sweep_summary(summary))
     if summary["counts"].get("failed") or summary.get("lost"):
         raise SystemExit(3)
 
@@ -513,63 +474,6 @@ def _not_the_scene(store, scene) -> None:
         same = False
     if same:
         raise ConfigError(f"-o {store}: is the scene file itself; name the store otherwise")
-
-
-def _sweep_summary(summary: dict) -> str:
-    counts = ", ".join(f"{v} {k}" for k, v in sorted(summary["counts"].items())) or "none"
-    state = "complete" if summary["complete"] else "incomplete (--resume to finish)"
-    text = (
-        f"{summary['cases']} cases ({summary['computed']} computed in this run): {counts}; "
-        f"{summary['wall_s']:.1f} s; store {summary['store']} {state}"
-    )
-    if summary.get("lost"):
-        from .runner import MAX_ATTEMPTS
-
-        text += (f"\n{summary['lost']} tasks lost their worker {MAX_ATTEMPTS} times and were "
-                 "not recorded; --resume runs them again")  # fmt: skip
-    if summary.get("truncation_max") is not None:
-        runs = "N - 4, N - 2, N at each case's N" if summary.get("target") else "N, N + 2, N + 4"
-        text += f"\nlargest modal truncation estimate of the figures (from {runs}): "
-        text += f"{summary['truncation_max']:.2e}"
-        if (words := schema.not_converged(summary["truncation_max"])) is not None:
-            text += f"\n{words}"
-    if summary.get("ucr_truncation_max") is not None:
-        how = "the tail of the target's N" if summary.get("target") else "N against 2N"
-        text += (f"\nlargest truncation estimate of U_cr (relative; {how}): "
-                 f"{summary['ucr_truncation_max']:.2e}")  # fmt: skip
-        if (words := schema.not_converged(summary["ucr_truncation_max"])) is not None:
-            text += f"\n{words}"
-    return text
-
-
-def _describe_steady(res, target: float | None = None) -> str:
-    head = f"{res.status}" + (f" ({res.reason})" if res.reason else "")
-    lines = [head]
-    if res.status in ("periodic", "not_settled") and res.period is not None:
-        lines.append(f"  period                 {res.period:.6f}")
-    if res.theta_tip_max_deg is not None:
-        lines += [
-            f"  tip rotation (deg)     max {res.theta_tip_max_deg:+.5f}   "
-            f"min {res.theta_tip_min_deg:+.5f}",
-            f"  eta = y(1)             max {res.eta_tip_max:+.6f}   min {res.eta_tip_min:+.6f}",
-            f"  zeta = x(1) - 1        max {res.zeta_tip_max:+.6f}   min {res.zeta_tip_min:+.6f}",
-            f"  stress sigma           max {res.sigma_max:+.5f}   min {res.sigma_min:+.5f}",
-        ]  # fmt: skip
-    if res.truncation_error is not None:
-        lines.append(
-            f"  modal truncation       {res.truncation_error:.2e} (figures at N = {res.modes}, "
-            f"estimated from {'N - 4, N - 2, N' if target else 'N, N + 2, N + 4'})"
-        )
-    if res.error_estimate is not None:
-        lines.append(f"  error estimate         {res.error_estimate:.2e} (relative)")
-    if (words := schema.not_converged(res.error_estimate, res.modes)) is not None:
-        lines.append(f"  {words}")
-    err = res.settle_error if res.settle_error is not None else float("nan")
-    lines.append(
-        f"  {res.integrator}: {res.steps} steps ({res.rejected} rejected), tau = {res.t_end:.4g}, "
-        f"settle error {err:.1e}, {res.wall_s:.3f} s"
-    )
-    return "\n".join(lines)
 
 
 def _strict_json(obj) -> str:
@@ -588,48 +492,6 @@ def _strict_json(obj) -> str:
         return v
 
     return json.dumps(clean(obj), default=str, allow_nan=False)
-
-
-def _describe(config: dict, modes: int | None = None, basis: str | None = None) -> str:
-    from .config import case_objects
-
-    p, f, num = config["pipe"], config["field"], config["numerics"]
-    lam = case_objects(config, {})[2].label
-    return (
-        f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 {p['phi0']:g}, "
-        f"P {f['P']:g}, lam = {lam}, N = {modes or num['modes']} "
-        f"({basis or num['basis']}, {num['roots']} roots)"
-    )
-
-
-def _map_text(ds) -> str:
-    """A row per case: its parameters, the first crossing (U_cr, frequency, kind) and how many
-    crossings (losses and regains) its U range has."""
-    names = list(ds.U_cr.dims)
-    lines = ["  ".join(f"{k:>10}" for k in names)
-             + f"  {'U_cr':>11}  {'frequency':>10}  {'kind':<10}  crossings"]  # fmt: skip
-    table = ds[["U_cr", "frequency", "kind", "crossings"]].to_dataframe().reset_index()
-    for row in table.itertuples(index=False):
-        vals = "  ".join(f"{getattr(row, k):>10.5g}" for k in names)
-        lines.append(f"{vals}  {row.U_cr:>11.6f}  {row.frequency:>10.4f}  {row.kind:<10}  "
-                     f"{row.crossings}")  # fmt: skip
-    return "\n".join(lines)
-
-
-def _loci_text(ds) -> str:
-    import numpy as np
-
-    U = ds.U.values
-    pick = np.unique(np.linspace(0, U.size - 1, min(U.size, 11)).astype(int))
-    modes = ds.mode.values[: min(4, ds.mode.size)]
-    lines = [f"{'U':>8}  " + "  ".join(f"{'Omega_' + str(m):>22}" for m in modes)]
-    for i in pick:
-        cells = [
-            f"{ds.Omega_real.values[i, m - 1]:+10.4f}{ds.Omega_imag.values[i, m - 1]:+10.4f}j"
-            for m in modes
-        ]
-        lines.append(f"{U[i]:8.3f}  " + "  ".join(f"{c:>22}" for c in cells))
-    return "\n".join(lines)
 
 
 BOUNDARY_PARAMETERS = ("P", "beta", "gamma", "alpha", "phi0", "n")
@@ -682,58 +544,18 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, pap
     b = converged_boundaries(pipe, field_, pattern, numerics, q_name, (lo, hi),
                              target=scene.config["numerics"]["target"], U_range=(0.0, u_max),
                              q_at=at, lyapunov=lyapunov)  # fmt: skip
-    head = _describe(scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"])
+    head = texts.describe(scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"])
 
     def dataset():
         from .store import boundaries_dataset
 
         return boundaries_dataset(b)
 
-    deliver(Answer(dataset, lambda: _strict_json(boundary_json(b)),
-                   lambda: f"{head}\n{_describe_boundaries(b, at)}"), output, as_json)  # fmt: skip
+    from .store import boundaries_json
 
-
-def boundary_json(b) -> dict:
-    def point(p):
-        return {"U": p.U, "q": p.q, "frequency": p.omega, "l1": p.l1, "label": p.label,
-                "unstable_others": p.unstable, "U_error": p.U_error,
-                "direction": p.direction if p.label else None}  # fmt: skip
-
-    return {
-        "q": b.q, "q_range": list(b.q_range), "U_range": list(b.U_range), "seeds": b.seeds,
-        "inputs": b.inputs, "wall_s": b.wall_s,
-        "curves": [{"kind": c.kind, "stop": c.stop, "special": c.special,
-                    "points": [point(p) for p in c.points]} for c in b.curves],
-    }  # fmt: skip
-
-
-def _describe_boundaries(b, at) -> str:
-    from .boundary import HOPF_CURVE
-
-    lines = [f"{len(b.curves)} boundary curves in (U, {b.q}) over {b.q} = {b.q_range[0]:g} to "
-             f"{b.q_range[1]:g}, {b.wall_s:.2f} s"]  # fmt: skip
-    for k, c in enumerate(b.curves):
-        name = "Hopf (flutter)" if c.kind == HOPF_CURVE else "fold (divergence)"
-        lines.append(f"curve {k}: {name}, {len(c.points)} points; ends: {c.stop}")
-        for sp in c.special:
-            l1 = f", l1 = {sp['l1']:.2g}" if math.isfinite(sp.get("l1", math.nan)) else ""
-            lines.append(f"  {sp['kind']:>18s} at U = {sp['U']:.6f}, {b.q} = {sp['q']:.6g}, "
-                         f"frequency {sp['omega']:.5g}{l1}")  # fmt: skip
-    for qk in at:
-        found = []
-        for c in b.curves:
-            for p in c.at_q(qk):
-                side = "bounds the stable state" if p.unstable == 0 else (
-                    f"{p.unstable} other eigenvalues unstable")  # fmt: skip
-                onset = ""
-                if c.kind == HOPF_CURVE and math.isfinite(p.l1):
-                    onset = ", soft (l1 < 0)" if p.l1 < 0 else ", hard (l1 > 0)"
-                err = f" +- {p.U_error:.1e}" if math.isfinite(p.U_error) else ""
-                found.append((p.U, f"  U = {p.U:.7f}{err}: {p.direction}, {c.kind}, frequency "
-                                   f"{p.omega:.5g}{onset}; {side}"))  # fmt: skip
-        lines.append(f"{b.q} = {qk:g}: {len(found)} crossings")
-        lines += [t for _, t in sorted(found)]
-    return "\n".join(lines)
+    text = f"{head}\n{texts.describe_boundaries(b, at)}"
+    deliver(Answer(dataset, lambda: _strict_json(boundaries_json(b)), lambda: text), output,
+            as_json)  # fmt: skip
 
 
 DESIGN_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", "numerics.modes",
@@ -768,11 +590,9 @@ def design(coefficients, mean_max, starts, U_max, as_json, paper, **kwargs):
     uniform and the best 1 - s^n, with its certificate and its U_cr at finer N."""
     from dataclasses import replace
 
-    import numpy as np
-
     from .config import case_objects
     from .convergence import target_numerics
-    from .design import optimize
+    from .design import checked, described, optimize
     from .stability import LinearStability
 
     sections, _ = _split(_values(kwargs, DESIGN_KEYS), one_value=True)
@@ -785,47 +605,12 @@ def design(coefficients, mean_max, starts, U_max, as_json, paper, **kwargs):
         n = LinearStability(pipe, field_, pattern, numerics).converged(target).truncation_modes
         numerics = replace(numerics, modes=n, quadrature=None)
     d = optimize(pipe, field_, numerics, coefficients, mean_max, starts, U_max=u_max)
-    finer = []
-    for k in (2, 4):
-        num = replace(numerics, modes=min(numerics.modes + k, schema.MAX_MODES), quadrature=None)
-        r = LinearStability(pipe, field_, d.pattern, num).critical_flow_velocity(u_max)
-        finer.append((num.modes, r.U_cr))
-    every = LinearStability(pipe, field_, d.pattern, numerics).critical_flow_velocity(u_max)
-    doc = {
-        "U_cr": d.best.U_cr, "kind": d.best.kind, "frequency": d.best.frequency,
-        "coefficients": [float(c) for c in d.best.c], "pattern": d.pattern.lam,
-        "mean_lam": float(np.mean(d.best.c)), "gradient": [float(g) for g in d.best.gradient],
-        "certificate": d.certificate, "active": d.active, "uniform_U_cr": d.uniform,
-        "best_n": {"n": d.best_n[0], "U_cr": d.best_n[1]}, "starts": d.starts,
-        "evaluations": len(d.history), "modes": numerics.modes, "basis": numerics.basis,
-        "finer": [{"modes": m, "U_cr": u} for m, u in finer],
-        "crossings": [{"U": c.U, "direction": c.direction, "kind": c.kind,
-                       "frequency": c.frequency} for c in every.crossings],
-    }  # fmt: skip
+    doc = checked(d, pipe, field_, numerics, u_max)
 
     def text():
-        head = _describe(scene.config, modes=numerics.modes, basis=numerics.basis)
-        gain_u = 100.0 * (d.best.U_cr / d.uniform - 1.0)
-        gain_n = 100.0 * (d.best.U_cr / d.best_n[1] - 1.0)
-        lines = [head.split(", lam =")[0] + f", N = {numerics.modes} ({numerics.basis})",
-                 f"best U_cr = {d.best.U_cr:.7f} ({d.best.kind}, frequency "
-                 f"{d.best.frequency:.5g}) with {coefficients} Bernstein coefficients"
-                 + (f", mean lam <= {mean_max:g}" if mean_max is not None else ""),
-                 f"  {gain_u:+.3f} % over uniform ({d.uniform:.7f}), {gain_n:+.4f} % over the "
-                 f"best 1 - s^n (n = {d.best_n[0]:g}: {d.best_n[1]:.7f})",
-                 "  coefficients " + ", ".join(f"{c:.4f}" for c in d.best.c)
-                 + f" (mean lam {np.mean(d.best.c):.4f})",
-                 f"  certificate: projected gradient {d.certificate:.1e}; active: "
-                 + (", ".join(d.active) or "none"),
-                 "  at finer N: " + ", ".join(f"N = {m}: {u:.7f}" for m, u in finer),
-                 f"  {len(d.starts)} starts, {len(d.history)} evaluations; their ends: "
-                 + ", ".join(f"{st['U_cr']:.7f}" for st in d.starts)]  # fmt: skip
-        if len(every.crossings) > 1:
-            lines.append(
-                "  NOTE: the optimal pipe crosses again above U_cr: "
-                + ", ".join(f"{c.direction} ({c.kind}) at {c.U:.5f}" for c in every.crossings[1:])
-            )
-        return "\n".join(lines)
+        head = texts.describe(scene.config, modes=numerics.modes, basis=numerics.basis)
+        return "\n".join([head.split(", lam =")[0] + f", N = {numerics.modes} "
+                          f"({numerics.basis})"] + described(doc))  # fmt: skip
 
     deliver(Answer(None, lambda: _strict_json(doc), text), None, as_json)
 

@@ -251,3 +251,59 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
                            "message": str(msg)} for e, c0, it, msg in ends],
                   uniform=uniform.U_cr, best_n=best_n, history=history,
                   mean_max=mean_max)  # fmt: skip
+
+
+def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: float) -> dict:
+    """The design as `hmspipe design --json` prints it: the optimum, its certificate, the
+    baselines, its U_cr at N + 2 and N + 4 (the truncation of the answer) and every crossing
+    of the optimal pipe up to U_max (a regain or a divergence just above U_cr)."""
+    from dataclasses import replace
+
+    from . import schema
+    from .stability import LinearStability
+
+    finer = []
+    for k in (2, 4):
+        num = replace(numerics, modes=min(numerics.modes + k, schema.MAX_MODES), quadrature=None)
+        finer.append((num.modes, LinearStability(pipe, field_, d.pattern, num)
+                      .critical_flow_velocity(U_max).U_cr))  # fmt: skip
+    every = LinearStability(pipe, field_, d.pattern, numerics).critical_flow_velocity(U_max)
+    return {
+        "U_cr": d.best.U_cr, "kind": d.best.kind, "frequency": d.best.frequency,
+        "coefficients": [float(c) for c in d.best.c], "pattern": d.pattern.lam,
+        "mean_lam": float(np.mean(d.best.c)), "mean_max": d.mean_max,
+        "gradient": [float(g) for g in d.best.gradient],
+        "certificate": d.certificate, "active": d.active, "uniform_U_cr": d.uniform,
+        "best_n": {"n": d.best_n[0], "U_cr": d.best_n[1]}, "starts": d.starts,
+        "evaluations": len(d.history), "modes": numerics.modes, "basis": numerics.basis,
+        "finer": [{"modes": m, "U_cr": u} for m, u in finer],
+        "crossings": [{"U": c.U, "direction": c.direction, "kind": c.kind,
+                       "frequency": c.frequency} for c in every.crossings],
+    }  # fmt: skip
+
+
+def described(doc: dict) -> list[str]:
+    """The lines `hmspipe design` prints for a checked() design."""
+    gain_u = 100.0 * (doc["U_cr"] / doc["uniform_U_cr"] - 1.0)
+    n, u_n = doc["best_n"]["n"], doc["best_n"]["U_cr"]
+    bound = f", mean lam <= {doc['mean_max']:g}" if doc["mean_max"] is not None else ""
+    lines = [f"best U_cr = {doc['U_cr']:.7f} ({doc['kind']}, frequency {doc['frequency']:.5g}) "
+             f"with {len(doc['coefficients'])} Bernstein coefficients{bound}",
+             f"  {gain_u:+.3f} % over uniform ({doc['uniform_U_cr']:.7f}), "
+             f"{100.0 * (doc['U_cr'] / u_n - 1.0):+.4f} % over the best 1 - s^n "
+             f"(n = {n:g}: {u_n:.7f})",
+             "  coefficients " + ", ".join(f"{c:.4f}" for c in doc["coefficients"])
+             + f" (mean lam {doc['mean_lam']:.4f})",
+             f"  certificate: projected gradient {doc['certificate']:.1e}; active: "
+             + (", ".join(doc["active"]) or "none"),
+             "  at finer N: " + ", ".join(f"N = {f['modes']}: {f['U_cr']:.7f}"
+                                          for f in doc["finer"]),
+             f"  {len(doc['starts'])} starts, {doc['evaluations']} evaluations; their ends: "
+             + ", ".join(f"{st['U_cr']:.7f}" for st in doc["starts"])]  # fmt: skip
+    later = doc["crossings"][1:]
+    if later:
+        lines.append(
+            "  NOTE: the optimal pipe crosses again above U_cr: "
+            + ", ".join(f"{c['direction']} ({c['kind']}) at {c['U']:.5f}" for c in later)
+        )
+    return lines

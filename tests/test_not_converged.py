@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from hmspipe import Field, Numerics, Pattern, Pipe, plot, schema
-from hmspipe.cli import _sweep_summary, main
+from hmspipe.cli import main
 from hmspipe.stability import critical_flow_velocity as critical_velocity
 from hmspipe.store import open_store
+from hmspipe.texts import sweep_summary as _sweep_summary
 
 
 def test_the_words_follow_the_estimate():

@@ -279,10 +279,14 @@ def continue_converged(
     if target is None and not truncation:
         return run(numerics)
 
+    systems: dict = {}  # one System per N: building one scans the linear U_cr again
+
     def shooter(runs):
         def cycle_at(i, U):
             r = runs[i]
-            system = pipe_system(pipe, field, pattern, r.numerics)
+            if r.modes not in systems:
+                systems[r.modes] = pipe_system(pipe, field, pattern, r.numerics)
+            system = systems[r.modes]
             first = next((b["id"] for b in r.branches if b["kind"] == CYCLE), None)
             for bid, _, orbit in r.cycles_at(system, U):
                 if bid == first:

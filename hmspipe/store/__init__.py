@@ -12,7 +12,7 @@ it computes nothing (hmspipe.runner does).
 - info: what a store holds, verified (`hmspipe info`).
 """
 
-from .boundaries import boundaries_dataset
+from .boundaries import boundaries_dataset, boundaries_json
 from .branches import branches_dataset, branches_json
 from .files import (
     KINDS,
@@ -32,6 +32,7 @@ from .scenes import Layout, SweepSink, Table, journaled_cases, parts_dir, stored
 
 __all__ = [
     "boundaries_dataset",
+    "boundaries_json",
     "branches_dataset",
     "branches_json",
     "ENGINE",

@@ -76,3 +76,19 @@ def boundaries_dataset(b) -> xr.Dataset:
 
 
 _FIELD = {"frequency": "omega", "unstable_others": "unstable"}
+
+
+def boundaries_json(b) -> dict:
+    """One boundary.Boundaries as the JSON `hmspipe boundary --json` prints."""
+
+    def point(p):
+        return {"U": p.U, "q": p.q, "frequency": p.omega, "l1": p.l1, "label": p.label,
+                "unstable_others": p.unstable, "U_error": p.U_error,
+                "direction": p.direction if p.label else None}  # fmt: skip
+
+    return {
+        "q": b.q, "q_range": list(b.q_range), "U_range": list(b.U_range), "seeds": b.seeds,
+        "inputs": b.inputs, "wall_s": b.wall_s,
+        "curves": [{"kind": c.kind, "stop": c.stop, "special": c.special,
+                    "points": [point(p) for p in c.points]} for c in b.curves],
+    }  # fmt: skip

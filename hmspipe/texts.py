@@ -1,0 +1,175 @@
+"""What the commands print: the text of a steady state, a U_cr map, eigenvalue loci, branches,
+boundaries and a sweep's summary (hmspipe.cli calls these; no physics here)."""
+
+from __future__ import annotations
+
+import math
+
+from . import schema
+from .config import case_objects
+
+
+def describe_branches(br) -> str:
+    def err(v) -> str:
+        return "" if v is None else (" (changes kind with N)" if math.isinf(v) else
+                                     f" +- {v:.1e}")  # fmt: skip
+
+    lines = []
+    h = br.hopf
+    if h:
+        l1 = h.get("l1", float("nan"))
+        lines.append(f"Hopf point at U = {h['U']:.7f}{err(h.get('U_error'))}, frequency "
+                     f"{h['frequency']:.6f}, {h.get('criticality', '')} "
+                     f"(l1 = {l1:.3g})")  # fmt: skip
+    tr = br.truncation or {}
+    for b in br.bifurcations:
+        text = f"{b['kind']:>16s} at U = {b['U']:.6f}"
+        if b.get("status") == "vanishing":
+            text += (f": VANISHING at N = {tr['modes'][-1]} (an artefact of N = {br.modes}; "
+                     f"there {b.get('instead', '')})")  # fmt: skip
+        else:
+            text += err(b.get("U_error"))
+        lines.append(text + f" (branch {b.get('branch', 0)})")
+    for b in tr.get("vanished", []):
+        lines.append(f"{b['kind']:>16s} at U = {b['U']:.6f} at N = {b['modes']} only: VANISHING "
+                     f"at N = {br.modes} (there {b['instead']})")  # fmt: skip
+    n_st = sum(bool(p.get("stable")) for p in br.points)
+    lines.append(f"{len(br.points)} points on {len(br.branches)} branches ({n_st} stable), "
+                 f"{br.wall_s:.2f} s")  # fmt: skip
+    if tr:
+        modes = ", ".join(str(m) for m in tr["modes"])
+        lines.append(f"truncation estimate (largest, relative; runs at N = {modes}): "
+                     f"{tr['estimate']:.2e}")  # fmt: skip
+        if tr.get("target") is not None and not tr["met"]:
+            lines.append(f"NOT CONVERGED: the target {tr['target']:g} was not met up to "
+                         f"N = {br.modes}")  # fmt: skip
+        elif (words := schema.not_converged(tr["estimate"], br.modes)) is not None:
+            lines.append(words)
+    return "\n".join(lines)
+
+
+def sweep_summary(summary: dict) -> str:
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(summary["counts"].items())) or "none"
+    state = "complete" if summary["complete"] else "incomplete (--resume to finish)"
+    text = (
+        f"{summary['cases']} cases ({summary['computed']} computed in this run): {counts}; "
+        f"{summary['wall_s']:.1f} s; store {summary['store']} {state}"
+    )
+    if summary.get("lost"):
+        from .runner import MAX_ATTEMPTS
+
+        text += (f"\n{summary['lost']} tasks lost their worker {MAX_ATTEMPTS} times and were "
+                 "not recorded; --resume runs them again")  # fmt: skip
+    if summary.get("truncation_max") is not None:
+        runs = "N - 4, N - 2, N at each case's N" if summary.get("target") else "N, N + 2, N + 4"
+        text += f"\nlargest modal truncation estimate of the figures (from {runs}): "
+        text += f"{summary['truncation_max']:.2e}"
+        if (words := schema.not_converged(summary["truncation_max"])) is not None:
+            text += f"\n{words}"
+    if summary.get("ucr_truncation_max") is not None:
+        how = "the tail of the target's N" if summary.get("target") else "N against 2N"
+        text += (f"\nlargest truncation estimate of U_cr (relative; {how}): "
+                 f"{summary['ucr_truncation_max']:.2e}")  # fmt: skip
+        if (words := schema.not_converged(summary["ucr_truncation_max"])) is not None:
+            text += f"\n{words}"
+    return text
+
+
+def describe_steady(res, target: float | None = None) -> str:
+    head = f"{res.status}" + (f" ({res.reason})" if res.reason else "")
+    lines = [head]
+    if res.status in ("periodic", "not_settled") and res.period is not None:
+        lines.append(f"  period                 {res.period:.6f}")
+    if res.theta_tip_max_deg is not None:
+        lines += [
+            f"  tip rotation (deg)     max {res.theta_tip_max_deg:+.5f}   "
+            f"min {res.theta_tip_min_deg:+.5f}",
+            f"  eta = y(1)             max {res.eta_tip_max:+.6f}   min {res.eta_tip_min:+.6f}",
+            f"  zeta = x(1) - 1        max {res.zeta_tip_max:+.6f}   min {res.zeta_tip_min:+.6f}",
+            f"  stress sigma           max {res.sigma_max:+.5f}   min {res.sigma_min:+.5f}",
+        ]  # fmt: skip
+    if res.truncation_error is not None:
+        lines.append(
+            f"  modal truncation       {res.truncation_error:.2e} (figures at N = {res.modes}, "
+            f"estimated from {'N - 4, N - 2, N' if target else 'N, N + 2, N + 4'})"
+        )
+    if res.error_estimate is not None:
+        lines.append(f"  error estimate         {res.error_estimate:.2e} (relative)")
+    if (words := schema.not_converged(res.error_estimate, res.modes)) is not None:
+        lines.append(f"  {words}")
+    err = res.settle_error if res.settle_error is not None else float("nan")
+    lines.append(
+        f"  {res.integrator}: {res.steps} steps ({res.rejected} rejected), tau = {res.t_end:.4g}, "
+        f"settle error {err:.1e}, {res.wall_s:.3f} s"
+    )
+    return "\n".join(lines)
+
+
+def describe(config: dict, modes: int | None = None, basis: str | None = None) -> str:
+
+    p, f, num = config["pipe"], config["field"], config["numerics"]
+    lam = case_objects(config, {})[2].label
+    return (
+        f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 {p['phi0']:g}, "
+        f"P {f['P']:g}, lam = {lam}, N = {modes or num['modes']} "
+        f"({basis or num['basis']}, {num['roots']} roots)"
+    )
+
+
+def map_text(ds) -> str:
+    """A row per case: its parameters, the first crossing (U_cr, frequency, kind) and how many
+    crossings (losses and regains) its U range has."""
+    names = list(ds.U_cr.dims)
+    lines = ["  ".join(f"{k:>10}" for k in names)
+             + f"  {'U_cr':>11}  {'frequency':>10}  {'kind':<10}  crossings"]  # fmt: skip
+    table = ds[["U_cr", "frequency", "kind", "crossings"]].to_dataframe().reset_index()
+    for row in table.itertuples(index=False):
+        vals = "  ".join(f"{getattr(row, k):>10.5g}" for k in names)
+        lines.append(f"{vals}  {row.U_cr:>11.6f}  {row.frequency:>10.4f}  {row.kind:<10}  "
+                     f"{row.crossings}")  # fmt: skip
+    return "\n".join(lines)
+
+
+def loci_text(ds) -> str:
+    import numpy as np
+
+    U = ds.U.values
+    pick = np.unique(np.linspace(0, U.size - 1, min(U.size, 11)).astype(int))
+    modes = ds.mode.values[: min(4, ds.mode.size)]
+    lines = [f"{'U':>8}  " + "  ".join(f"{'Omega_' + str(m):>22}" for m in modes)]
+    for i in pick:
+        cells = [
+            f"{ds.Omega_real.values[i, m - 1]:+10.4f}{ds.Omega_imag.values[i, m - 1]:+10.4f}j"
+            for m in modes
+        ]
+        lines.append(f"{U[i]:8.3f}  " + "  ".join(f"{c:>22}" for c in cells))
+    return "\n".join(lines)
+
+
+def describe_boundaries(b, at) -> str:
+    from .boundary import HOPF_CURVE
+
+    lines = [f"{len(b.curves)} boundary curves in (U, {b.q}) over {b.q} = {b.q_range[0]:g} to "
+             f"{b.q_range[1]:g}, {b.wall_s:.2f} s"]  # fmt: skip
+    for k, c in enumerate(b.curves):
+        name = "Hopf (flutter)" if c.kind == HOPF_CURVE else "fold (divergence)"
+        lines.append(f"curve {k}: {name}, {len(c.points)} points; ends: {c.stop}")
+        for sp in c.special:
+            l1 = f", l1 = {sp['l1']:.2g}" if math.isfinite(sp.get("l1", math.nan)) else ""
+            lines.append(f"  {sp['kind']:>18s} at U = {sp['U']:.6f}, {b.q} = {sp['q']:.6g}, "
+                         f"frequency {sp['omega']:.5g}{l1}")  # fmt: skip
+    for qk in at:
+        found = []
+        for c in b.curves:
+            for p in c.at_q(qk):
+                side = "bounds the stable state" if p.unstable == 0 else (
+                    f"{p.unstable} other eigenvalues unstable")  # fmt: skip
+                onset = ""
+                if c.kind == HOPF_CURVE and math.isfinite(p.l1):
+                    onset = ", soft (l1 < 0)" if p.l1 < 0 else ", hard (l1 > 0)"
+                err = f" +- {p.U_error:.1e}" if math.isfinite(p.U_error) else ""
+                found.append((p.U, f"  U = {p.U:.7f}{err}: {p.direction}, {c.kind}, frequency "
+                                   f"{p.omega:.5g}{onset}; {side}"))  # fmt: skip
+        lines.append(f"{b.q} = {qk:g}: {len(found)} crossings")
+        lines += [t for _, t in sorted(found)]
+    return "\n".join(lines)
