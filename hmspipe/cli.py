@@ -564,14 +564,61 @@ DESIGN_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", 
 
 @cli.command("design")
 @_schema_options(DESIGN_KEYS, ranged=False)
-@click.option("--coefficients", type=click.IntRange(2, 16), default=8, show_default=True,
-              help="Bernstein coefficients of lam(s)")  # fmt: skip
+@click.option("--coefficients", default="8", show_default=True,
+              help="Bernstein coefficients of lam(s), 2 to 16; several (8,12,16) for a study "
+              "of the optimum against their number")  # fmt: skip
+@click.option("--objective", type=click.Choice(("U_cr", *schema.DESIGN_FIGURES)), default="U_cr",
+              show_default=True,
+              help="maximize U_cr, or minimize a figure of the limit cycle at --at")  # fmt: skip
+@click.option(
+    "--at",
+    "at_U",
+    type=float,
+    default=None,
+    help="the flow U (above onset) of the cycle figures' objective and bounds",
+)
+@click.option(
+    "--ucr-min",
+    "ucr_min",
+    default=None,
+    help="at least this U_cr (a number, or 'uniform': the uniform pipe's)",
+)
+@click.option(
+    "--stress-max",
+    "stress_max",
+    type=float,
+    default=None,
+    help="at most this stress maximum sigma_max of the cycle at --at",
+)
+@click.option(
+    "--amplitude-max",
+    "amplitude_max",
+    type=float,
+    default=None,
+    help="at most this tip rotation (deg) of the cycle at --at",
+)
 @click.option(
     "--mean-max",
     "mean_max",
     type=click.FloatRange(0.0, 1.0, min_open=True),
     default=None,
     help="at most this mean of lam (the magnet material used)",
+)
+@click.option(
+    "--lam-min",
+    "lam_min",
+    type=click.FloatRange(0.0, 1.0),
+    default=0.0,
+    show_default=True,
+    help="every Bernstein coefficient, hence lam, at least this",
+)
+@click.option(
+    "--lam-max",
+    "lam_max",
+    type=click.FloatRange(0.0, 1.0),
+    default=1.0,
+    show_default=True,
+    help="every Bernstein coefficient, hence lam, at most this",
 )
 @click.option(
     "--starts",
@@ -582,37 +629,101 @@ DESIGN_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", 
 )
 @click.option("--U-max", "U_max", default=None, help=f"{schema.SEARCH[0].help}  "
               f"[default: {schema.SEARCH[0].default}]")  # fmt: skip
+@click.option(
+    "--loci/--no-loci",
+    default=True,
+    show_default=True,
+    help="store the eigenvalue loci of the optimum, uniform and the best 1 - s^n",
+)
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a design store")
+@FORCE
 @PAPER
-def design(coefficients, mean_max, starts, U_max, as_json, paper, **kwargs):
-    """The magnetization pattern lam(s) with the largest U_cr: SLSQP over Bernstein
-    polynomials (0 <= lam <= 1) with the exact gradient of U_cr, from several starts, against
-    uniform and the best 1 - s^n, with its certificate and its U_cr at finer N."""
+def design(coefficients, objective, at_U, ucr_min, stress_max, amplitude_max, mean_max, lam_min,
+           lam_max, starts, U_max, loci, as_json, output, force, paper, **kwargs):  # fmt: skip
+    """The magnetization pattern lam(s) with the largest U_cr, or the least stress or tip
+    rotation of the cycle at a flow above onset: SLSQP over Bernstein polynomials with exact
+    gradients, from several starts, under the bounds given, converged to the target (N raised
+    until the optimum's objective meets it), with its KKT certificate, the baselines (uniform,
+    the best 1 - s^n) and every crossing of the optimal pipe."""
     from dataclasses import replace
 
     from .config import case_objects
     from .convergence import target_numerics
-    from .design import checked, described, optimize
+    from .design import Bound, DesignError
+    from .runner.design import study
     from .stability import LinearStability
 
+    counts = _design_counts(coefficients)
+    if not 0.0 <= lam_min < lam_max <= 1.0:
+        raise ConfigError(f"--lam-min {lam_min:g} must be below --lam-max {lam_max:g}")
+    cycle_bounds = [(name, v) for name, v in (("sigma_max", stress_max),
+                    ("theta_tip_max_deg", amplitude_max)) if v is not None]  # fmt: skip
+    if (objective != "U_cr" or cycle_bounds) and at_U is None:
+        raise ConfigError("--at: the flow U of the cycle is needed for "
+                          + (f"--objective {objective}" if objective != "U_cr" else
+                             "--stress-max / --amplitude-max"))  # fmt: skip
+    if at_U is not None:
+        try:
+            at_U = schema.FLOW.check(at_U, "U")
+        except ParameterError as exc:
+            raise ConfigError(f"--at: {exc.text()}") from None
     sections, _ = _split(_values(kwargs, DESIGN_KEYS), one_value=True)
     scene = scene_from_flags(_preset(sections, paper), {}, ["linear_ucr"])
     u_max, _ = _search(U_max, None)
+    if output:
+        _check_output(output, force)
     pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
     target = scene.config["numerics"]["target"]
     if target is not None:
         numerics = target_numerics(numerics)
         n = LinearStability(pipe, field_, pattern, numerics).converged(target).truncation_modes
         numerics = replace(numerics, modes=n, quadrature=None)
-    d = optimize(pipe, field_, numerics, coefficients, mean_max, starts, U_max=u_max)
-    doc = checked(d, pipe, field_, numerics, u_max)
+    bounds = [Bound(name, v, upper=True, U=at_U) for name, v in cycle_bounds]
+    if mean_max is not None:
+        bounds.append(Bound("mean_lam", mean_max, upper=True))
+    if ucr_min is not None:
+        if ucr_min == "uniform":
+            u0 = LinearStability(pipe, field_, pattern, numerics).critical_flow_velocity(u_max)
+            ucr_min = u0.U_cr
+        else:
+            try:
+                ucr_min = schema.FLOW.check(ucr_min, "U")
+            except ParameterError as exc:
+                raise ConfigError(f"--ucr-min: {exc.text()} (or 'uniform')") from None
+        bounds.append(Bound("U_cr", float(ucr_min), upper=False))
+    try:
+        st = study(pipe, field_, numerics, counts, target=target, U_max=u_max,
+                   loci=loci and output is not None, objective=objective, U=at_U,
+                   bounds=bounds, lam_range=(lam_min, lam_max), starts=starts)  # fmt: skip
+    except DesignError as exc:
+        raise ConfigError(f"design: {exc}") from None
 
     def text():
         head = texts.describe(scene.config, modes=numerics.modes, basis=numerics.basis)
-        return "\n".join([head.split(", lam =")[0] + f", N = {numerics.modes} "
-                          f"({numerics.basis})"] + described(doc))  # fmt: skip
+        lines = [head.split(", lam =")[0]]
+        for doc in st.docs:
+            lines += [f"N = {doc['modes']} ({doc['basis']})"] + described(doc)
+        return "\n".join(lines)
 
-    deliver(Answer(None, lambda: _strict_json(doc), text), None, as_json)
+    from .design import described
+
+    public = [{k: v for k, v in d.items() if k != "history"} for d in st.docs]
+    deliver(Answer(st.dataset, lambda: _strict_json(public[0] if len(public) == 1 else
+                                                    {"designs": public}), text),
+            output, as_json)  # fmt: skip
+
+
+def _design_counts(text: str) -> list:
+    try:
+        counts = [int(v) for v in str(text).split(",")]
+    except ValueError:
+        raise ConfigError(f"--coefficients: {text!r}: give a count or counts, 8 or 8,12,16"
+                          ) from None  # fmt: skip
+    bad = [k for k in counts if not 2 <= k <= 16]
+    if bad:
+        raise ConfigError(f"--coefficients: {bad[0]} is not in 2 to 16")
+    return counts
 
 
 @cli.command("info")

@@ -159,13 +159,16 @@ class PipeModel(_NumpyForms):
 
     # --- the nonlinear problem (Eq. 21 in the form of docs/MODEL.md, Sec. 3.4) ---------
 
-    def rhs_args(self, U: float) -> tuple:
-        """The argument tuple of rhs.pipe_rhs for flow velocity U (fresh scratch arrays)."""
-        n, g, v, m = self.modes, self.grid, self.values, self.mat
+    def rhs_args(self, U: float, material: Material | None = None) -> tuple:
+        """The argument tuple of rhs.pipe_rhs for flow velocity U (fresh scratch arrays), for
+        this model's material laws or for `material` sampled on the same grid (the kernel is
+        linear in mu, T, lam and J: hmspipe.design moves them along a derivative)."""
+        n, g, v = self.modes, self.grid, self.values
+        m = self.mat if material is None else material
         P, ang = self.field.P, self.field.angle
         A = self.pipe.gamma * m.T + P * m.lam * np.cos(ang)
         B = -P * m.lam * np.sin(ang)
-        lin = self.linear
+        lin = self.linear if material is None else self.linear_of(material)
         from .basis import panel_rule
 
         wref = panel_rule(g.order)[1]

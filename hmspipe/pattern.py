@@ -6,7 +6,8 @@ lam = 1 - s^n, any expression in s, or a table of (s, lam) points interpolated l
     Pattern()                       uniform
     Pattern(5.0)                    1 - s^5 (n = inf is uniform)
     Pattern(lam="exp(-3*s)")        an expression: numbers, s, pi, e, + - * / ^ (or **),
-                                    parentheses, exp log sqrt sin cos tanh abs, min max
+                                    parentheses, exp log sqrt sin cos tanh abs, min max,
+                                    bernstein(c0, ..., cm) = sum c_k C(m,k) s^k (1-s)^(m-k)
     Pattern(lam="lam.csv")          a table from a CSV file (s, lam per line; s from 0 to 1)
     Pattern(lam="table:0,1;0.5,0.7;1,0.2")   the same points written out
 
@@ -41,7 +42,18 @@ MAX_POINTS = 100_000  # points of a table
 CHECK_POINTS = 4097  # where lam is checked on [0, 1] (with the table's own points)
 ALLOWED = "finite and 0 <= lam(s) <= 1 for 0 <= s <= 1"
 
+
+def _bernstein(s, c):
+    """sum_k c_k C(m, k) s^k (1 - s)^(m - k), m = len(c) - 1 (de Casteljau: stable for any m)."""
+    b = [np.broadcast_to(ck, s.shape).astype(float) for ck in c]
+    for _ in range(1, len(b)):
+        b = [(1.0 - s) * b[k] + s * b[k + 1] for k in range(len(b) - 1)]
+    return b[0]
+
+
+VARIADIC = -1  # a function of s and all its arguments at once
 FUNCTIONS = {
+    "bernstein": (_bernstein, VARIADIC),
     "exp": (np.exp, 1), "log": (np.log, 1), "sqrt": (np.sqrt, 1), "sin": (np.sin, 1),
     "cos": (np.cos, 1), "tanh": (np.tanh, 1), "abs": (np.abs, 1),
     "min": (np.minimum, 0), "max": (np.maximum, 0),
@@ -160,6 +172,8 @@ class _Parser:
                 args.append(self.nested(self.expr))
             self.take(")")
             arity = FUNCTIONS[value][1]
+            if arity == VARIADIC:
+                return ("call", value, args)
             if (arity and len(args) != arity) or (not arity and len(args) < 2):
                 need = f"{arity} argument" if arity else "two or more arguments"
                 raise ExpressionError(f"{value}() at character {at} takes {need}")
@@ -182,8 +196,10 @@ def _evaluate(tree, s: np.ndarray) -> np.ndarray:
     if kind == "neg":
         return -_evaluate(tree[1], s)
     if kind == "call":
-        fn, _ = FUNCTIONS[tree[1]]
+        fn, arity = FUNCTIONS[tree[1]]
         vals = [_evaluate(a, s) for a in tree[2]]
+        if arity == VARIADIC:
+            return fn(s, vals)
         out = vals[0]
         if len(vals) == 1:
             return fn(out)

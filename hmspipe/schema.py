@@ -24,6 +24,9 @@ from dataclasses import dataclass
 from .errors import ParameterError
 
 MAX_MODES = 40  # Galerkin modes N: the largest the kernels and the truncation estimates take
+# figures of the limit cycle a design (hmspipe.design) can minimize or bound, and what each is
+DESIGN_FIGURES = {"sigma_max": "the stress maximum over the pipe and the period (Eq. 28)",
+                  "theta_tip_max_deg": "the largest tip rotation over the period"}  # fmt: skip
 RTOL, ATOL = 1e-8, 1e-10  # the time tolerances of a case without a target
 TIME_SHARE = 1e-3  # a target's time tolerance: target * TIME_SHARE (params.time_tolerances)
 UNIFORM = "uniform"  # the label of uniform magnetization (lam = 1, the limit n -> inf)

@@ -1,17 +1,22 @@
-"""Design of the magnetization (hmspipe.design, issue 22): the exact gradient of U_cr against
-central differences of a U_cr refined far below their step, the family against closed forms,
-and the optimum against feasible points it must beat (uniform, 1 - s^n inside the family)
-and against every feasible perturbation of it."""
+"""Design of the magnetization (hmspipe.design, issue 22): the exact gradients (of U_cr, of
+its P dependence, of the cycle's stress and tip rotation) against finite differences of
+values refined far below their steps; the family against closed forms; the optimum's U_cr
+against the independent w-form with the same polynomial lam; the KKT certificate on a
+problem with known multipliers; the optimum against feasible points it must beat; the cycle
+figure against a settled simulation (hmspipe.steady, not shooting); the command and its
+store."""
 
 import json
+import math
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
+from wform_reference import critical_flow_velocity as wform_ucr
 
 from hmspipe import Field, Numerics, Pattern, Pipe
 from hmspipe.cli import main
-from hmspipe.design import Bernstein, evaluate, optimize
+from hmspipe.design import Bernstein, Bound, CycleFigure, evaluate, kkt_residual, optimize
 from hmspipe.stability import LinearStability
 
 NUM = Numerics(modes=8, basis="legendre")
@@ -27,6 +32,7 @@ def test_the_bernstein_family_against_closed_forms():
     pat = fam.pattern(c)
     assert np.allclose(pat.values(s), c @ B, atol=1e-14)
     assert np.allclose(pat.integral_from(s), c @ fam.tail_integral(s), atol=1e-13)
+    assert fam.mean(c) == pytest.approx(pat.integral_from(np.zeros(1))[0], abs=1e-14)
     # 1 - s^3 is in the family of degree 5 exactly: its coefficients 1 - C(k,3)/C(5,3)
     exact = np.array([1.0 - (k * (k - 1) * (k - 2) / 6.0) / 10.0 for k in range(6)])
     assert np.allclose(fam.coefficients_of(lambda x: 1.0 - x**3), exact, atol=1e-12)
@@ -44,42 +50,149 @@ def test_the_exact_gradient_of_u_cr_against_central_differences(P):
     fam = Bernstein(5)
     field = Field(P=P)
     c = np.random.default_rng(3).uniform(0.3, 0.9, fam.size)
-    g = evaluate(Pipe(), field, NUM, fam, c).gradient
+    e = evaluate(Pipe(), field, NUM, fam, c)
     h = 1e-4
     for k in range(fam.size):
-        e = np.zeros(fam.size)
-        e[k] = h
-        fd = (_ucr(c + e, fam, field) - _ucr(c - e, fam, field)) / (2.0 * h)
-        assert abs(g[k] - fd) <= 1e-6 * max(abs(fd), 1e-2 * np.max(np.abs(g))), (k, g[k], fd)
+        d = np.zeros(fam.size)
+        d[k] = h
+        fd = (_ucr(c + d, fam, field) - _ucr(c - d, fam, field)) / (2.0 * h)
+        assert abs(e.gradient[k] - fd) <= 1e-6 * max(abs(fd), 1e-2 * np.max(np.abs(e.gradient)))
+    fd_P = (_ucr(c, fam, Field(P=P + 1e-3)) - _ucr(c, fam, Field(P=P - 1e-3))) / 2e-3
+    assert e.dU_dP == pytest.approx(fd_P, rel=1e-6)
+
+
+def _bernstein_polynomial(fam, c):
+    """lam = sum c_k b_k as a numpy Polynomial in s (for the w-form)."""
+    s, one = np.polynomial.Polynomial([0.0, 1.0]), np.polynomial.Polynomial([1.0])
+    m = fam.degree
+    return sum((ck * math.comb(m, k) * s**k * (one - s) ** (m - k) for k, ck in enumerate(c)),
+               np.polynomial.Polynomial([0.0]))  # fmt: skip
+
+
+@pytest.mark.parametrize("P", [0.0, 40.0])
+def test_u_cr_of_a_bernstein_pattern_against_the_w_form(P):
+    """The family's lam through hmspipe's Galerkin model (Legendre N = 16) and through the
+    independent Chebyshev w-form with the same polynomial: U_cr to 1e-6."""
+    fam = Bernstein(7)
+    c = np.array([0.3, 1.0, 1.0, 0.8, 1.0, 0.6, 0.2, 0.0])
+    fine = Numerics(modes=16, basis="legendre")
+    mine = LinearStability(Pipe(), Field(P=P), fam.pattern(c), fine).critical_flow_velocity()
+    ref, omega = wform_ucr(0.142, P=P, n=_bernstein_polynomial(fam, c), n_cheb=48)
+    assert mine.U_cr == pytest.approx(ref, abs=1e-6)
+    assert mine.frequency == pytest.approx(omega, rel=1e-5)
+
+
+def test_the_kkt_certificate_on_a_problem_with_known_multipliers():
+    """min |x - a|^2 / 2 over 0 <= x <= 1 at x = clip(a): the multipliers of the active
+    bounds are |x - a| there; a point that is not stationary has a residual."""
+    a = np.array([1.5, 0.3, -0.4])
+    x = np.clip(a, 0.0, 1.0)
+    grad = x - a
+    active = {"upper 0": np.array([1.0, 0, 0]), "lower 2": np.array([0, 0, -1.0])}
+    res, mu = kkt_residual(grad, active)
+    assert res < 1e-14 and mu == pytest.approx({"upper 0": 0.5, "lower 2": 0.4})
+    res, _ = kkt_residual(grad + np.array([0.0, 0.1, 0.0]), active)
+    assert res == pytest.approx(0.1 / 0.5)
+
+
+def _fd4(f, x, k, h):
+    """Fourth-order central difference of f along coordinate k."""
+    e = np.zeros(x.size)
+    e[k] = h
+    return (8.0 * (f(x + e) - f(x - e)) - (f(x + 2 * e) - f(x - 2 * e))) / (12.0 * h)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("figure", ["sigma_max", "theta_tip_max_deg"])
+def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences(figure):
+    """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 6): the
+    linearized shooting system's gradient against fourth-order differences of the figure
+    (step 2e-3: their truncation ~1e-11, the orbit's noise / h ~5e-8), to 1e-6 relative."""
+    fam = Bernstein(3)
+    c = np.array([0.95, 0.9, 0.8, 0.6])
+    cf = CycleFigure(Pipe(), Field(P=40.0), Numerics(modes=6, basis="legendre"), fam, 14.0,
+                     figure)  # fmt: skip
+    e = cf(c)
+    assert e.stable and e.value > 0
+    scale = np.max(np.abs(e.gradient))
+    for k in (0, fam.size - 1):
+        fd = _fd4(lambda x: cf(x, gradient=False).value, c, k, 2e-3)
+        assert abs(e.gradient[k] - fd) <= 1e-6 * scale, (k, e.gradient[k], fd)
 
 
 @pytest.mark.slow
 def test_the_optimum_beats_every_feasible_point_it_must_and_is_stationary():
     """P = 40, 8 coefficients: the optimum's U_cr is not below uniform's nor 1 - s^6's (both
-    in the family), its projected gradient vanishes, and no feasible step from it along a
-    random direction raises U_cr beyond second order."""
+    in the family), its KKT residual vanishes, and no feasible step from it along a random
+    direction raises U_cr beyond second order."""
     fam = Bernstein(7)
     field = Field(P=40.0)
     d = optimize(Pipe(), field, NUM, coefficients=8, starts=2)
-    best = d.best
     u6 = LinearStability(Pipe(), field, Pattern(6.0), NUM).critical_flow_velocity().U_cr
-    assert best.U_cr >= max(d.uniform, u6) - 1e-9
-    assert d.certificate < 1e-5
+    assert d.value >= max(d.baselines["uniform"]["value"], u6) - 1e-9
+    assert d.certificate < 1e-6
     rng = np.random.default_rng(0)
     for _ in range(4):
         step = rng.normal(size=fam.size)
-        step[best.c <= 1e-7] = np.abs(step[best.c <= 1e-7])
-        step[best.c >= 1 - 1e-7] = -np.abs(step[best.c >= 1 - 1e-7])
+        step[d.c <= 1e-7] = np.abs(step[d.c <= 1e-7])
+        step[d.c >= 1 - 1e-7] = -np.abs(step[d.c >= 1 - 1e-7])
         step *= 1e-3 / np.linalg.norm(step)
-        moved = evaluate(Pipe(), field, NUM, fam, np.clip(best.c + step, 0.0, 1.0)).U_cr
-        assert moved <= best.U_cr + 1e-5
+        moved = evaluate(Pipe(), field, NUM, fam, np.clip(d.c + step, 0.0, 1.0)).U_cr
+        assert moved <= d.value + 1e-5
 
 
-def test_the_design_command(capsys):
+@pytest.mark.slow
+def test_a_stress_design_is_feasible_better_than_uniform_and_seen_by_a_settled_simulation():
+    """The least stress of the cycle at U = 14 (P = 40, N = 6, 4 coefficients) at a U_cr of
+    at least uniform's: feasible, KKT, below uniform's, and the settled simulation of
+    hmspipe.steady (no shooting) finds the same stress maximum to its settling tolerance."""
+    from hmspipe.steady import simulate
+
+    num = Numerics(modes=6, basis="legendre")
+    field = Field(P=40.0)
+    u0 = LinearStability(Pipe(), field, Pattern(), num).critical_flow_velocity().U_cr
+    d = optimize(Pipe(), field, num, 4, objective="sigma_max", U=14.0,
+                 bounds=[Bound("U_cr", u0, upper=False)], starts=2)  # fmt: skip
+    ((b, ucr),) = d.constraints
+    assert ucr >= u0 - 1e-6 * u0 and d.certificate < 1e-5
+    assert d.value < d.baselines["uniform"]["value"]
+    settled = simulate(Pipe(), field, d.pattern, num, U=14.0)
+    assert settled.status == "periodic"
+    assert settled.values["sigma_max"] == pytest.approx(d.value, rel=1e-5)
+
+
+def test_the_design_command_and_its_store(tmp_path, capsys):
+    out = tmp_path / "d.h5"
     assert main(["design", "--P", "0", "--coefficients", "4", "--starts", "1", "--modes", "8",
-                 "--basis", "legendre", "--json"]) == 0  # fmt: skip
+                 "--basis", "legendre", "--json", "-o", str(out)]) == 0  # fmt: skip
     doc = json.loads(capsys.readouterr().out)
-    assert doc["U_cr"] >= doc["uniform_U_cr"] - 1e-9 and len(doc["coefficients"]) == 4
-    assert all(0.0 <= c <= 1.0 for c in doc["coefficients"])
-    assert main(["design", "--coefficients", "1"]) == 2
-    assert "--coefficients" in capsys.readouterr().err
+    assert doc["U_cr"] >= doc["baselines"]["uniform"]["value"] - 1e-9
+    assert len(doc["coefficients"]) == 4 and all(0.0 <= c <= 1.0 for c in doc["coefficients"])
+    import xarray as xr
+
+    with xr.open_dataset(out) as ds:
+        assert ds.attrs["hmspipe_kind"] == "design"
+        assert ds["U_cr"].values[0] == pytest.approx(doc["U_cr"], abs=0)
+        lam = ds["lam"].values[0]
+        fam = Bernstein(3)
+        assert np.allclose(lam, np.array(doc["coefficients"]) @ fam.basis(ds["s"].values))
+        # the loci cross Re = 0 where U_cr says: the optimum's growth rate changes sign there
+        re = ds["loci_real"].sel(pattern="optimum").values.max(axis=1)
+        U = ds["U"].values
+        assert np.all(re[U < doc["U_cr"] - 0.05] < 0) and np.any(re[U > doc["U_cr"]] > 0)
+    png = tmp_path / "d.png"
+    assert main(["plot", str(out), "-o", str(png)]) == 0 and png.stat().st_size > 0
+
+
+@pytest.mark.parametrize("args, key", [
+    (["--coefficients", "1"], "--coefficients"),
+    (["--coefficients", "8,x"], "--coefficients"),
+    (["--objective", "sigma_max"], "--at"),
+    (["--stress-max", "3"], "--at"),
+    (["--lam-min", "0.8", "--lam-max", "0.5"], "--lam-min"),
+    (["--ucr-min", "fast"], "--ucr-min"),
+])  # fmt: skip
+def test_bad_design_input_is_one_line_exit_2(args, key, capsys):
+    assert main(["design", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert key in err and "\n" not in err and "Traceback" not in err

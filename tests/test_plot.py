@@ -1004,6 +1004,12 @@ def xy(line):
     return list(zip(x.round(9), y.round(9), strict=True))
 
 
+def test_every_store_layout_is_drawn():
+    from hmspipe.store import KINDS
+
+    assert set(plot.STORE_KINDS) == set(KINDS)
+
+
 def test_branch_kinds_available(branch_stores, stores):
     from hmspipe.store import open_store
 

@@ -20,6 +20,7 @@ Polarity patterns: ``n=None`` (or ``'uniform'`` or ``inf``) gives lam = 1, hence
 and T = 1 - s. A number ``n`` gives lam = 1 - s**n. Spectral convergence needs lam smooth on
 [0, 1], i.e. an integer n >= 1. A non-integer n >= 2 is accepted (lam'' is bounded) but then the
 convergence is only algebraic; a non-integer n < 2 is rejected (lam'' or lam' is singular at 0).
+A ``numpy.polynomial.Polynomial`` in s gives that lam (its derivatives and int_s^1 lam exact).
 
 Discretization: Chebyshev collocation in integral form (Greengard, SIAM J. Numer. Anal. 28,
 1991). The unknowns are the Chebyshev coefficients (degree n_cheb in x = 2 s - 1) of the fourth
@@ -89,7 +90,10 @@ def _cheb_tools(n: int):
 
 
 def _parse_n(n):
-    """Return None for the uniform pattern, else the exponent of lam = 1 - s**n as a float."""
+    """Return None for the uniform pattern, a numpy Polynomial in s for a polynomial pattern,
+    else the exponent of lam = 1 - s**n as a float."""
+    if isinstance(n, np.polynomial.Polynomial):
+        return n
     if n is None or (isinstance(n, str) and n.lower() == "uniform"):
         return None
     n = float(n)
@@ -112,9 +116,14 @@ def _coefficients(s, n, phi0, beta, r):
     if n is None:
         zero = np.zeros_like(s)
         return {"J": one, "J1": zero, "J2": zero, "lam": one, "lam1": zero, "mu": one, "T": 1.0 - s}
-    lam = 1.0 - s**n
-    lam1 = -n * s ** (n - 1.0)
-    lam2 = -n * (n - 1.0) * s ** (n - 2.0) if n != 1.0 else np.zeros_like(s)
+    if isinstance(n, np.polynomial.Polynomial):
+        lam, lam1, lam2 = n(s), n.deriv(1)(s), n.deriv(2)(s)
+        int_lam = n.integ()(1.0) - n.integ()(s)
+    else:
+        lam = 1.0 - s**n
+        lam1 = -n * s ** (n - 1.0)
+        lam2 = -n * (n - 1.0) * s ** (n - 2.0) if n != 1.0 else np.zeros_like(s)
+        int_lam = (1.0 - s) - (1.0 - s ** (n + 1.0)) / (n + 1.0)
     phi, phi1, phi2 = phi0 * lam, phi0 * lam1, phi0 * lam2
     if np.any(phi < 0.0) or np.any(1.35 * phi >= 1.0) or 1.35 * phi0 >= 1.0:
         raise ValueError("phi = phi0 * lam leaves the range of the modulus law")
@@ -128,7 +137,7 @@ def _coefficients(s, n, phi0, beta, r):
     gam = (r + (1.0 - r) * phi) / rho0
     mu = beta + (1.0 - beta) * gam
     # int_s^1 phi in closed form, then T = int_s^1 mu (rho is linear in phi).
-    int_phi = phi0 * ((1.0 - s) - (1.0 - s ** (n + 1.0)) / (n + 1.0))
+    int_phi = phi0 * int_lam
     int_gam = (r * (1.0 - s) + (1.0 - r) * int_phi) / rho0
     tension = beta * (1.0 - s) + (1.0 - beta) * int_gam
     return {"J": e_ratio, "J1": j1, "J2": j2, "lam": lam, "lam1": lam1, "mu": mu, "T": tension}
@@ -136,9 +145,12 @@ def _coefficients(s, n, phi0, beta, r):
 
 def _tip_values(n, phi0):
     """J(1) and lam(1) of the polarity pattern."""
-    if _parse_n(n) is None:
+    n = _parse_n(n)
+    if n is None:
         return 1.0, 1.0
-    return math.exp(-2.5 * phi0 / (1.0 - 1.35 * phi0)), 0.0
+    lam1 = float(n(1.0)) if isinstance(n, np.polynomial.Polynomial) else 0.0
+    phi = phi0 * lam1
+    return math.exp(2.5 * phi / (1.0 - 1.35 * phi) - 2.5 * phi0 / (1.0 - 1.35 * phi0)), lam1
 
 
 class _Problem:

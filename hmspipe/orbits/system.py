@@ -200,10 +200,17 @@ class System(VectorField):
         return y, S[:, :n].copy(), (S[:, n].copy() if param else None)
 
     def figures(self, segments: np.ndarray, T: float, U: float, opts: OrbitOptions) -> dict:
-        """Figures of the periodic orbit through the segment starts (m, n) with period T: one
-        period sampled at n_phase equally spaced phases, each from its own segment's start."""
+        """Figures of the periodic orbit through the segment starts (m, n) with period T, from
+        its samples at n_phase equally spaced phases (samples)."""
+        return self.observe(self, self.samples(segments, T, U, opts), T, U)
+
+    def samples(self, segments: np.ndarray, T: float, U: float, opts: OrbitOptions,
+                count: int | None = None) -> np.ndarray:  # fmt: skip
+        """One period of the orbit through the segment starts (m, n) with period T at
+        `count` (default n_phase) equally spaced phases, each from its own segment's start."""
         m = segments.shape[0]
-        t = T * np.arange(opts.n_phase) / opts.n_phase
+        count = opts.n_phase if count is None else count
+        t = T * np.arange(count) / count
         seg = np.minimum((t * m / T).astype(int), m - 1)
         Y = np.empty((t.size, self.n))
         for k in range(m):
@@ -212,7 +219,7 @@ class System(VectorField):
                 continue
             local = np.concatenate([[0.0], t[pick] - k * T / m])
             Y[pick] = self.flow(segments[k], local, U, opts)[1:]
-        return self.observe(self, Y, T, U)
+        return Y
 
     def equilibrium_figures(self, y, U: float) -> dict:
         return self.observe(self, np.repeat(np.asarray(y, dtype=float)[None, :], 4, axis=0),

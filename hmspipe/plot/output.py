@@ -12,9 +12,10 @@ from .registry import KINDS, REGISTRY, available_kinds, figure
 from .style import DPI, style
 
 FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
-# the stores (their hmspipe_kind attribute) that hmspipe plot draws
+# the stores (their hmspipe_kind attribute) that hmspipe plot draws: every one of
+# store.files.KINDS (tests/test_plot.py checks it; not imported here, to keep xarray out)
 STORE_KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches",
-               "boundaries")  # fmt: skip
+               "boundaries", "design")  # fmt: skip
 
 
 def output_format(path) -> str:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 from .. import schema
 from ..errors import StoreError
-from . import bifurcation, boundaries, branches, linear, period, poincare, scalars
+from . import bifurcation, boundaries, branches, design, linear, period, poincare, scalars
 from .cases import select as _select
 from .errors import OverlayError, PlotError
 from .style import style
@@ -119,6 +119,13 @@ REGISTRY: dict[str, FigureKind] = {
             "boundary -o)",
             boundaries.has_boundaries,
             boundaries.boundaries,
+        ),
+        FigureKind(
+            "design",
+            "magnetization designs: the optimal lam(s) against uniform and the best 1 - s^n, "
+            "the eigenvalue loci, the optimizer's history (hmspipe design -o)",
+            design.has_design,
+            design.design,
         ),
         FigureKind(
             "multipliers",

@@ -8,12 +8,14 @@ it computes nothing (hmspipe.runner does).
 - scenes: the layout of a scene's store, the file written in place, its sinks;
 - branches: the layout of continued branches;
 - boundaries: the layout of stability boundaries in two parameters (ragged curves);
+- design: the layout of magnetization designs (optima, lam(s), histories, loci);
 - guards: what is checked before anything is computed (writable, replaceable, size, disk);
 - info: what a store holds, verified (`hmspipe info`).
 """
 
 from .boundaries import boundaries_dataset, boundaries_json
 from .branches import branches_dataset, branches_json
+from .design import design_dataset, design_docs
 from .files import (
     KINDS,
     SERIES_DIMS,
@@ -35,6 +37,8 @@ __all__ = [
     "boundaries_json",
     "branches_dataset",
     "branches_json",
+    "design_dataset",
+    "design_docs",
     "ENGINE",
     "DiskFull",
     "KINDS",

@@ -25,7 +25,15 @@ from ..errors import StoreError
 from .hdf import ENGINE, check_digest, check_heaps, open_read
 
 SERIES_DIMS = {o.name: o.dims for o in schema.OUTPUTS if o.dims}
-KINDS = ("sweep", "stability_map", "eigenvalue_loci", "steady_state", "branches", "boundaries")
+KINDS = (
+    "sweep",
+    "stability_map",
+    "eigenvalue_loci",
+    "steady_state",
+    "branches",
+    "boundaries",
+    "design",
+)
 
 
 def package_version() -> str:

@@ -1,0 +1,280 @@
+"""A design problem and its optimum: an objective over the coefficients of the family (U_cr to
+maximize, or a figure of the cycle at a flow above onset to minimize), the constraints a user
+states, SLSQP from several starts, and the optimum's certificate.
+
+Each quantity (U_cr, a cycle figure at U, the mean of lam) is one object with `value` and
+`gradient` at c, cached per c, so that the objective and the constraints of SLSQP, which ask
+for the same points, cost one evaluation each. The certificate is the KKT residual: the
+multipliers mu >= 0 of the active constraints (bounds included) that best cancel the
+objective's gradient, by non-negative least squares, and what is left of it; 0 at a KKT point,
+and the multipliers say how much the optimum would gain per unit of each bound relaxed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..params import Field, Numerics, Pattern, Pipe
+from .cycles import CYCLE_FIGURES, CycleFigure
+from .family import Bernstein
+from .linear import DesignError, evaluate
+
+N_SCAN = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0)  # 1 - s^n scanned
+QUANTITIES = ("U_cr", "mean_lam", *CYCLE_FIGURES)
+ACTIVE_TOL = 1e-6  # a constraint within this (relative) of its bound is active
+
+
+@dataclass(frozen=True)
+class Bound:
+    """A constraint `quantity <= value` (upper) or `>= value` (lower); a cycle figure's at U."""
+
+    quantity: str
+    value: float
+    upper: bool
+    U: float | None = None
+
+    @property
+    def label(self) -> str:
+        at = f" at U = {self.U:g}" if self.U is not None else ""
+        return f"{self.quantity}{at} {'<=' if self.upper else '>='} {self.value:g}"
+
+
+@dataclass
+class Design:
+    """The optimum found: its coefficients, objective, the constraints' values, the
+    certificate, the starts and their ends, the baselines and every evaluation."""
+
+    family: Bernstein
+    objective: str
+    U: float | None
+    c: np.ndarray
+    value: float
+    gradient: np.ndarray
+    constraints: list  # (Bound, value at the optimum)
+    certificate: float  # the KKT residual, relative to the objective's gradient
+    multipliers: dict  # label of each active constraint -> its multiplier
+    starts: list
+    baselines: dict  # 'uniform' and 'best 1 - s^n' -> their objective (and n)
+    history: list = field(default_factory=list)  # (objective, {constraint: value}, c)
+
+    @property
+    def pattern(self) -> Pattern:
+        return self.family.pattern(self.c)
+
+    @property
+    def active(self) -> list:
+        return list(self.multipliers)
+
+
+class Quantities:
+    """The quantities of one problem at c, each evaluated once per c."""
+
+    def __init__(self, pipe, field_, numerics, family, U_max):
+        self.pipe, self.field, self.numerics, self.family = pipe, field_, numerics, family
+        self.U_max = U_max
+        self._cycles: dict = {}
+        self._cache: dict = {}
+
+    def cycle(self, name: str, U: float) -> CycleFigure:
+        key = (name, float(U))
+        if key not in self._cycles:
+            self._cycles[key] = CycleFigure(self.pipe, self.field, self.numerics, self.family,
+                                            U, name)  # fmt: skip
+        return self._cycles[key]
+
+    def get(self, name: str, c, U: float | None = None):
+        """(value, gradient) of a quantity at c."""
+        c = np.asarray(c, dtype=float)
+        key = (name, U, c.tobytes())
+        if key not in self._cache:
+            if name == "U_cr":
+                e = evaluate(self.pipe, self.field, self.numerics, self.family, c, self.U_max)
+                out = (e.U_cr, e.gradient)
+            elif name == "mean_lam":
+                out = (self.family.mean(c), np.full(c.size, 1.0 / c.size))
+            else:
+                e = self.cycle(name, U)(c)
+                out = (e.value, e.gradient)
+            self._cache[key] = out
+        return self._cache[key]
+
+
+def kkt_residual(grad_min: np.ndarray, active_grads: dict) -> tuple[float, dict]:
+    """The KKT residual of a minimization at a point: |grad f + sum mu_i grad h_i|_inf over
+    mu >= 0 (h_i <= 0 the active constraints), relative to |grad f|_inf, and the mu_i."""
+    from scipy.optimize import nnls
+
+    scale = max(float(np.max(np.abs(grad_min))), 1e-300)
+    if not active_grads:
+        return float(np.max(np.abs(grad_min))) / scale, {}
+    G = np.array(list(active_grads.values())).T
+    mu, _ = nnls(G, -grad_min)
+    res = grad_min + G @ mu
+    return float(np.max(np.abs(res))) / scale, {k: float(m) for k, m in
+                                                zip(active_grads, mu, strict=True)}  # fmt: skip
+
+
+def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 8, *,
+             objective: str = "U_cr", U: float | None = None, bounds=(), lam_range=(0.0, 1.0),
+             starts: int = 3, U_max: float = 40.0, first=None, progress=None
+             ) -> Design:  # fmt: skip
+    """The best pattern of `coefficients` Bernstein coefficients (lam_range bounding each
+    coefficient, hence lam): U_cr maximized, or a cycle figure at U minimized, under `bounds`
+    (a list of Bound), by SLSQP from `starts` starts: `first` if given (the coefficients of
+    a coarser N's optimum), then uniform, the best 1 - s^n of N_SCAN, lam = 1/2 and a ramp
+    (each scaled into a mean bound where one is given)."""
+    from scipy.optimize import minimize
+
+    if objective not in ("U_cr", *CYCLE_FIGURES):
+        raise DesignError(f"unknown objective {objective!r}; choose from U_cr, "
+                          f"{', '.join(CYCLE_FIGURES)}")  # fmt: skip
+    if objective != "U_cr" and U is None:
+        raise DesignError(f"the objective {objective} needs the flow U of its cycle")
+    fam = Bernstein(coefficients - 1)
+    lo, hi = lam_range
+    q = Quantities(pipe, field_, numerics, fam, U_max)
+    sign = -1.0 if objective == "U_cr" else 1.0  # SLSQP minimizes
+
+    def obj(c):
+        return q.get(objective, np.clip(c, lo, hi), U)
+
+    history: list = []
+
+    def record(c):
+        c = np.clip(c, lo, hi)
+        v, _ = obj(c)
+        cons = {b.label: q.get(b.quantity, c, b.U)[0] for b in bounds}
+        if not history or not np.array_equal(history[-1][2], c):
+            history.append((v, cons, c.copy()))
+            if progress is not None:
+                progress(v, cons, c)
+        return v
+
+    cons = []
+    for b in bounds:
+        s = -1.0 if b.upper else 1.0  # SLSQP: fun(c) >= 0
+        cons.append({"type": "ineq",
+                     "fun": lambda c, b=b, s=s: s * (q.get(b.quantity, np.clip(c, lo, hi), b.U)[0]
+                                                     - b.value),
+                     "jac": lambda c, b=b, s=s: s * q.get(b.quantity, np.clip(c, lo, hi),
+                                                          b.U)[1]})  # fmt: skip
+    baselines, firsts = _baselines(pipe, field_, numerics, fam, objective, U, q, U_max)
+    if first is not None:
+        firsts.insert(0, np.asarray(first, dtype=float))
+    mean_max = min((b.value for b in bounds if b.quantity == "mean_lam" and b.upper),
+                   default=None)  # fmt: skip
+    ends = []
+    for c0 in firsts[:starts]:
+        c0 = np.clip(c0, lo, hi)
+        if mean_max is not None and fam.mean(c0) > mean_max:
+            c0 = c0 * (mean_max / fam.mean(c0))
+        try:
+            res = minimize(lambda c: sign * record(c), c0, jac=lambda c: sign * obj(c)[1],
+                           method="SLSQP", bounds=[(lo, hi)] * fam.size, constraints=cons,
+                           options={"maxiter": 100, "ftol": 1e-12})  # fmt: skip
+            c_end = np.clip(res.x, lo, hi)
+            feasible = all(_slack(q, b, c_end) >= -1e-6 * max(1.0, abs(b.value))
+                           for b in bounds)  # fmt: skip
+            ends.append((c_end, obj(c_end)[0], feasible, c0, res.nit, res.message))
+        except DesignError as e:
+            ends.append((None, math.nan, False, c0, 0, str(e)))
+    good = [e for e in ends if e[0] is not None and e[2]]
+    if not good:
+        raise DesignError("no start reached a feasible design: "
+                          + "; ".join(str(e[5]) for e in ends))  # fmt: skip
+    best = max(good, key=lambda e: -sign * e[1])
+    c = best[0]
+    value, grad = obj(c)
+    active = {}
+    for k in range(fam.size):
+        if c[k] <= lo + ACTIVE_TOL:
+            active[f"lam coefficient {k} >= {lo:g}"] = -np.eye(fam.size)[k]
+        if c[k] >= hi - ACTIVE_TOL:
+            active[f"lam coefficient {k} <= {hi:g}"] = np.eye(fam.size)[k]
+    for b in bounds:
+        if _slack(q, b, c) <= ACTIVE_TOL * max(1.0, abs(b.value)):
+            g = q.get(b.quantity, c, b.U)[1]
+            active[b.label] = g if b.upper else -g
+    cert, mult = kkt_residual(sign * grad, active)
+    return Design(
+        family=fam, objective=objective, U=U, c=c, value=value, gradient=grad,
+        constraints=[(b, q.get(b.quantity, c, b.U)[0]) for b in bounds], certificate=cert,
+        multipliers=mult, baselines=baselines, history=history,
+        starts=[{"start": [float(x) for x in e[3]], "value": float(e[1]), "feasible": e[2],
+                 "iterations": int(e[4]), "message": str(e[5])} for e in ends],
+    )  # fmt: skip
+
+
+def _slack(q: Quantities, b: Bound, c) -> float:
+    v = q.get(b.quantity, c, b.U)[0]
+    return b.value - v if b.upper else v - b.value
+
+
+def _baselines(pipe, field_, numerics, fam, objective, U, q, U_max):
+    """The objective of uniform and of the best 1 - s^n (by U_cr for a U_cr design; by the
+    objective itself otherwise), and the starts: uniform, that 1 - s^n, 1/2, a ramp."""
+    from ..stability import LinearStability
+
+    ucr = {}
+    for n in N_SCAN:
+        ucr[n] = LinearStability(pipe, field_, Pattern(n), numerics).critical_flow_velocity(
+            U_max).U_cr  # fmt: skip
+    n_best = max(ucr, key=lambda n: ucr[n] if math.isfinite(ucr[n]) else -1.0)
+    ones = np.ones(fam.size)
+    fitted = fam.coefficients_of(lambda s: 1.0 - s**n_best)
+    out = {"uniform": {"value": float(q.get(objective, ones, U)[0])},
+           "best_power": {"n": n_best, "U_cr": ucr[n_best]}}  # fmt: skip
+    if objective == "U_cr":
+        out["best_power"]["value"] = ucr[n_best]
+    firsts = [ones, fitted, np.full(fam.size, 0.5), np.linspace(1.0, 0.2, fam.size)]
+    return out, firsts
+
+
+def truncation_of(pipe, field_, numerics, family, objective, U, c, U_max) -> tuple:
+    """The objective of family(c) at N, N + 2 and N + 4 and its truncation estimate (the
+    figures' rule: d1 + d2 + the tail of convergence.tail_estimate)."""
+    from dataclasses import replace
+
+    from .. import schema
+    from ..convergence import tail_estimate
+
+    values, modes = [], []
+    for k in (0, 2, 4):
+        n = min(numerics.modes + k, schema.MAX_MODES)
+        num = replace(numerics, modes=n, quadrature=None)
+        values.append(Quantities(pipe, field_, num, family, U_max).get(objective, c, U)[0])
+        modes.append(n)
+    d1, d2 = abs(values[1] - values[0]), abs(values[2] - values[1])
+    return values, modes, d1 + d2 + tail_estimate(d1, d2, modes[1], modes[2])
+
+
+def converged(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int, target: float,
+              *, progress=None, stage=None, **kw) -> tuple[Design, list]:  # fmt: skip
+    """optimize() at numerics' N, then again at N + 2, N + 4, ... from the last optimum,
+    until the objective of the optimum meets `target` by its truncation estimate
+    (truncation_of) or N reaches schema.MAX_MODES; returns the last design and the stages
+    [(N, objective, estimate)]. numerics is put on the target's (Legendre) basis."""
+    from dataclasses import replace
+
+    from .. import schema
+    from ..convergence import target_numerics
+
+    num = target_numerics(numerics)
+    stages: list = []
+    first = None
+    objective, U = kw.get("objective", "U_cr"), kw.get("U")
+    while True:
+        d = optimize(pipe, field_, num, coefficients, first=first, progress=progress,
+                     **(kw | ({"starts": 1} if first is not None else {})))  # fmt: skip
+        values, modes, est = truncation_of(pipe, field_, num, d.family, objective, U, d.c,
+                                           kw.get("U_max", 40.0))  # fmt: skip
+        stages.append((num.modes, d.value, est))
+        if stage is not None:
+            stage(num.modes, d.value, est)
+        if est <= target * abs(d.value) or num.modes + 2 > schema.MAX_MODES:
+            return d, stages
+        first = d.c
+        num = replace(num, modes=num.modes + 2, quadrature=None)

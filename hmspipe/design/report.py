@@ -1,0 +1,116 @@
+"""The optimum re-checked and reported: U_cr of the optimal pipe at N + 2 and N + 4 (the
+truncation of the answer), every crossing of it up to U_max (a regain or a divergence just
+above U_cr), for a cycle objective the converged steady state of the optimum and of uniform
+at the design's U, and the JSON and the lines `hmspipe design` prints."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ..params import Field, Numerics, Pattern, Pipe
+from .problem import Design
+
+
+def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: float,
+            target: float | None = None) -> dict:  # fmt: skip
+    """The design as `hmspipe design --json` prints it (the module)."""
+    from .. import schema
+    from ..convergence import tail_estimate
+    from ..stability import LinearStability
+
+    every = LinearStability(pipe, field_, d.pattern, numerics).critical_flow_velocity(U_max)
+    finer = []
+    for k in (2, 4):
+        num = replace(numerics, modes=min(numerics.modes + k, schema.MAX_MODES), quadrature=None)
+        finer.append((num.modes, LinearStability(pipe, field_, d.pattern, num)
+                      .critical_flow_velocity(U_max).U_cr))  # fmt: skip
+    d1, d2 = abs(finer[0][1] - every.U_cr), abs(finer[1][1] - finer[0][1])
+    doc = {
+        "objective": d.objective, "U": d.U, "value": d.value,
+        "U_cr": every.U_cr, "kind": every.kind, "frequency": every.frequency,
+        "U_cr_error": d1 + d2 + tail_estimate(d1, d2, finer[0][0], finer[1][0]),
+        "coefficients": [float(c) for c in d.c], "pattern": d.pattern.lam,
+        "mean_lam": d.family.mean(d.c),
+        "gradient": [float(g) for g in d.gradient],
+        "constraints": [{"constraint": b.label, "value": float(v)} for b, v in d.constraints],
+        "certificate": d.certificate, "active": d.multipliers,
+        "baselines": d.baselines, "starts": d.starts, "evaluations": len(d.history),
+        "modes": numerics.modes, "basis": numerics.basis,
+        "finer": [{"modes": m, "U_cr": u} for m, u in finer],
+        "crossings": [{"U": c.U, "direction": c.direction, "kind": c.kind,
+                       "frequency": c.frequency} for c in every.crossings],
+    }  # fmt: skip
+    if d.objective != "U_cr":
+        pats = (("optimum", d.pattern), ("uniform", Pattern()))
+        doc["steady"] = {name: _steady(pipe, field_, pat, numerics, d.U, d.objective, target)
+                         for name, pat in pats}  # fmt: skip
+    return doc
+
+
+def _steady(pipe, field_, pattern, numerics, U, figure, target) -> dict:
+    """The design's figure of a pattern by hmspipe.steady (an independent path: a settled
+    simulation, not the shooting the design used), converged to `target` if given."""
+    from ..steady import simulate
+
+    res = simulate(pipe, field_, pattern, replace(numerics, quadrature=None), U=U,
+                   target=target, truncation=target is None)  # fmt: skip
+    return {
+        "status": res.status,
+        figure: res.values.get(figure),
+        "error_estimate": res.error_estimate,
+        "modes": res.modes_used,
+    }
+
+
+def described(doc: dict) -> list[str]:
+    """The lines `hmspipe design` prints for a checked() design."""
+    base = doc["baselines"]
+    n, u_n = base["best_power"]["n"], base["best_power"]["U_cr"]
+    k = len(doc["coefficients"])
+    if doc["objective"] == "U_cr":
+        u0 = base["uniform"]["value"]
+        lines = [f"best U_cr = {doc['U_cr']:.7f} ({doc['kind']}, frequency "
+                 f"{doc['frequency']:.5g}) with {k} Bernstein coefficients",
+                 f"  {100.0 * (doc['U_cr'] / u0 - 1.0):+.3f} % over uniform ({u0:.7f}), "
+                 f"{100.0 * (doc['U_cr'] / u_n - 1.0):+.4f} % over the best 1 - s^n "
+                 f"(n = {n:g}: {u_n:.7f})"]  # fmt: skip
+    else:
+        v0 = base["uniform"]["value"]
+        lines = [f"least {doc['objective']} at U = {doc['U']:g}: {doc['value']:.6g} with {k} "
+                 f"Bernstein coefficients ({100.0 * (doc['value'] / v0 - 1.0):+.2f} % against "
+                 f"uniform's {v0:.6g}); U_cr = {doc['U_cr']:.7f} ({doc['kind']})"]  # fmt: skip
+    lines.append("  coefficients " + ", ".join(f"{c:.4f}" for c in doc["coefficients"])
+                 + f" (mean lam {doc['mean_lam']:.4f})")  # fmt: skip
+    for c in doc["constraints"]:
+        lines.append(f"  constraint {c['constraint']}: {c['value']:.7g}")
+    act = ", ".join(f"{k} ({v:.3g})" for k, v in doc["active"].items()) or "none"
+    lines.append(f"  certificate: KKT residual {doc['certificate']:.1e}; active (multiplier): "
+                 f"{act}")  # fmt: skip
+    lines.append("  U_cr at finer N: " + ", ".join(
+        f"N = {f['modes']}: {f['U_cr']:.7f}" for f in doc["finer"])
+        + f" (estimated error {doc['U_cr_error']:.1e})")  # fmt: skip
+    if doc.get("stages"):
+        lines.append("  converged in N: " + ", ".join(
+            f"N = {st['modes']}: {st['value']:.7g} (estimate {st['estimate']:.1e})"
+            for st in doc["stages"]))  # fmt: skip
+    for name, st in doc.get("steady", {}).items():
+        est = st["error_estimate"]
+        lines.append(f"  steady state of the {name} at U = {doc['U']:g} (hmspipe.steady, N = "
+                     f"{st['modes']}): {st['status']}, {doc['objective']} = "
+                     f"{st[doc['objective']]:.6g}"
+                     + (f" (estimated error {est:.1e})" if est is not None else ""))  # fmt: skip
+    lines.append(f"  {len(doc['starts'])} starts, {doc['evaluations']} evaluations; their ends: "
+                 + ", ".join(f"{st['value']:.7g}" + ("" if st["feasible"] else " (infeasible)")
+                             for st in doc["starts"]))  # fmt: skip
+    later = doc["crossings"][1:]
+    if later:
+        lines.append("  NOTE: the optimal pipe crosses again above U_cr: " + ", ".join(
+            f"{c['direction']} ({c['kind']}) at {c['U']:.5f}" for c in later))  # fmt: skip
+    return lines
+
+
+def lam_on(doc: dict, s) -> np.ndarray:
+    """lam(s) of a checked design at the points s."""
+    return Pattern(lam=doc["pattern"]).values(np.asarray(s, dtype=float))

@@ -1,0 +1,60 @@
+"""A design store (hmspipe design -o): the optimal patterns lam(s) beside uniform and the best
+1 - s^n, the eigenvalue loci of the optimum and of both baselines (growth rate Re Omega against
+U, each pattern's U_cr where its curve crosses zero), and the objective at every evaluation of
+the optimizer."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .frame import add_legend, legend_row_count, new_frame, proxy
+from .style import LABELS, style_of
+
+BASELINE = "#777777"
+
+
+def has_design(ds) -> bool:
+    return ds.attrs.get("hmspipe_kind") == "design" and "lam" in ds
+
+
+def design(ds):
+    loci = "loci_real" in ds
+    fig, axes = new_frame(3 if loci else 2, row_height=2.6,
+                          legend_rows=legend_row_count(ds.sizes["design"] + 3, 3))  # fmt: skip
+    s = ds["s"].values
+    ax = axes[0]
+    handles = []
+    for i in range(ds.sizes["design"]):
+        colour, _ = style_of(i)
+        k = int(np.sum(np.isfinite(ds["coefficients"].values[i])))
+        label = f"optimum, {k} coefficients, N = {int(ds['modes'].values[i])}"
+        ax.plot(s, ds["lam"].values[i], color=colour, lw=1.6, gid=f"lam:{i}")
+        handles.append(proxy(label, color=colour, lw=1.6))
+    ax.plot(s, np.ones_like(s), color=BASELINE, ls=":", lw=1.2)
+    ax.plot(s, ds["lam_best_power"].values, color=BASELINE, ls="--", lw=1.2)
+    handles += [proxy("uniform", color=BASELINE, ls=":", lw=1.2),
+                proxy("best 1 - s^n", color=BASELINE, ls="--", lw=1.2)]  # fmt: skip
+    ax.set_xlabel(LABELS.get("s", "s"))
+    ax.set_ylabel("lam(s)")
+    ax.set_ylim(-0.05, 1.05)
+    if loci:
+        ax = axes[1]
+        U = ds["U"].values
+        for j, name in enumerate(ds["pattern"].values.astype(str)):
+            colour = style_of(0)[0] if name == "optimum" else BASELINE
+            re = ds["loci_real"].values[j]
+            marker = "o" if name == "optimum" else ("." if name == "uniform" else "x")
+            ax.plot(np.repeat(U, re.shape[1]), re.ravel(), ls="none", marker=marker, ms=2.5,
+                    color=colour, mfc="none", gid=f"locus:{name}")  # fmt: skip
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_xlabel(LABELS["U"])
+        ax.set_ylabel("Re Omega")
+    ax = axes[-1]
+    for i in range(ds.sizes["design"]):
+        h = ds["history_objective"].values[i]
+        h = h[np.isfinite(h)]
+        ax.plot(np.arange(1, h.size + 1), h, color=style_of(i)[0], marker=".", ms=3, lw=0.8)
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel(ds.attrs.get("design_objective", "objective"))
+    add_legend(fig, handles, ncols=3)
+    return fig
