@@ -196,3 +196,46 @@ def test_bad_design_input_is_one_line_exit_2(args, key, capsys):
     assert main(["design", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert key in err and "\n" not in err and "Traceback" not in err
+
+
+def test_the_modes_and_the_touch_that_bound_u_cr_are_where_they_say():
+    """The non-smooth places of U_cr a design meets. A graded pipe at P = 100 with a second
+    flutter mode near the axis at U_cr: each mode's own crossing has that pair on the axis
+    (eigenvalues of the pencil, not the Newton that found it). The classical pipe just past
+    the fold of its S-shaped curve (beta 0.298, gamma = alpha = 0), whose growth rate has a
+    maximum just below the axis at U* < U_cr: the touch is that maximum, and its gradient in
+    the coefficients matches central differences of the refined maximum."""
+    from hmspipe.design.linear import growth_maxima
+
+    fam = Bernstein(11)
+    c = np.array([1.0] * 9 + [0.46, 0.0264, 0.0])
+    num = Numerics(modes=10, basis="legendre")
+    field = Field(P=100.0)
+    e = evaluate(Pipe(), field, num, fam, c)
+    assert len(e.modes) >= 2 and len({round(m[2], 6) for m in e.modes}) == len(e.modes)
+    ls = LinearStability(Pipe(), field, fam.pattern(c), num)
+    for Uj, _, wj in e.modes:
+        ev = np.ravel(ls.eigenvalues(Uj))
+        z = ev[np.argmin(np.abs(ev - 1j * wj))]
+        assert abs(z.real) <= 1e-8 * wj and z.imag == pytest.approx(wj, rel=1e-5)
+
+    fam = Bernstein(2)
+    pipe = Pipe(beta=0.298, gamma=0.0, alpha=0.0)
+    c = np.array([0.99, 0.97, 0.99])
+    e = evaluate(pipe, Field(), num, fam, c)
+    ((re, g, Us),) = e.touches
+    ls = LinearStability(pipe, Field(), fam.pattern(c), num)
+    assert Us < e.U_cr and -1.0 < re < 0.0
+    assert ls.growth_rate(Us) >= max(ls.growth_rate(Us - 1e-4), ls.growth_rate(Us + 1e-4))
+
+    def top(x):
+        lx = LinearStability(pipe, Field(), fam.pattern(x), num)
+        u_cr = lx.critical_flow_velocity().U_cr
+        return max(float(np.ravel(lx.eigenvalues(u)).real.max()) for u, _ in
+                   growth_maxima(lx, u_cr))  # fmt: skip
+
+    for k in range(fam.size):
+        d = np.zeros(fam.size)
+        d[k] = 1e-4
+        fd = (top(c + d) - top(c - d)) / 2e-4
+        assert g[k] == pytest.approx(fd, rel=1e-5, abs=1e-6 * np.max(np.abs(g)))

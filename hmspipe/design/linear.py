@@ -8,10 +8,22 @@ material laws mu, J, T, lam sampled on the grid (galerkin.PipeModel.linear_of), 
 derivatives in c_k follow from Eqs. (1)-(3): lam' = b_k, phi' = phi0 b_k,
 J' = E'(phi) phi' / E(phi0), Gam' = (1 - r) phi' / rho(phi0), mu' = (1 - beta) Gam',
 T' = (1 - beta) (1 - r) phi0 int_s^1 b_k / rho(phi0). Q_P = K_m1 (Eq. 24).
+
+U_cr is the least of the crossings of the modes, and where two modes cross together it is
+not differentiable (a max-min of eigenvalues: the optimum of a design often sits there). So
+each flutter mode whose eigenvalue at U_cr lies within NEAR_CRITICAL of the axis has its own
+crossing U_j (Newton on the bordered g(i omega; U) = 0 from that eigenvalue) with its own
+gradient (Evaluation.modes), and problem.optimize maximizes t under t <= U_j for them all
+(the epigraph form, smooth where U_cr is not). U_cr also jumps where a mode whose growth rate
+has a local maximum just below the axis at some U* < U_cr touches it (a loss and a regain
+are born there: the S-shaped boundaries of Gregory and Paidoussis); that maximum, with its
+gradient dRe(Omega)/dc at U* (the U* term vanishes at a maximum), is Evaluation.touches,
+and the optimizer keeps it below the axis.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +49,8 @@ class Evaluation:
     kind: str
     frequency: float
     dU_dP: float = float("nan")
+    modes: list = None  # (U_j, gradient_j, omega_j) of the critical and near-critical modes
+    touches: list = None  # (Re Omega*, gradient, U*) of growth maxima just below the axis
 
     @property
     def value(self) -> float:
@@ -60,18 +74,103 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein, c
     P = field_.P
     Q = om * om * lin.Mbar + om * (U * lin.G1 + lin.D) + lin.stiffness(U, P)
     _, v, w = bordered(Q, Borders.at(Q))
-    den = w.conj() @ (2.0 * om * lin.Mbar + (U * lin.G1 + lin.D)) @ v
-    dom_dU = -(w.conj() @ (om * lin.G1 + 2.0 * U * lin.K_U1) @ v) / den
+    derivs = [model.linear_of(dm, material_only=True)
+              for dm in material_derivatives(model, pipe, family)]  # fmt: skip
 
-    def dU(Qp) -> float:
-        return float(-(-(w.conj() @ Qp @ v) / den).real / dom_dU.real)
+    def gradient(om, v, w, U):
+        den = w.conj() @ (2.0 * om * lin.Mbar + (U * lin.G1 + lin.D)) @ v
+        dom_dU = -(w.conj() @ (om * lin.G1 + 2.0 * U * lin.K_U1) @ v) / den
 
-    grad = np.empty(family.size)
-    for k, dm in enumerate(material_derivatives(model, pipe, family)):
-        d = model.linear_of(dm, material_only=True)
-        grad[k] = dU(om * om * d.Mbar + d.K + d.K_gamma + P * d.K_m1)
+        def dU(Qp) -> float:
+            return float(-(-(w.conj() @ Qp @ v) / den).real / dom_dU.real)
+
+        return np.array([dU(om * om * d.Mbar + d.K + d.K_gamma + P * d.K_m1) for d in derivs]
+                        ), dU(lin.K_m1)  # fmt: skip
+
+    grad, dP = gradient(om, v, w, U)
+    modes = [(U, grad, r.frequency)]
+    if r.kind == FLUTTER:
+        for omega_j in near_critical(np.ravel(ls.eigenvalues(U)), r.frequency):
+            found = mode_crossing(lin, P, U, omega_j)
+            if found is not None and all(abs(found[1] - m[2]) > 1e-6 * m[2] for m in modes):
+                Uj, wj, vj, ww = found
+                modes.append((Uj, gradient(1j * wj, vj, ww, Uj)[0], wj))
+    touches = []
+    for Us, z in growth_maxima(ls, U):
+        Qs = z * z * lin.Mbar + z * (Us * lin.G1 + lin.D) + lin.stiffness(Us, P)
+        _, vs, ws = bordered(Qs, Borders.at(Qs))
+        den = ws.conj() @ (2.0 * z * lin.Mbar + (Us * lin.G1 + lin.D)) @ vs
+        g = np.array([float((-(ws.conj() @ (z * z * d.Mbar + d.K + d.K_gamma + P * d.K_m1)
+                                @ vs) / den).real) for d in derivs])  # fmt: skip
+        touches.append((float(z.real), g, Us))
     return Evaluation(c=c, U_cr=U, gradient=grad, kind=r.kind, frequency=r.frequency,
-                      dU_dP=dU(lin.K_m1))  # fmt: skip
+                      dU_dP=dP, modes=modes, touches=touches)  # fmt: skip
+
+
+TOUCH_SCAN = 80  # U values of the scan for growth maxima below U_cr
+
+
+def growth_maxima(ls, U_cr: float) -> list:
+    """(U*, Omega*) of the local maxima in U of the largest growth rate below U_cr that come
+    within NEAR_CRITICAL Im Omega of the axis (a scan, then golden-section refinement)."""
+    U = np.linspace(0.0, U_cr, TOUCH_SCAN + 2)[1:-1]
+    g = np.array([ls.growth_rate(float(u)) for u in U])
+    out = []
+    for k in range(1, U.size - 1):
+        if not (g[k] >= g[k - 1] and g[k] >= g[k + 1]):
+            continue
+        a, b = U[k - 1], U[k + 1]
+        phi = (math.sqrt(5.0) - 1.0) / 2.0
+        while b - a > 1e-9 * U_cr:
+            x1, x2 = b - phi * (b - a), a + phi * (b - a)
+            if ls.growth_rate(x1) >= ls.growth_rate(x2):
+                b = x2
+            else:
+                a = x1
+        Us = 0.5 * (a + b)
+        ev = np.ravel(ls.eigenvalues(Us))
+        z = ev[int(np.argmax(ev.real))]
+        if z.real > -NEAR_CRITICAL * abs(z.imag) and z.real < 0.0:
+            out.append((Us, complex(z.real, abs(z.imag))))
+    return out
+
+
+NEAR_CRITICAL = 0.02  # a pair with Re Omega > -NEAR_CRITICAL Im Omega at U_cr is tracked too
+
+
+def near_critical(ev: np.ndarray, omega_cr: float) -> list:
+    """The frequencies of the flutter pairs near the axis at U_cr, the critical one left out."""
+    ev = ev[ev.imag > 0.0]
+    pick = ev[(ev.real > -NEAR_CRITICAL * ev.imag) & (np.abs(ev.imag - omega_cr) >
+                                                       1e-6 * omega_cr)]  # fmt: skip
+    return [float(z.imag) for z in pick]
+
+
+def mode_crossing(lin, P, U0, omega0, tol=1e-12, iterations=30):
+    """(U, omega, v, w) where the pair near i omega0 at U0 crosses the axis: Newton on the
+    bordered g(i omega; U) = 0 (two real equations in U and omega), or None."""
+    U, om = float(U0), float(omega0)
+
+    def Q(U, om):
+        z = 1j * om
+        return z * z * lin.Mbar + z * (U * lin.G1 + lin.D) + lin.stiffness(U, P)
+
+    br = Borders.at(Q(U, om))
+    for _ in range(iterations):
+        z = 1j * om
+        g, v, w = bordered(Q(U, om), br)
+        gU = -(w.conj() @ (z * lin.G1 + 2.0 * U * lin.K_U1) @ v)
+        gw = -(w.conj() @ (1j * (2.0 * z * lin.Mbar + U * lin.G1 + lin.D)) @ v)
+        A = np.array([[gU.real, gw.real], [gU.imag, gw.imag]])
+        try:
+            dU, dw = np.linalg.solve(A, [-g.real, -g.imag])
+        except np.linalg.LinAlgError:
+            return None
+        U, om = U + dU, om + dw
+        if abs(dU) <= tol * (1.0 + abs(U)) and abs(dw) <= tol * (1.0 + abs(om)):
+            g, v, w = bordered(Q(U, om), br)
+            return (U, om, v, w) if U > 0 and om > 0 else None
+    return None
 
 
 def material_derivatives(model: PipeModel, pipe: Pipe, family: Bernstein, s=None

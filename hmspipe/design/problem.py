@@ -25,6 +25,7 @@ from .linear import DesignError, evaluate
 N_SCAN = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0)  # 1 - s^n scanned
 QUANTITIES = ("U_cr", "mean_lam", *CYCLE_FIGURES)
 ACTIVE_TOL = 1e-6  # a constraint within this (relative) of its bound is active
+MODE_SLOTS = 3  # modes of U_cr the optimizer sees at once (linear.evaluate)
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,27 @@ class Quantities:
                                             U, name)  # fmt: skip
         return self._cycles[key]
 
+    def modes(self, c, distinct: bool = False) -> list:
+        """[(U_j, gradient_j)] of the critical and near-critical modes, the lowest crossing
+        first, repeated to MODE_SLOTS entries (distinct: as found)."""
+        c = np.asarray(c, dtype=float)
+        key = ("modes", None, c.tobytes())
+        if key not in self._cache:
+            self.get("U_cr", c)
+        found = self._cache[key]
+        if distinct:
+            return found
+        return (found + [found[-1]] * MODE_SLOTS)[:MODE_SLOTS]
+
+    def touch(self, c) -> tuple:
+        """(Re Omega*, gradient) of the growth maximum below U_cr nearest the axis (linear.
+        evaluate's touches), or (-1, 0) where none is near."""
+        c = np.asarray(c, dtype=float)
+        key = ("touch", None, c.tobytes())
+        if key not in self._cache:
+            self.get("U_cr", c)
+        return self._cache[key]
+
     def get(self, name: str, c, U: float | None = None):
         """(value, gradient) of a quantity at c."""
         c = np.asarray(c, dtype=float)
@@ -93,6 +115,11 @@ class Quantities:
             if name == "U_cr":
                 e = evaluate(self.pipe, self.field, self.numerics, self.family, c, self.U_max)
                 out = (e.U_cr, e.gradient)
+                self._cache["modes", None, c.tobytes()] = sorted(
+                    [(Uj, gj) for Uj, gj, _ in e.modes], key=lambda mg: mg[0])[:MODE_SLOTS]
+                self._cache["touch", None, c.tobytes()] = max(
+                    [(v, g) for v, g, _ in e.touches], key=lambda vg: vg[0],
+                    default=(-1.0, np.zeros(c.size)))
             elif name == "mean_lam":
                 out = (self.family.mean(c), np.full(c.size, 1.0 / c.size))
             else:
@@ -125,7 +152,12 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
     coefficient, hence lam): U_cr maximized, or a cycle figure at U minimized, under `bounds`
     (a list of Bound), by SLSQP from `starts` starts: `first` if given (the coefficients of
     a coarser N's optimum), then uniform, the best 1 - s^n of N_SCAN, lam = 1/2 and a ramp
-    (each scaled into a mean bound where one is given)."""
+    (each scaled into a mean bound where one is given).
+
+    U_cr enters in the epigraph form (linear.evaluate): maximizing U_cr is maximizing t under
+    t <= U_j(c) for the critical and near-critical modes j (MODE_SLOTS of them, the lowest
+    crossings first), and U_cr >= b is U_j(c) >= b for each; so SLSQP sees both sides of a
+    point where two modes cross together."""
     from scipy.optimize import minimize
 
     if objective not in ("U_cr", *CYCLE_FIGURES):
@@ -134,71 +166,96 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
     if objective != "U_cr" and U is None:
         raise DesignError(f"the objective {objective} needs the flow U of its cycle")
     fam = Bernstein(coefficients - 1)
+    m = fam.size
     lo, hi = lam_range
     q = Quantities(pipe, field_, numerics, fam, U_max)
-    sign = -1.0 if objective == "U_cr" else 1.0  # SLSQP minimizes
+    epigraph = objective == "U_cr"
 
-    def obj(c):
-        return q.get(objective, np.clip(c, lo, hi), U)
+    def coef(x):
+        return np.clip(x[:m], lo, hi)
+
+    def pad(g):
+        return np.concatenate([g, [0.0]]) if epigraph else g
 
     history: list = []
 
     def record(c):
-        c = np.clip(c, lo, hi)
-        v, _ = obj(c)
-        cons = {b.label: q.get(b.quantity, c, b.U)[0] for b in bounds}
+        v = q.get(objective, c, U)[0]
         if not history or not np.array_equal(history[-1][2], c):
+            cons = {b.label: q.get(b.quantity, c, b.U)[0] for b in bounds}
             history.append((v, cons, c.copy()))
             if progress is not None:
                 progress(v, cons, c)
         return v
 
+    if epigraph:
+        def fun(x):
+            record(coef(x))
+            return -x[m]
+
+        def jac(x):
+            return np.concatenate([np.zeros(m), [-1.0]])
+    else:
+        def fun(x):
+            return record(coef(x))
+
+        def jac(x):
+            return q.get(objective, coef(x), U)[1]
+
     cons = []
+    if epigraph or any(b.quantity == "U_cr" for b in bounds):
+        cons.append({"type": "ineq", "fun": lambda x: -q.touch(coef(x))[0],
+                     "jac": lambda x: -pad(q.touch(coef(x))[1])})  # fmt: skip
+    if epigraph:
+        for j in range(MODE_SLOTS):
+            cons.append({"type": "ineq",
+                         "fun": lambda x, j=j: q.modes(coef(x))[j][0] - x[m],
+                         "jac": lambda x, j=j: np.concatenate([q.modes(coef(x))[j][1],
+                                                               [-1.0]])})  # fmt: skip
     for b in bounds:
-        s = -1.0 if b.upper else 1.0  # SLSQP: fun(c) >= 0
+        if b.quantity == "U_cr":
+            for j in range(MODE_SLOTS):
+                cons.append({"type": "ineq",
+                             "fun": lambda x, j=j, b=b: q.modes(coef(x))[j][0] - b.value,
+                             "jac": lambda x, j=j: pad(q.modes(coef(x))[j][1])})  # fmt: skip
+            continue
+        sg = -1.0 if b.upper else 1.0  # SLSQP: fun(x) >= 0
         cons.append({"type": "ineq",
-                     "fun": lambda c, b=b, s=s: s * (q.get(b.quantity, np.clip(c, lo, hi), b.U)[0]
-                                                     - b.value),
-                     "jac": lambda c, b=b, s=s: s * q.get(b.quantity, np.clip(c, lo, hi),
-                                                          b.U)[1]})  # fmt: skip
+                     "fun": lambda x, b=b, sg=sg: sg * (q.get(b.quantity, coef(x), b.U)[0]
+                                                        - b.value),
+                     "jac": lambda x, b=b, sg=sg: sg * pad(q.get(b.quantity, coef(x),
+                                                                 b.U)[1])})  # fmt: skip
     baselines, firsts = _baselines(pipe, field_, numerics, fam, objective, U, q, U_max)
     if first is not None:
         firsts.insert(0, np.asarray(first, dtype=float))
     mean_max = min((b.value for b in bounds if b.quantity == "mean_lam" and b.upper),
                    default=None)  # fmt: skip
+    box = [(lo, hi)] * m + ([(None, None)] if epigraph else [])
     ends = []
     for c0 in firsts[:starts]:
         c0 = np.clip(c0, lo, hi)
         if mean_max is not None and fam.mean(c0) > mean_max:
             c0 = c0 * (mean_max / fam.mean(c0))
         try:
-            res = minimize(lambda c: sign * record(c), c0, jac=lambda c: sign * obj(c)[1],
-                           method="SLSQP", bounds=[(lo, hi)] * fam.size, constraints=cons,
+            x0 = np.concatenate([c0, [q.modes(c0)[0][0]]]) if epigraph else c0
+            res = minimize(fun, x0, jac=jac, method="SLSQP", bounds=box, constraints=cons,
                            options={"maxiter": 100, "ftol": 1e-12})  # fmt: skip
-            c_end = np.clip(res.x, lo, hi)
+            c_end = coef(res.x)
             feasible = all(_slack(q, b, c_end) >= -1e-6 * max(1.0, abs(b.value))
                            for b in bounds)  # fmt: skip
-            ends.append((c_end, obj(c_end)[0], feasible, c0, res.nit, res.message))
+            ends.append((c_end, q.get(objective, c_end, U)[0], feasible, c0, res.nit,
+                         res.message))  # fmt: skip
         except DesignError as e:
             ends.append((None, math.nan, False, c0, 0, str(e)))
     good = [e for e in ends if e[0] is not None and e[2]]
     if not good:
         raise DesignError("no start reached a feasible design: "
                           + "; ".join(str(e[5]) for e in ends))  # fmt: skip
+    sign = -1.0 if epigraph else 1.0
     best = max(good, key=lambda e: -sign * e[1])
     c = best[0]
-    value, grad = obj(c)
-    active = {}
-    for k in range(fam.size):
-        if c[k] <= lo + ACTIVE_TOL:
-            active[f"lam coefficient {k} >= {lo:g}"] = -np.eye(fam.size)[k]
-        if c[k] >= hi - ACTIVE_TOL:
-            active[f"lam coefficient {k} <= {hi:g}"] = np.eye(fam.size)[k]
-    for b in bounds:
-        if _slack(q, b, c) <= ACTIVE_TOL * max(1.0, abs(b.value)):
-            g = q.get(b.quantity, c, b.U)[1]
-            active[b.label] = g if b.upper else -g
-    cert, mult = kkt_residual(sign * grad, active)
+    value, grad = q.get(objective, c, U)
+    cert, mult = _certificate(q, c, value, objective, U, bounds, lo, hi, epigraph)
     return Design(
         family=fam, objective=objective, U=U, c=c, value=value, gradient=grad,
         constraints=[(b, q.get(b.quantity, c, b.U)[0]) for b in bounds], certificate=cert,
@@ -206,6 +263,43 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
         starts=[{"start": [float(x) for x in e[3]], "value": float(e[1]), "feasible": e[2],
                  "iterations": int(e[4]), "message": str(e[5])} for e in ends],
     )  # fmt: skip
+
+
+def _certificate(q, c, value, objective, U, bounds, lo, hi, epigraph) -> tuple[float, dict]:
+    """The KKT residual of the problem as SLSQP saw it (in (c, t) for the epigraph form, where
+    each mode within ACTIVE_TOL of U_cr is an active constraint t <= U_j), and the
+    multipliers."""
+    m = c.size
+    pad = (lambda g: np.concatenate([g, [0.0]])) if epigraph else (lambda g: g)
+    active = {}
+    for k in range(m):
+        e = np.eye(m)[k]
+        if c[k] <= lo + ACTIVE_TOL:
+            active[f"lam coefficient {k} >= {lo:g}"] = pad(-e)
+        if c[k] >= hi - ACTIVE_TOL:
+            active[f"lam coefficient {k} <= {hi:g}"] = pad(e)
+    modes = q.modes(c, distinct=True)
+    if epigraph or any(b.quantity == "U_cr" for b in bounds):
+        v, g = q.touch(c)
+        if v >= -ACTIVE_TOL:
+            active["a growth maximum below U_cr at the axis"] = pad(g)
+    if epigraph:
+        for Uj, gj in modes:
+            if Uj - value <= ACTIVE_TOL * max(1.0, value):
+                active[f"mode crossing U = {Uj:.7g}"] = np.concatenate([-gj, [1.0]])
+    for b in bounds:
+        if b.quantity == "U_cr":
+            for Uj, gj in modes:
+                if Uj - b.value <= ACTIVE_TOL * max(1.0, abs(b.value)):
+                    active[f"{b.label} (mode crossing U = {Uj:.7g})"] = -gj
+        elif _slack(q, b, c) <= ACTIVE_TOL * max(1.0, abs(b.value)):
+            g = q.get(b.quantity, c, b.U)[1]
+            active[b.label] = pad(g if b.upper else -g)
+    if epigraph:
+        grad_min = np.concatenate([np.zeros(m), [-1.0]])
+    else:
+        grad_min = q.get(objective, c, U)[1]
+    return kkt_residual(grad_min, active)
 
 
 def _slack(q: Quantities, b: Bound, c) -> float:

@@ -12,6 +12,8 @@ import numpy as np
 from ..params import Field, Numerics, Pattern, Pipe
 from .problem import Design
 
+CERTIFIED = 1e-4  # a KKT residual (relative) below this certifies a local optimum
+
 
 def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: float,
             target: float | None = None) -> dict:  # fmt: skip
@@ -88,6 +90,11 @@ def described(doc: dict) -> list[str]:
     act = ", ".join(f"{k} ({v:.3g})" for k, v in doc["active"].items()) or "none"
     lines.append(f"  certificate: KKT residual {doc['certificate']:.1e}; active (multiplier): "
                  f"{act}")  # fmt: skip
+    if not doc["certificate"] <= CERTIFIED:
+        lines.append(f"  NOT CERTIFIED: the KKT residual is above {CERTIFIED:g}; the optimizer "
+                     "stopped where U_cr is not smooth (a second loss of stability is born "
+                     "below U_cr, or two modes cross together); the value is the best it "
+                     "saw")  # fmt: skip
     lines.append("  U_cr at finer N: " + ", ".join(
         f"N = {f['modes']}: {f['U_cr']:.7f}" for f in doc["finer"])
         + f" (estimated error {doc['U_cr_error']:.1e})")  # fmt: skip
