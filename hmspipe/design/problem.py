@@ -116,10 +116,13 @@ class Quantities:
                 e = evaluate(self.pipe, self.field, self.numerics, self.family, c, self.U_max)
                 out = (e.U_cr, e.gradient)
                 self._cache["modes", None, c.tobytes()] = sorted(
-                    [(Uj, gj) for Uj, gj, _ in e.modes], key=lambda mg: mg[0])[:MODE_SLOTS]
+                    [(Uj, gj) for Uj, gj, _ in e.modes], key=lambda mg: mg[0]
+                )[:MODE_SLOTS]
                 self._cache["touch", None, c.tobytes()] = max(
-                    [(v, g) for v, g, _ in e.touches], key=lambda vg: vg[0],
-                    default=(-1.0, np.zeros(c.size)))
+                    [(v, g) for v, g, _ in e.touches],
+                    key=lambda vg: vg[0],
+                    default=(-1.0, np.zeros(c.size)),
+                )
             elif name == "mean_lam":
                 out = (self.family.mean(c), np.full(c.size, 1.0 / c.size))
             else:
@@ -189,6 +192,7 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
         return v
 
     if epigraph:
+
         def fun(x):
             record(coef(x))
             return -x[m]
@@ -196,6 +200,7 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
         def jac(x):
             return np.concatenate([np.zeros(m), [-1.0]])
     else:
+
         def fun(x):
             return record(coef(x))
 
