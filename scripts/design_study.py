@@ -95,7 +95,7 @@ def section_power_and_designs(lines, quick):
               f"{u_best:.7f} ({100 * (u_best / u0 - 1):+.3f} %), at N = {num.modes} "
               f"(Legendre, the default target's N).", "",
               "| coefficients | N | U_cr | estimate | w-form U_cr | over uniform | over best "
-              "1 - s^n | KKT residual | active bounds | lam |",
+              "1 - s^n | KKT residual | active constraints | lam |",
               "|---:|---:|---:|---:|---:|---:|---:|---:|---|---|"]  # fmt: skip
     for k in (8, 12) if quick else (8, 12, 16):
         d, stages = converged(Pipe(), field, num, k, TARGET, starts=3)
@@ -109,7 +109,7 @@ def section_power_and_designs(lines, quick):
         lines.append(f"| {k} | {doc['modes']} | {doc['U_cr']:.7f} | {doc['U_cr_error']:.1e} | "
                      f"{ref:.7f} | {100 * (doc['U_cr'] / u0 - 1):+.3f} % | "
                      f"{100 * (doc['U_cr'] / u_best - 1):+.3f} % | {doc['certificate']:.1e} | "
-                     f"{len(doc['active'])} of {k} | {shape} |")  # fmt: skip
+                     f"{len(doc['active'])} | {shape} |")  # fmt: skip
         print(lines[-1], flush=True)
     lines += ["", "The limit of ever more coefficients: lam = 1 on [0, s0], 0 beyond (a table "
               "with a ramp of width 2e-3; a discontinuous lam converges only algebraically in "
@@ -152,8 +152,7 @@ def section_over_P(lines, quick):
     lines += ["## 3. Over P: where grading helps (12 coefficients)", "",
               "| P | N | uniform U_cr | best design U_cr | gain | best 1 - s^n (n) | KKT residual "
               "| active |", "|---:|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
-    Ps = (0.0, 40.0, 100.0) if quick else (-10.0, 0.0, 10.0, 20.0, 40.0, 60.0, 80.0, 100.0,
-                                           150.0, 200.0)  # fmt: skip
+    Ps = (0.0, 40.0, 100.0) if quick else (0.0, 10.0, 20.0, 40.0, 60.0, 80.0, 100.0, 150.0)
     for P in Ps:
         field = Field(P=P)
         try:

@@ -67,6 +67,8 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein, c
     r = ls.critical_flow_velocity(U_max=U_max)
     if r.kind not in (FLUTTER, DIVERGENCE):
         raise DesignError(f"no loss of stability up to U = {U_max:g} for this pattern")
+    if r.U_cr <= 0.0:
+        raise DesignError("the hanging state is unstable already without flow (U_cr = 0)")
     model = ls.model
     lin = model.linear
     U = r.U_cr
