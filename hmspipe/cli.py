@@ -22,181 +22,28 @@ import sys  # noqa: E402
 import click  # noqa: E402
 
 from . import schema, texts  # noqa: E402
-from .config import ConfigError, axis_count, axis_values, interval, scene_from_flags  # noqa: E402
+from .config import ConfigError, axis_values, interval, scene_from_flags  # noqa: E402
 from .errors import HmspipeError, ParameterError  # noqa: E402
+from .flags import (  # noqa: E402
+    FORCE,
+    MAX_WORKERS,
+    PAPER,
+    PIPE_KEYS,
+    SIMULATE_KEYS,
+    Answer,
+    Meter,
+    check_output,
+    deliver,
+    given_values,
+    max_cases_option,
+    not_the_scene,
+    schema_options,
+    search_limits,
+    split_flags,
+    strict_json,
+    with_preset,
+)
 from .plot import KINDS  # noqa: E402
-
-PIPE_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", "pattern.n",
-             "pattern.lam", "numerics.modes", "numerics.roots", "numerics.basis")  # fmt: skip
-SIMULATE_KEYS = ("field.angle_deg", "numerics.rtol", "numerics.atol", "numerics.t_max",
-                 "numerics.quadrature", "numerics.integrator", "settle.wall_limit",
-                 "numerics.truncation", "numerics.target")  # fmt: skip
-
-
-def _dest(key: str) -> str:
-    return key.replace(".", "__")
-
-
-def _option(p: schema.Param, ranged: bool, default=None):
-    """A click option for a schema parameter: its flag, help and default shown from the schema
-    (the value stays None unless given, so the scene's own default applies)."""
-    shown = p.default
-    text = p.help + (" (a range start:stop:count or a list a,b,c)" if ranged else "")
-    if shown is not None:
-        text += f"  [default: {shown}]"
-    kw = {"help": text, "show_default": False}
-    if p.kind == schema.BOOL:
-        return click.option(p.flag, _dest(p.key), default=default, **kw)
-    if p.kind == schema.CHOICE:
-        return click.option(p.flag, _dest(p.key), type=click.Choice(p.choices), **kw)
-    return click.option(p.flag, _dest(p.key), default=None, **kw)
-
-
-def _schema_options(keys, ranged: bool):
-    def wrap(f):
-        for key in reversed(keys):
-            p = schema.FLOW if key == "U" else schema.BY_KEY[key]
-            f = _option(p, ranged and p.axis and p.kind != schema.LAM)(f)
-        return f
-
-    return wrap
-
-
-def _values(kwargs: dict, keys) -> dict:
-    """The flags given (key -> raw text), the others left to the scene's defaults."""
-    return {k: kwargs.pop(_dest(k)) for k in keys if kwargs.get(_dest(k)) is not None}
-
-
-def _flag(key: str) -> str:
-    p = schema.FLOW if key == "U" else schema.BY_KEY[key]
-    return p.flag.split("/", 1)[0]
-
-
-def _split(given: dict, one_value: bool):
-    """Flags -> (section values, sweep axes): a flag with several values is an axis (its
-    values are built by the scene's validation, after its size is known from the counts)."""
-    sections, sweep = {}, {}
-    for key, raw in given.items():
-        p = schema.FLOW if key == "U" else schema.BY_KEY[key]
-        if not p.axis:
-            sections[key] = raw
-            continue
-        try:
-            count = axis_count(raw, p.axis_key)
-        except ValueError as exc:
-            raise ConfigError(f"{_flag(key)}: {exc}") from None
-        if count > 1 and one_value:
-            raise ConfigError(f"{_flag(key)}: one value only (use 'hmspipe sweep' for ranges)")
-        if count > 1 or key == "U":
-            sweep[p.axis_key] = raw
-            continue
-        try:
-            (value,) = axis_values(raw, p.axis_key)
-        except ValueError as exc:
-            raise ConfigError(f"{_flag(key)}: {exc}") from None
-        sections[key] = value
-    return sections, sweep
-
-
-def _search(U_max, dU) -> tuple[float, float]:
-    """The U_cr scan's limit and step, checked against their schema entries (the defaults
-    are theirs)."""
-    from .errors import ParameterError
-
-    p_max, p_du = schema.SEARCH
-    try:
-        u_max = p_max.check(p_max.default if U_max is None else U_max, "U_max")
-        du = p_du.check(p_du.default if dU is None else dU, "dU")
-    except ParameterError as exc:
-        flag = p_max.flag if exc.name == "U_max" else p_du.flag
-        raise ConfigError(f"{flag}: {exc.text()}") from None
-    if not (du <= u_max and u_max / du <= schema.SCAN_POINTS):
-        raise ConfigError(f"{p_du.flag}: {dU!r} is out of range: {p_du.allowed}")
-    return u_max, du
-
-
-def _check_output(output, force: bool) -> None:
-    from .store import check_output
-
-    check_output(output, force)
-
-
-class Answer:
-    """What a command computed, in the forms it can leave: a store (`dataset`), one JSON
-    object (`json`) and text (`text`, None for none), and its exit code; each made only when
-    asked for."""
-
-    def __init__(self, dataset, json, text, code: int = 0):
-        self.dataset, self.json, self.text, self.code = dataset, json, text, code
-
-
-def deliver(answer: Answer, output, as_json: bool) -> None:
-    """The one result -> store -> print path of the commands: the store first (a closed
-    pipe on stdout loses nothing), then JSON or text, then where the store went."""
-    if output:
-        from .store import write_dataset
-
-        write_dataset(answer.dataset(), output)
-    if as_json:
-        click.echo(answer.json())
-    elif (text := answer.text()) is not None:
-        click.echo(text)
-    if output:
-        click.echo(f"wrote {output}", err=as_json)
-    if answer.code:
-        raise SystemExit(answer.code)
-
-
-def max_cases_option(what: str):
-    return click.option("--max-cases", type=click.IntRange(min=1), default=None,
-                        help=f"refuse {what} of more cases than this "
-                        f"[default: {schema.MAX_CASES:,}]")  # fmt: skip
-
-
-FORCE = click.option("--force", is_flag=True, help="replace an existing hmspipe store at -o")
-PAPER = click.option(
-    "--paper", is_flag=True,
-    help=f"the paper's discretization (N = {schema.FIRST_MODES}, Eq. 19) instead of N chosen "
-    f"for the target (numerics: paper)",
-)  # fmt: skip
-
-
-def _preset(sections: dict, paper: bool) -> dict:
-    if paper:
-        sections["numerics.preset"] = "paper"
-    return sections
-
-
-MAX_WORKERS = max(8, 4 * (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                          else (os.cpu_count() or 1)))  # fmt: skip
-
-
-class Meter:
-    """Progress of one long computation on stderr: a line rewritten on a terminal, a line
-    every ten seconds otherwise; silent with quiet."""
-
-    def __init__(self, quiet: bool = False, stream=None):
-        import time
-
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.quiet, self._time = quiet, time.perf_counter
-        self.t0 = self.last = self._time()
-
-    def __call__(self, text: str) -> None:
-        if self.quiet:
-            return
-        now = self._time()
-        line = f"{text}  ({now - self.t0:.0f} s)"
-        if self.tty:
-            print(f"\r\033[K{line}", end="", file=self.stream, flush=True)
-        elif now - self.last >= 10.0:
-            print(line, file=self.stream, flush=True)
-            self.last = now
-
-    def close(self) -> None:
-        if self.tty and not self.quiet:
-            print("\r\033[K", end="", file=self.stream, flush=True)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -209,8 +56,8 @@ def cli():
 
 
 @cli.command()
-@_schema_options(PIPE_KEYS, ranged=True)
-@_schema_options(("numerics.target",), ranged=False)
+@schema_options(PIPE_KEYS, ranged=True)
+@schema_options(("numerics.target",), ranged=False)
 @click.option("--U-max", "U_max", default=None, help=f"{schema.SEARCH[0].help}  "
               f"[default: {schema.SEARCH[0].default}]")  # fmt: skip
 @click.option("--dU", "dU", default=None, help=f"{schema.SEARCH[1].help}  "
@@ -236,15 +83,17 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, pa
     """
     from . import runner
 
-    sections, sweep = _split(_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=False)
-    _preset(sections, paper)
-    u_max, du = _search(U_max, dU)
+    sections, sweep = split_flags(
+        given_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=False
+    )
+    with_preset(sections, paper)
+    u_max, du = search_limits(U_max, dU)
     single = not sweep
     sections["numerics.truncation"] = single if truncation is None else truncation
     scene = scene_from_flags(sections, sweep, ["linear_ucr"], max_cases=max_cases)
     scene.config["linear"] = {"U_max": u_max, "dU": du}
     if output:
-        _check_output(output, force)
+        check_output(output, force)
     if argand:
         if not single:
             raise click.UsageError("--argand takes a single case (no ranges)")
@@ -271,7 +120,7 @@ def stability(U_max, dU, as_json, argand, U_range, truncation, output, force, pa
     table = Table(scene)
     runner.run(scene, table, quiet=True)
     ds = table.dataset()
-    deliver(Answer(lambda: ds, lambda: _strict_json(ds.to_dict(data="list")),
+    deliver(Answer(lambda: ds, lambda: strict_json(ds.to_dict(data="list")),
                    lambda: texts.map_text(ds)), output, as_json)  # fmt: skip
 
 
@@ -289,12 +138,12 @@ def _argand(scene, U_range, u_max, output) -> Answer:
     pipe, field, pattern, numerics, _ = case_objects(scene.config, {})
     ds = eigenvalue_loci(Us, pipe, field, pattern, numerics)
     table = not output or sys.stdout.isatty()  # a written store is not also printed to a file
-    return Answer(lambda: ds, lambda: _strict_json(ds.to_dict(data="list")),
+    return Answer(lambda: ds, lambda: strict_json(ds.to_dict(data="list")),
                   lambda: texts.loci_text(ds) if table else None)  # fmt: skip
 
 
 @cli.command()
-@_schema_options(PIPE_KEYS + ("U",) + SIMULATE_KEYS, ranged=False)
+@schema_options(PIPE_KEYS + ("U",) + SIMULATE_KEYS, ranged=False)
 @click.option("--json", "as_json", is_flag=True, help="print the figures as one JSON object")
 @click.option(
     "-o",
@@ -309,15 +158,15 @@ def simulate(as_json, output, force, paper, quiet, **kwargs):
     """One case: integrate to the steady state and print its figures (Sec. 5)."""
     from . import runner
 
-    given = _values(kwargs, PIPE_KEYS + ("U",) + SIMULATE_KEYS)
+    given = given_values(kwargs, PIPE_KEYS + ("U",) + SIMULATE_KEYS)
     if "U" not in given:
         raise click.UsageError("Missing option '--U'.")
-    sections, sweep = _split(given, one_value=True)
-    _preset(sections, paper)
+    sections, sweep = split_flags(given, one_value=True)
+    with_preset(sections, paper)
     outputs = schema.SERIES_GROUPS if output else ()
     scene = scene_from_flags(sections, sweep, outputs)
     if output:
-        _check_output(output, force)
+        check_output(output, force)
     (case,) = runner.cases(scene)
     meter = Meter(quiet)
     res = runner.steady_result(
@@ -342,7 +191,7 @@ def simulate(as_json, output, force, paper, quiet, **kwargs):
 
 
 @cli.command("continue")
-@_schema_options(PIPE_KEYS + ("numerics.target", "numerics.truncation"), ranged=False)
+@schema_options(PIPE_KEYS + ("numerics.target", "numerics.truncation"), ranged=False)
 @click.option("--U", "U_range", required=True, help="the U range to continue over, a:b")
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a branches store")
@@ -364,10 +213,10 @@ def continue_(U_range, as_json, output, force, paper, workers, quiet, **kwargs):
 
     lo, hi = interval(U_range)
     keys = PIPE_KEYS + ("numerics.target", "numerics.truncation")
-    sections, _ = _split(_values(kwargs, keys), one_value=True)
-    scene = scene_from_flags(_preset(sections, paper), {"U": [lo, hi]}, ())
+    sections, _ = split_flags(given_values(kwargs, keys), one_value=True)
+    scene = scene_from_flags(with_preset(sections, paper), {"U": [lo, hi]}, ())
     if output:
-        _check_output(output, force)
+        check_output(output, force)
     meter = Meter(quiet)
     count = {"points": 0}
 
@@ -399,7 +248,7 @@ def continue_(U_range, as_json, output, force, paper, workers, quiet, **kwargs):
     def as_dict():
         from .store import branches_json
 
-        return _strict_json(branches_json(br))
+        return strict_json(branches_json(br))
 
     head = texts.describe(scene.config, modes=br.modes, basis=br.basis)
     text = f"{head}, U {lo:g} to {hi:g}\n{texts.describe_branches(br)}"
@@ -446,7 +295,7 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, paper, qu
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
     store = Path(output) if output else Path(Path(scene).stem + ".h5")
-    _not_the_scene(store, Path(scene))
+    not_the_scene(store, Path(scene))
     try:
         summary = run_sweep(sc, store, workers=workers, scheduler=scheduler, resume=resume,
                             force=force, quiet=quiet, max_cases=max_cases)  # fmt: skip
@@ -466,39 +315,11 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, paper, qu
         raise SystemExit(3)
 
 
-def _not_the_scene(store, scene) -> None:
-    """-o naming the scene file itself is refused, whatever the flags."""
-    try:
-        same = store.exists() and os.path.samefile(store, scene)
-    except OSError:
-        same = False
-    if same:
-        raise ConfigError(f"-o {store}: is the scene file itself; name the store otherwise")
-
-
-def _strict_json(obj) -> str:
-    """JSON (RFC 8259) of nested data: NaN and +-inf become null (n = inf is 'uniform')."""
-    import numpy as np
-
-    def clean(v):
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [clean(x) for x in v]
-        if isinstance(v, np.generic):
-            v = v.item()
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        return v
-
-    return json.dumps(clean(obj), default=str, allow_nan=False)
-
-
 BOUNDARY_PARAMETERS = ("P", "beta", "gamma", "alpha", "phi0", "n")
 
 
 @cli.command("boundary")
-@_schema_options(PIPE_KEYS + ("numerics.target",), ranged=False)
+@schema_options(PIPE_KEYS + ("numerics.target",), ranged=False)
 @click.option("--q", "q_name", type=click.Choice(BOUNDARY_PARAMETERS), required=True,
               help="the second parameter, besides U")  # fmt: skip
 @click.option("--range", "q_range", required=True, help="its range, a:b")
@@ -521,8 +342,10 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, pap
     from .boundary import converged_boundaries
     from .config import case_objects, range_parts
 
-    sections, _ = _split(_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=True)
-    scene = scene_from_flags(_preset(sections, paper), {}, ["linear_ucr"])
+    sections, _ = split_flags(
+        given_values(kwargs, PIPE_KEYS + ("numerics.target",)), one_value=True
+    )
+    scene = scene_from_flags(with_preset(sections, paper), {}, ["linear_ucr"])
     param = schema.axis_param(q_name)
     try:
         lo, hi = (param.check(v, q_name) for v in range_parts(q_range, counted=False)[:2])
@@ -537,9 +360,9 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, pap
             at.append(float(param.check(v.strip(), q_name)))
         except ParameterError as exc:
             raise ConfigError(f"--at: {exc.text()}") from None
-    u_max, _ = _search(U_max, None)
+    u_max, _ = search_limits(U_max, None)
     if output:
-        _check_output(output, force)
+        check_output(output, force)
     pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
     b = converged_boundaries(pipe, field_, pattern, numerics, q_name, (lo, hi),
                              target=scene.config["numerics"]["target"], U_range=(0.0, u_max),
@@ -554,7 +377,7 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, pap
     from .store import boundaries_json
 
     text = f"{head}\n{texts.describe_boundaries(b, at)}"
-    deliver(Answer(dataset, lambda: _strict_json(boundaries_json(b)), lambda: text), output,
+    deliver(Answer(dataset, lambda: strict_json(boundaries_json(b)), lambda: text), output,
             as_json)  # fmt: skip
 
 
@@ -562,140 +385,73 @@ DESIGN_KEYS = ("pipe.beta", "pipe.gamma", "pipe.alpha", "pipe.phi0", "field.P", 
                "numerics.basis", "numerics.target")  # fmt: skip
 
 
+def _options(rows):
+    """click options from (flags, dest, keywords) rows, in order (flags: space-separated)."""
+
+    def wrap(f):
+        for flags, dest, kw in reversed(rows):
+            f = click.option(*flags.split(), dest, **kw)(f)
+        return f
+
+    return wrap
+
+
+UNIT = click.FloatRange(0.0, 1.0)
+DESIGN_FLAGS = [
+    ("--coefficients", "coefficients", dict(default="8", show_default=True, help=
+        "Bernstein coefficients of lam(s), 2 to 16; several (8,12,16) for a study of the "
+        "optimum against their number")),
+    ("--objective", "objective", dict(type=click.Choice(("U_cr", *schema.DESIGN_FIGURES)),
+        default="U_cr", show_default=True,
+        help="maximize U_cr, or minimize a figure of the limit cycle at --at")),
+    ("--at", "at_U", dict(type=float, help=
+        "the flow U (above onset) of the cycle figures' objective and bounds")),
+    ("--ucr-min", "ucr_min", dict(help=
+        "at least this U_cr (a number, or 'uniform': the uniform pipe's)")),
+    ("--stress-max", "stress_max", dict(type=float, help=
+        "at most this stress maximum sigma_max of the cycle at --at")),
+    ("--amplitude-max", "amplitude_max", dict(type=float, help=
+        "at most this tip rotation (deg) of the cycle at --at")),
+    ("--mean-max", "mean_max", dict(type=click.FloatRange(0.0, 1.0, min_open=True), help=
+        "at most this mean of lam (the magnet material used)")),
+    ("--lam-min", "lam_min", dict(type=UNIT, default=0.0, show_default=True, help=
+        "every Bernstein coefficient, hence lam, at least this")),
+    ("--lam-max", "lam_max", dict(type=UNIT, default=1.0, show_default=True, help=
+        "every Bernstein coefficient, hence lam, at most this")),
+    ("--starts", "starts", dict(type=click.IntRange(1, 4), default=3, show_default=True, help=
+        "optimizer starts: uniform, the best 1 - s^n, lam = 1/2, a ramp")),
+    ("--U-max", "U_max", dict(help=
+        f"{schema.SEARCH[0].help}  [default: {schema.SEARCH[0].default}]")),
+    ("--loci/--no-loci", "loci", dict(default=True, show_default=True, help=
+        "store the eigenvalue loci of the optimum, uniform and the best 1 - s^n")),
+    ("--json", "as_json", dict(is_flag=True, help="print one JSON object")),
+    ("-o --output", "output", dict(type=click.Path(dir_okay=False), help="write a design store")),
+]  # fmt: skip
+
+
 @cli.command("design")
-@_schema_options(DESIGN_KEYS, ranged=False)
-@click.option("--coefficients", default="8", show_default=True,
-              help="Bernstein coefficients of lam(s), 2 to 16; several (8,12,16) for a study "
-              "of the optimum against their number")  # fmt: skip
-@click.option("--objective", type=click.Choice(("U_cr", *schema.DESIGN_FIGURES)), default="U_cr",
-              show_default=True,
-              help="maximize U_cr, or minimize a figure of the limit cycle at --at")  # fmt: skip
-@click.option(
-    "--at",
-    "at_U",
-    type=float,
-    default=None,
-    help="the flow U (above onset) of the cycle figures' objective and bounds",
-)
-@click.option(
-    "--ucr-min",
-    "ucr_min",
-    default=None,
-    help="at least this U_cr (a number, or 'uniform': the uniform pipe's)",
-)
-@click.option(
-    "--stress-max",
-    "stress_max",
-    type=float,
-    default=None,
-    help="at most this stress maximum sigma_max of the cycle at --at",
-)
-@click.option(
-    "--amplitude-max",
-    "amplitude_max",
-    type=float,
-    default=None,
-    help="at most this tip rotation (deg) of the cycle at --at",
-)
-@click.option(
-    "--mean-max",
-    "mean_max",
-    type=click.FloatRange(0.0, 1.0, min_open=True),
-    default=None,
-    help="at most this mean of lam (the magnet material used)",
-)
-@click.option(
-    "--lam-min",
-    "lam_min",
-    type=click.FloatRange(0.0, 1.0),
-    default=0.0,
-    show_default=True,
-    help="every Bernstein coefficient, hence lam, at least this",
-)
-@click.option(
-    "--lam-max",
-    "lam_max",
-    type=click.FloatRange(0.0, 1.0),
-    default=1.0,
-    show_default=True,
-    help="every Bernstein coefficient, hence lam, at most this",
-)
-@click.option(
-    "--starts",
-    type=click.IntRange(1, 4),
-    default=3,
-    show_default=True,
-    help="optimizer starts: uniform, the best 1 - s^n, lam = 1/2, a ramp",
-)
-@click.option("--U-max", "U_max", default=None, help=f"{schema.SEARCH[0].help}  "
-              f"[default: {schema.SEARCH[0].default}]")  # fmt: skip
-@click.option(
-    "--loci/--no-loci",
-    default=True,
-    show_default=True,
-    help="store the eigenvalue loci of the optimum, uniform and the best 1 - s^n",
-)
-@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
-@click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a design store")
+@schema_options(DESIGN_KEYS, ranged=False)
+@_options(DESIGN_FLAGS)
 @FORCE
 @PAPER
-def design(coefficients, objective, at_U, ucr_min, stress_max, amplitude_max, mean_max, lam_min,
-           lam_max, starts, U_max, loci, as_json, output, force, paper, **kwargs):  # fmt: skip
+def design(as_json, output, force, paper, U_max, **kwargs):
     """The magnetization pattern lam(s) with the largest U_cr, or the least stress or tip
     rotation of the cycle at a flow above onset: SLSQP over Bernstein polynomials with exact
     gradients, from several starts, under the bounds given, converged to the target (N raised
     until the optimum's objective meets it), with its KKT certificate, the baselines (uniform,
     the best 1 - s^n) and every crossing of the optimal pipe."""
-    from dataclasses import replace
+    from .design import DesignError, described
+    from .runner.design import design_from_flags
 
-    from .config import case_objects
-    from .convergence import target_numerics
-    from .design import Bound, DesignError
-    from .runner.design import study
-    from .stability import LinearStability
-
-    counts = _design_counts(coefficients)
-    if not 0.0 <= lam_min < lam_max <= 1.0:
-        raise ConfigError(f"--lam-min {lam_min:g} must be below --lam-max {lam_max:g}")
-    cycle_bounds = [(name, v) for name, v in (("sigma_max", stress_max),
-                    ("theta_tip_max_deg", amplitude_max)) if v is not None]  # fmt: skip
-    if (objective != "U_cr" or cycle_bounds) and at_U is None:
-        raise ConfigError("--at: the flow U of the cycle is needed for "
-                          + (f"--objective {objective}" if objective != "U_cr" else
-                             "--stress-max / --amplitude-max"))  # fmt: skip
-    if at_U is not None:
-        try:
-            at_U = schema.FLOW.check(at_U, "U")
-        except ParameterError as exc:
-            raise ConfigError(f"--at: {exc.text()}") from None
-    sections, _ = _split(_values(kwargs, DESIGN_KEYS), one_value=True)
-    scene = scene_from_flags(_preset(sections, paper), {}, ["linear_ucr"])
-    u_max, _ = _search(U_max, None)
+    sections, _ = split_flags(given_values(kwargs, DESIGN_KEYS), one_value=True)
+    scene = scene_from_flags(with_preset(sections, paper), {}, ["linear_ucr"])
+    u_max, _ = search_limits(U_max, None)
     if output:
-        _check_output(output, force)
-    pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
-    target = scene.config["numerics"]["target"]
-    if target is not None:
-        numerics = target_numerics(numerics)
-        n = LinearStability(pipe, field_, pattern, numerics).converged(target).truncation_modes
-        numerics = replace(numerics, modes=n, quadrature=None)
-    bounds = [Bound(name, v, upper=True, U=at_U) for name, v in cycle_bounds]
-    if mean_max is not None:
-        bounds.append(Bound("mean_lam", mean_max, upper=True))
-    if ucr_min is not None:
-        if ucr_min == "uniform":
-            u0 = LinearStability(pipe, field_, pattern, numerics).critical_flow_velocity(u_max)
-            ucr_min = u0.U_cr
-        else:
-            try:
-                ucr_min = schema.FLOW.check(ucr_min, "U")
-            except ParameterError as exc:
-                raise ConfigError(f"--ucr-min: {exc.text()} (or 'uniform')") from None
-        bounds.append(Bound("U_cr", float(ucr_min), upper=False))
+        check_output(output, force)
+    flags = {d: kwargs[d] for _, d, _ in DESIGN_FLAGS if d in kwargs}
+    flags["loci"] = flags["loci"] and output is not None
     try:
-        st = study(pipe, field_, numerics, counts, target=target, U_max=u_max,
-                   loci=loci and output is not None, objective=objective, U=at_U,
-                   bounds=bounds, lam_range=(lam_min, lam_max), starts=starts)  # fmt: skip
+        st, numerics = design_from_flags(scene.config, u_max, **flags)
     except DesignError as exc:
         raise ConfigError(f"design: {exc}") from None
 
@@ -706,24 +462,10 @@ def design(coefficients, objective, at_U, ucr_min, stress_max, amplitude_max, me
             lines += [f"N = {doc['modes']} ({doc['basis']})"] + described(doc)
         return "\n".join(lines)
 
-    from .design import described
-
     public = [{k: v for k, v in d.items() if k != "history"} for d in st.docs]
-    deliver(Answer(st.dataset, lambda: _strict_json(public[0] if len(public) == 1 else
+    deliver(Answer(st.dataset, lambda: strict_json(public[0] if len(public) == 1 else
                                                     {"designs": public}), text),
             output, as_json)  # fmt: skip
-
-
-def _design_counts(text: str) -> list:
-    try:
-        counts = [int(v) for v in str(text).split(",")]
-    except ValueError:
-        raise ConfigError(f"--coefficients: {text!r}: give a count or counts, 8 or 8,12,16"
-                          ) from None  # fmt: skip
-    bad = [k for k in counts if not 2 <= k <= 16]
-    if bad:
-        raise ConfigError(f"--coefficients: {bad[0]} is not in 2 to 16")
-    return counts
 
 
 @cli.command("info")
@@ -735,7 +477,7 @@ def info(store, as_json):
     from .store.info import describe, text
 
     found = describe(store)
-    click.echo(_strict_json(found) if as_json else text(found))
+    click.echo(strict_json(found) if as_json else text(found))
 
 
 @cli.command("plot")

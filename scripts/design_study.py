@@ -43,9 +43,9 @@ from _bench import cpu_model  # noqa: E402
 from wform_reference import critical_flow_velocity as wform_ucr  # noqa: E402
 
 from hmspipe import Field, Numerics, Pattern, Pipe  # noqa: E402
-from hmspipe.convergence import target_numerics  # noqa: E402
 from hmspipe.design import Bernstein, Bound, checked, converged  # noqa: E402
 from hmspipe.errors import HmspipeError  # noqa: E402
+from hmspipe.runner.design import start_numerics as runner_start  # noqa: E402
 from hmspipe.stability import LinearStability  # noqa: E402
 
 TARGET = 1e-3
@@ -59,9 +59,7 @@ def bernstein_polynomial(c) -> np.polynomial.Polynomial:
 
 
 def start_numerics(field) -> Numerics:
-    num = target_numerics(Numerics())
-    n = LinearStability(Pipe(), field, Pattern(), num).converged(TARGET).truncation_modes
-    return replace(num, modes=n, quadrature=None)
+    return runner_start(Pipe(), field, Pattern(), Numerics(), TARGET)
 
 
 def ucr(field, pattern, num) -> float:

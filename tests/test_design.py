@@ -16,7 +16,15 @@ from wform_reference import critical_flow_velocity as wform_ucr
 
 from hmspipe import Field, Numerics, Pattern, Pipe
 from hmspipe.cli import main
-from hmspipe.design import Bernstein, Bound, CycleFigure, evaluate, kkt_residual, optimize
+from hmspipe.design import (
+    Bernstein,
+    Bound,
+    CycleFigure,
+    evaluate,
+    kkt_residual,
+    optimize,
+    truncation_of,
+)
 from hmspipe.stability import LinearStability
 
 NUM = Numerics(modes=8, basis="legendre")
@@ -80,6 +88,11 @@ def test_u_cr_of_a_bernstein_pattern_against_the_w_form(P):
     ref, omega = wform_ucr(0.142, P=P, n=_bernstein_polynomial(fam, c), n_cheb=48)
     assert mine.U_cr == pytest.approx(ref, abs=1e-6)
     assert mine.frequency == pytest.approx(omega, rel=1e-5)
+    # the design's truncation estimate at a coarse N covers its true error (the w-form)
+    for n in (6, 8):
+        values, _, est = truncation_of(Pipe(), Field(P=P), Numerics(modes=n, basis="legendre"),
+                                       fam, "U_cr", None, c, 40.0)  # fmt: skip
+        assert abs(values[0] - ref) <= est, (n, values[0], ref, est)
 
 
 def test_the_kkt_certificate_on_a_problem_with_known_multipliers():
@@ -182,6 +195,18 @@ def test_the_design_command_and_its_store(tmp_path, capsys):
         assert np.all(re[U < doc["U_cr"] - 0.05] < 0) and np.any(re[U > doc["U_cr"]] > 0)
     png = tmp_path / "d.png"
     assert main(["plot", str(out), "-o", str(png)]) == 0 and png.stat().st_size > 0
+
+
+def test_a_design_never_overwrites_a_file_it_did_not_write(tmp_path, capsys):
+    """-o onto a file that is not an hmspipe store: one line, exit 2, before any computing,
+    and the file untouched (with or without --force)."""
+    foreign = tmp_path / "notes.h5"
+    foreign.write_bytes(b"my own data, not hmspipe's")
+    for extra in ([], ["--force"]):
+        assert main(["design", "--coefficients", "2", "-o", str(foreign), *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert str(foreign) in err and "\n" not in err
+        assert foreign.read_bytes() == b"my own data, not hmspipe's"
 
 
 @pytest.mark.parametrize("args, key", [

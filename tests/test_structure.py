@@ -24,7 +24,7 @@ LAYERS = {
     "store": 6,
     "runner": 7,
     "plot": 8,
-    "cli": 9, "texts": 9, "__init__": 9,
+    "cli": 9, "texts": 9, "flags": 9, "__init__": 9,
 }  # fmt: skip
 
 

@@ -46,7 +46,7 @@ def study(pipe: Pipe, field_: Field, numerics: Numerics, counts, *, target=None,
         if target is not None:
             d, stages = converged(pipe, field_, numerics, k, target, U_max=U_max,
                                   progress=progress, **kw)  # fmt: skip
-            num = _at(numerics, d, stages)
+            num = _modes(numerics, stages[-1][0])
         else:
             d, stages, num = optimize(pipe, field_, numerics, k, U_max=U_max, progress=progress,
                                       **kw), [], numerics  # fmt: skip
@@ -70,18 +70,88 @@ def study(pipe: Pipe, field_: Field, numerics: Numerics, counts, *, target=None,
     return out
 
 
-def _at(numerics, d, stages) -> Numerics:
-    from ..convergence import target_numerics
-
-    return _modes(target_numerics(numerics), stages[-1][0])
-
-
 def _modes(numerics, n) -> Numerics:
+    """numerics on the target's basis at N = n."""
     from dataclasses import replace
 
     from ..convergence import target_numerics
 
     return replace(target_numerics(numerics), modes=int(n), quadrature=None)
+
+
+def start_numerics(pipe, field_, pattern, numerics, target) -> Numerics:
+    """The N a design starts its ladder at: where the pipe's own U_cr meets the target (the
+    numerics as they are without a target)."""
+    from ..convergence import target_numerics
+    from ..stability import LinearStability
+
+    if target is None:
+        return numerics
+    num = target_numerics(numerics)
+    return _modes(num, LinearStability(pipe, field_, pattern, num).converged(target)
+                  .truncation_modes)  # fmt: skip
+
+
+def design_from_flags(config: dict, U_max: float, *, coefficients: str, objective: str, at_U,
+                      ucr_min, stress_max, amplitude_max, mean_max, lam_min: float,
+                      lam_max: float, starts: int, loci: bool
+                      ) -> tuple[Study, Numerics]:  # fmt: skip
+    """`hmspipe design`'s study from a resolved scene configuration and its flags (each bad
+    flag a ConfigError naming it); returns the study and the numerics it started from."""
+    from ..config import ConfigError, case_objects
+    from ..design import Bound
+    from ..errors import ParameterError
+    from ..schema import FLOW
+    from ..stability import LinearStability
+
+    counts = design_counts(coefficients)
+    if not 0.0 <= lam_min < lam_max <= 1.0:
+        raise ConfigError(f"--lam-min {lam_min:g} must be below --lam-max {lam_max:g}")
+    cycle_bounds = [(name, v) for name, v in (("sigma_max", stress_max),
+                    ("theta_tip_max_deg", amplitude_max)) if v is not None]  # fmt: skip
+    if (objective != "U_cr" or cycle_bounds) and at_U is None:
+        raise ConfigError("--at: the flow U of the cycle is needed for "
+                          + (f"--objective {objective}" if objective != "U_cr" else
+                             "--stress-max / --amplitude-max"))  # fmt: skip
+
+    def flow(value, flag: str, more: str = "") -> float:
+        try:
+            return float(FLOW.check(value, "U"))
+        except ParameterError as exc:
+            raise ConfigError(f"{flag}: {exc.text()}{more}") from None
+
+    if at_U is not None:
+        at_U = flow(at_U, "--at")
+    pipe, field_, pattern, numerics, _ = case_objects(config, {})
+    target = config["numerics"]["target"]
+    numerics = start_numerics(pipe, field_, pattern, numerics, target)
+    bounds = [Bound(name, v, upper=True, U=at_U) for name, v in cycle_bounds]
+    if mean_max is not None:
+        bounds.append(Bound("mean_lam", mean_max, upper=True))
+    if ucr_min == "uniform":
+        ls = LinearStability(pipe, field_, pattern, numerics)
+        bounds.append(Bound("U_cr", ls.critical_flow_velocity(U_max).U_cr, upper=False))
+    elif ucr_min is not None:
+        bounds.append(Bound("U_cr", flow(ucr_min, "--ucr-min", " (or 'uniform')"), upper=False))
+    st = study(pipe, field_, numerics, counts, target=target, U_max=U_max, loci=loci,
+               objective=objective, U=at_U, bounds=bounds, lam_range=(lam_min, lam_max),
+               starts=starts)  # fmt: skip
+    return st, numerics
+
+
+def design_counts(text: str) -> list:
+    """--coefficients: a count or counts, each 2 to 16."""
+    from ..config import ConfigError
+
+    try:
+        counts = [int(v) for v in str(text).split(",")]
+    except ValueError:
+        raise ConfigError(f"--coefficients: {text!r}: give a count or counts, 8 or 8,12,16"
+                          ) from None  # fmt: skip
+    bad = [k for k in counts if not 2 <= k <= 16]
+    if bad:
+        raise ConfigError(f"--coefficients: {bad[0]} is not in 2 to 16")
+    return counts
 
 
 def _loci(pipe, field_, pattern, numerics, U) -> np.ndarray:
