@@ -424,6 +424,9 @@ DESIGN_FLAGS = [
         f"{schema.SEARCH[0].help}  [default: {schema.SEARCH[0].default}]")),
     ("--loci/--no-loci", "loci", dict(default=True, show_default=True, help=
         "store the eigenvalue loci of the optimum, uniform and the best 1 - s^n")),
+    ("--post-flutter", "post_flutter", dict(help=
+        "flows a:b:n or a,b,c at which -o also stores the converged steady states of the "
+        "optimum, uniform, 1 - s^5 and the best 1 - s^n (the paper's Fig. 6 line)")),
     ("--json", "as_json", dict(is_flag=True, help="print one JSON object")),
     ("-o --output", "output", dict(type=click.Path(dir_okay=False), help="write a design store")),
 ]  # fmt: skip
@@ -450,6 +453,7 @@ def design(as_json, output, force, paper, U_max, **kwargs):
         check_output(output, force)
     flags = {d: kwargs[d] for _, d, _ in DESIGN_FLAGS if d in kwargs}
     flags["loci"] = flags["loci"] and output is not None
+    flags["post_flutter"] = flags["post_flutter"] if output is not None else None
     try:
         st, numerics = design_from_flags(scene.config, u_max, **flags)
     except DesignError as exc:

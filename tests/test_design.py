@@ -177,7 +177,8 @@ def test_a_stress_design_is_feasible_better_than_uniform_and_seen_by_a_settled_s
 def test_the_design_command_and_its_store(tmp_path, capsys):
     out = tmp_path / "d.h5"
     assert main(["design", "--P", "0", "--coefficients", "4", "--starts", "1", "--modes", "8",
-                 "--basis", "legendre", "--json", "-o", str(out)]) == 0  # fmt: skip
+                 "--basis", "legendre", "--json", "-o", str(out),
+                 "--post-flutter", "5,9"]) == 0  # fmt: skip
     doc = json.loads(capsys.readouterr().out)
     assert doc["U_cr"] >= doc["baselines"]["uniform"]["value"] - 1e-9
     assert len(doc["coefficients"]) == 4 and all(0.0 <= c <= 1.0 for c in doc["coefficients"])
@@ -193,6 +194,12 @@ def test_the_design_command_and_its_store(tmp_path, capsys):
         re = ds["loci_real"].sel(pattern="optimum").values.max(axis=1)
         U = ds["U"].values
         assert np.all(re[U < doc["U_cr"] - 0.05] < 0) and np.any(re[U > doc["U_cr"]] > 0)
+        # the post-flutter lines by physics: below every pattern's U_cr (uniform's is 6.2,
+        # the others' higher) the hanging state, above them all a sustained cycle
+        status = ds["post_status"].values.astype(str)
+        tip = ds["post_theta_tip_max_deg"].values
+        assert all(st != "periodic" for st in status[:, 0]) and np.all(np.abs(tip[:, 0]) < 1e-3)
+        assert all(st == "periodic" for st in status[:, 1]) and np.all(tip[:, 1] > 1.0)
     png = tmp_path / "d.png"
     assert main(["plot", str(out), "-o", str(png)]) == 0 and png.stat().st_size > 0
 

@@ -1,7 +1,8 @@
 """A design store (hmspipe design -o): the optimal patterns lam(s) beside uniform and the best
-1 - s^n, the eigenvalue loci of the optimum and of both baselines (growth rate Re Omega against
-U, each pattern's U_cr where its curve crosses zero), and the objective at every evaluation of
-the optimizer."""
+1 - s^n, the eigenvalue loci of the optimum and of the baselines (growth rate Re Omega against
+U, each pattern's U_cr where its curve crosses zero), their post-flutter tip rotation over U
+where stored (the paper's Fig. 6 line), and the objective at every evaluation of the
+optimizer."""
 
 from __future__ import annotations
 
@@ -19,8 +20,10 @@ def has_design(ds) -> bool:
 
 def design(ds):
     loci = "loci_real" in ds
-    fig, axes = new_frame(3 if loci else 2, row_height=2.6,
-                          legend_rows=legend_row_count(ds.sizes["design"] + 3, 3))  # fmt: skip
+    post = "post_theta_tip_max_deg" in ds
+    entries = ds.sizes["design"] + 2 + ds.sizes.get("pattern", 0)
+    fig, axes = new_frame(2 + loci + post, row_height=2.6,
+                          legend_rows=legend_row_count(entries, 3))  # fmt: skip
     s = ds["s"].values
     ax = axes[0]
     handles = []
@@ -49,6 +52,20 @@ def design(ds):
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_xlabel(LABELS["U"])
         ax.set_ylabel("Re Omega")
+    if post:
+        ax = axes[1 + loci]
+        U = ds["U_post"].values
+        for j, name in enumerate(ds["pattern"].values.astype(str)):
+            colour, marker = _pattern_style(name)
+            ax.plot(U, ds["post_theta_tip_max_deg"].values[j], color=colour, marker=marker,
+                    ms=3, lw=1.0, ls="-" if name == "optimum" else "--",
+                    gid=f"post:{name}")  # fmt: skip
+        ax.set_xlabel(LABELS["U"])
+        ax.set_ylabel(LABELS.get("theta_tip_max_deg", "theta_tip_max_deg"))
+    if loci or post:
+        for name in ds["pattern"].values.astype(str):
+            colour, marker = _pattern_style(name)
+            handles.append(proxy(name, color=colour, marker=marker, ls="none", ms=4))
     ax = axes[-1]
     for i in range(ds.sizes["design"]):
         h = ds["history_objective"].values[i]
@@ -58,3 +75,10 @@ def design(ds):
     ax.set_ylabel(ds.attrs.get("design_objective", "objective"))
     add_legend(fig, handles, ncols=3)
     return fig
+
+
+def _pattern_style(name: str) -> tuple[str, str]:
+    """(colour, marker) of a pattern of the loci and the post-flutter lines."""
+    if name == "optimum":
+        return style_of(0)[0], "o"
+    return {"uniform": (BASELINE, "."), "1 - s^5": ("#b2182b", "x")}.get(name, ("#4d9221", "+"))

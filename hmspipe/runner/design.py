@@ -1,6 +1,8 @@
 """A design study: hmspipe.design's optimum at each number of coefficients asked for (each
 converged to the target when there is one), checked, with the eigenvalue loci of the best
-optimum and of the baselines, and the store of it all (`hmspipe design -o`)."""
+optimum and of the baselines (uniform, 1 - s^5, the best 1 - s^n), their post-flutter
+steady states over U (the paper's Fig. 6 line, hmspipe.steady) if asked, and the store of
+it all (`hmspipe design -o`)."""
 
 from __future__ import annotations
 
@@ -14,6 +16,8 @@ LOCI_POINTS = 61  # U values of the loci, 0 to LOCI_REACH U_cr
 LOCI_REACH = 1.3
 LOCI_MODES = 4  # the lowest eigenvalues (upper half plane) kept per U
 S_POINTS = 201
+POST_POINTS = 200  # flows of the post-flutter lines at most
+POST_FIGURES = ("theta_tip_max_deg", "sigma_max", "period")
 
 
 @dataclass
@@ -22,6 +26,8 @@ class Study:
 
     docs: list
     loci: dict = field(default_factory=dict)
+    post: dict = field(default_factory=dict)  # pattern name -> [SteadyState per U]
+    post_U: np.ndarray | None = None
     best_power_n: float = 5.0
     inputs: dict = field(default_factory=dict)
 
@@ -31,14 +37,25 @@ class Study:
 
         s = np.linspace(0.0, 1.0, S_POINTS)
         lams = np.array([lam_on(d, s) for d in self.docs])
+        post = None
+        if self.post:
+            post = (self.post_U, {name: {k: np.array([_number(r.values.get(k)) for r in runs],
+                                                       dtype=float) for k in POST_FIGURES}
+                                  | {"status": np.array([r.status for r in runs], dtype=str),
+                                     "error_estimate": np.array(
+                                         [np.nan if r.error_estimate is None else
+                                          r.error_estimate for r in runs], dtype=float)}
+                                  for name, runs in self.post.items()})  # fmt: skip
         return design_dataset(self.docs, lams, self.loci, s,
-                              Pattern(self.best_power_n).values(s), self.inputs)  # fmt: skip
+                              Pattern(self.best_power_n).values(s), self.inputs,
+                              post)  # fmt: skip
 
 
 def study(pipe: Pipe, field_: Field, numerics: Numerics, counts, *, target=None, U_max=40.0,
-          loci: bool = False, progress=None, **kw) -> Study:  # fmt: skip
+          loci: bool = False, post_U=None, progress=None, **kw) -> Study:  # fmt: skip
     """optimize (or converged, with a target) at each count in `counts`; every optimum
-    checked (design.checked); loci of the best one, uniform and the best 1 - s^n if asked."""
+    checked (design.checked); loci of the best one and the baselines if asked, and their
+    steady states at the flows post_U (each converged to the target) if given."""
     from ..design import checked, converged, optimize
 
     docs = []
@@ -59,14 +76,22 @@ def study(pipe: Pipe, field_: Field, numerics: Numerics, counts, *, target=None,
         "pipe": pipe.__dict__, "P": field_.P, "angle": field_.angle, "counts": list(counts),
         "target": target, "U_max": U_max} | {k: v for k, v in kw.items() if k != "bounds"}
         | {"bounds": [b.label for b in kw.get("bounds", ())]})  # fmt: skip
+    best = max(docs, key=lambda d: d["U_cr"] if d["objective"] == "U_cr" else -d["value"])
+    patterns = {"optimum": Pattern(lam=best["pattern"]), "uniform": Pattern(),
+                "1 - s^5": Pattern(5.0), f"1 - s^{n_best:g}": Pattern(n_best)}  # fmt: skip
     if loci:
-        best = max(docs, key=lambda d: d["U_cr"] if d["objective"] == "U_cr" else -d["value"])
         num = numerics if target is None else _modes(numerics, best["modes"])
         top = LOCI_REACH * max(best["U_cr"], 1e-3)
         U = np.linspace(0.0, top, LOCI_POINTS)
-        for name, pat in (("optimum", Pattern(lam=best["pattern"])), ("uniform", Pattern()),
-                          (f"1 - s^{n_best:g}", Pattern(n_best))):  # fmt: skip
+        for name, pat in patterns.items():
             out.loci[name] = (U, _loci(pipe, field_, pat, num, U))
+    if post_U is not None and len(post_U):
+        from ..steady import simulate
+
+        out.post_U = np.asarray(post_U, dtype=float)
+        for name, pat in patterns.items():
+            out.post[name] = [simulate(pipe, field_, pat, numerics, U=float(u), target=target,
+                                       truncation=target is None) for u in out.post_U]  # fmt: skip
     return out
 
 
@@ -94,11 +119,11 @@ def start_numerics(pipe, field_, pattern, numerics, target) -> Numerics:
 
 def design_from_flags(config: dict, U_max: float, *, coefficients: str, objective: str, at_U,
                       ucr_min, stress_max, amplitude_max, mean_max, lam_min: float,
-                      lam_max: float, starts: int, loci: bool
+                      lam_max: float, starts: int, loci: bool, post_flutter=None
                       ) -> tuple[Study, Numerics]:  # fmt: skip
     """`hmspipe design`'s study from a resolved scene configuration and its flags (each bad
     flag a ConfigError naming it); returns the study and the numerics it started from."""
-    from ..config import ConfigError, case_objects
+    from ..config import ConfigError, axis_values, case_objects
     from ..design import Bound
     from ..errors import ParameterError
     from ..schema import FLOW
@@ -122,6 +147,12 @@ def design_from_flags(config: dict, U_max: float, *, coefficients: str, objectiv
 
     if at_U is not None:
         at_U = flow(at_U, "--at")
+    post_U = None
+    if post_flutter is not None:
+        try:
+            post_U = axis_values(post_flutter, "U", max_count=POST_POINTS)
+        except ValueError as exc:
+            raise ConfigError(f"--post-flutter: {exc}") from None
     pipe, field_, pattern, numerics, _ = case_objects(config, {})
     target = config["numerics"]["target"]
     numerics = start_numerics(pipe, field_, pattern, numerics, target)
@@ -134,6 +165,7 @@ def design_from_flags(config: dict, U_max: float, *, coefficients: str, objectiv
     elif ucr_min is not None:
         bounds.append(Bound("U_cr", flow(ucr_min, "--ucr-min", " (or 'uniform')"), upper=False))
     st = study(pipe, field_, numerics, counts, target=target, U_max=U_max, loci=loci,
+               post_U=post_U,
                objective=objective, U=at_U, bounds=bounds, lam_range=(lam_min, lam_max),
                starts=starts)  # fmt: skip
     return st, numerics
@@ -167,3 +199,7 @@ def _loci(pipe, field_, pattern, numerics, U) -> np.ndarray:
         ev = ev[np.argsort(ev.imag)][:LOCI_MODES]
         out[i, : ev.size] = ev
     return out
+
+
+def _number(v) -> float:
+    return np.nan if v is None else float(v)

@@ -25,13 +25,20 @@ ATTRS = {
     "history_objective": ("1", "objective at each evaluation of the optimizer"),
     "loci_real": ("1", "Re Omega of the lowest eigenvalues over U (growth rate)"),
     "loci_imag": ("1", "Im Omega of the lowest eigenvalues over U (frequency)"),
+    "post_theta_tip_max_deg": ("degree", "largest tip rotation of the steady state at U_post"),
+    "post_sigma_max": ("1", "stress maximum of the steady state at U_post"),
+    "post_period": ("1", "period of the steady state at U_post (NaN: not periodic)"),
+    "post_status": ("", "status of the steady state at U_post (hmspipe.steady)"),
+    "post_error_estimate": ("1", "truncation estimate of the steady state's figures"),
+    "U_post": ("1", "flow velocity U of the post-flutter steady states"),
 }
 
 
 def design_dataset(docs: list, lams: np.ndarray, loci: dict, s: np.ndarray,
-                   best_power: np.ndarray, inputs: dict) -> xr.Dataset:  # fmt: skip
+                   best_power: np.ndarray, inputs: dict, post=None) -> xr.Dataset:  # fmt: skip
     """A Dataset of checked() designs with their lam(s) (design, s); loci: pattern name ->
-    (U, Omega (U, mode))."""
+    (U, Omega (U, mode)); post: (U values, pattern name -> {figure: values}) of the
+    post-flutter steady states, stored as post_<figure> (pattern, U_post)."""
     width = max(len(d["coefficients"]) for d in docs)
     runs = max(len(d.get("history", [])) for d in docs)
     coef = np.full((len(docs), width), np.nan)
@@ -60,6 +67,12 @@ def design_dataset(docs: list, lams: np.ndarray, loci: dict, s: np.ndarray,
     coords = {"s": ("s", s), "design": np.arange(len(docs))}
     if names:
         coords |= {"pattern": ("pattern", np.array(names, dtype=str)), "U": ("U", U)}
+    if post is not None:
+        U_post, lines = post
+        names = names or list(lines)
+        coords |= {"pattern": ("pattern", np.array(names, dtype=str)), "U_post": ("U_post", U_post)}
+        for key in next(iter(lines.values())):
+            data[f"post_{key}"] = (("pattern", "U_post"), np.array([lines[k][key] for k in names]))
     ds = xr.Dataset(data, coords=coords)
     for k, (units, long_name) in ATTRS.items():
         if k in ds:
