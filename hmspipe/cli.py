@@ -443,7 +443,7 @@ def design(as_json, output, force, paper, U_max, **kwargs):
     gradients, from several starts, under the bounds given, converged to the target (N raised
     until the optimum's objective meets it), with its KKT certificate, the baselines (uniform,
     the best 1 - s^n) and every crossing of the optimal pipe."""
-    from .design import DesignError, described
+    from .design import described, public
     from .runner.design import design_from_flags
 
     sections, _ = split_flags(given_values(kwargs, DESIGN_KEYS), one_value=True)
@@ -454,21 +454,17 @@ def design(as_json, output, force, paper, U_max, **kwargs):
     flags = {d: kwargs[d] for _, d, _ in DESIGN_FLAGS if d in kwargs}
     flags["loci"] = flags["loci"] and output is not None
     flags["post_flutter"] = flags["post_flutter"] if output is not None else None
-    try:
-        st, numerics = design_from_flags(scene.config, u_max, **flags)
-    except DesignError as exc:
-        raise ConfigError(f"design: {exc}") from None
+    st = design_from_flags(scene.config, u_max, **flags)
 
     def text():
-        head = texts.describe(scene.config, modes=numerics.modes, basis=numerics.basis)
-        lines = [head.split(", lam =")[0]]
+        lines = [texts.describe_pipe(scene.config)]
         for doc in st.docs:
             lines += [f"N = {doc['modes']} ({doc['basis']})"] + described(doc)
         return "\n".join(lines)
 
-    public = [{k: v for k, v in d.items() if k != "history"} for d in st.docs]
-    deliver(Answer(st.dataset, lambda: strict_json(public[0] if len(public) == 1 else
-                                                    {"designs": public}), text),
+    docs = [public(d) for d in st.docs]
+    deliver(Answer(st.dataset, lambda: strict_json(docs[0] if len(docs) == 1 else
+                                                    {"designs": docs}), text),
             output, as_json)  # fmt: skip
 
 

@@ -161,8 +161,8 @@ class PipeModel(_NumpyForms):
 
     def rhs_args(self, U: float, material: Material | None = None) -> tuple:
         """The argument tuple of rhs.pipe_rhs for flow velocity U (fresh scratch arrays), for
-        this model's material laws or for `material` sampled on the same grid (the kernel is
-        linear in mu, T, lam and J: hmspipe.design moves them along a derivative)."""
+        this model's material laws or for `material` sampled on the same grid (the arguments
+        are linear in mu, T, lam and J: hmspipe.design moves them along a derivative)."""
         n, g, v = self.modes, self.grid, self.values
         m = self.mat if material is None else material
         P, ang = self.field.P, self.field.angle

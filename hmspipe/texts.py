@@ -107,13 +107,17 @@ def describe_steady(res, target: float | None = None) -> str:
 
 def describe(config: dict, modes: int | None = None, basis: str | None = None) -> str:
 
-    p, f, num = config["pipe"], config["field"], config["numerics"]
+    num = config["numerics"]
     lam = case_objects(config, {})[2].label
-    return (
-        f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 {p['phi0']:g}, "
-        f"P {f['P']:g}, lam = {lam}, N = {modes or num['modes']} "
-        f"({basis or num['basis']}, {num['roots']} roots)"
-    )
+    return (f"{describe_pipe(config)}, lam = {lam}, N = {modes or num['modes']} "
+            f"({basis or num['basis']}, {num['roots']} roots)")  # fmt: skip
+
+
+def describe_pipe(config: dict) -> str:
+    """The pipe and the field of a scene, without its pattern and discretization."""
+    p, f = config["pipe"], config["field"]
+    return (f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 "
+            f"{p['phi0']:g}, P {f['P']:g}")  # fmt: skip
 
 
 def map_text(ds) -> str:

@@ -95,6 +95,30 @@ def test_u_cr_of_a_bernstein_pattern_against_the_w_form(P):
         assert abs(values[0] - ref) <= est, (n, values[0], ref, est)
 
 
+def test_no_estimate_at_the_cap_of_n_and_a_failed_check_is_reported_not_crashed():
+    """At N + 4 past schema.MAX_MODES the design's truncation is not estimated (inf, never a
+    0 from runs at one N); the text of a cycle design whose settled check failed says so."""
+    from hmspipe import schema
+    from hmspipe.design import described
+
+    fam = Bernstein(3)
+    n = schema.MAX_MODES - 2
+    _, _, est = truncation_of(Pipe(), Field(), Numerics(modes=n, basis="legendre"), fam,
+                              "U_cr", None, np.ones(4), 40.0)  # fmt: skip
+    assert est == math.inf
+    doc = {"objective": "sigma_max", "U": 9.0, "value": 1.5, "U_cr": 7.0, "kind": "flutter",
+           "coefficients": [1.0] * 4, "mean_lam": 1.0, "constraints": [], "certificate": 0.0,
+           "active": {}, "baselines": {"uniform": {"value": 2.0},
+                                       "best_power": {"n": 3.0, "U_cr": 6.9}},
+           "starts": [], "evaluations": 0, "finer": [], "U_cr_error": math.inf,
+           "crossings": [], "target": 1e-3, "cycle_stable": False,
+           "stages": [{"modes": 38, "value": 1.5, "estimate": math.inf}],
+           "steady": {"optimum": {"status": "failed", "sigma_max": None,
+                                  "error_estimate": None, "modes": 38}}}  # fmt: skip
+    text = "\n".join(described(doc))
+    assert "failed" in text and "NOT CONVERGED" in text and "unstable" in text
+
+
 def test_the_kkt_certificate_on_a_problem_with_known_multipliers():
     """min |x - a|^2 / 2 over 0 <= x <= 1 at x = clip(a): the multipliers of the active
     bounds are |x - a| there; a point that is not stationary has a residual."""

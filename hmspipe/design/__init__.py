@@ -12,8 +12,9 @@ from .cycles import CYCLE_FIGURES, CycleEvaluation, CycleFigure
 from .family import Bernstein
 from .linear import DesignError, Evaluation, evaluate, material_derivatives
 from .problem import N_SCAN, Bound, Design, converged, kkt_residual, optimize, truncation_of
-from .report import checked, described
+from .report import checked, described, public
 
 __all__ = ["CYCLE_FIGURES", "N_SCAN", "Bernstein", "Bound", "CycleEvaluation", "CycleFigure",
-           "Design", "DesignError", "Evaluation", "checked", "converged", "described", "evaluate",
-           "kkt_residual", "material_derivatives", "optimize", "truncation_of"]  # fmt: skip
+           "Design", "DesignError", "Evaluation", "checked", "converged", "described",
+           "evaluate", "kkt_residual", "material_derivatives", "optimize", "public",
+           "truncation_of"]  # fmt: skip

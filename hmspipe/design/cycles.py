@@ -13,10 +13,11 @@ linearized shooting system
     [[M - I, f(x*)], [f(x*)^T, 0]] [dx*; dT] = [-psi_k; 0],
 
 M the monodromy from x* and psi_k = d phi_T / dc_k at fixed x*, both from the variational
-equations of orbits.System (psi' = J psi + df/dc_k, psi(0) = 0). The kernel is linear in the
-material laws (galerkin.PipeModel.rhs_args), so df/dc_k is the derivative along the exact
-material derivative of linear.material_derivatives, by the kernels' central differences
-(O(h^2) with h ~ 6e-6: 1e-10 relative); everything else is exact to the orbit's tolerances.
+equations of orbits.System (psi' = J psi + df/dc_k, psi(0) = 0). The kernel's arguments are
+linear in the material laws (galerkin.PipeModel.rhs_args), so df/dc_k is the derivative along
+the exact material derivative of linear.material_derivatives, by the kernels' central
+differences (O(h^2) with h ~ 6e-6: 1e-10 relative); the rest is exact to the orbit's
+tolerances.
 """
 
 from __future__ import annotations
@@ -70,7 +71,6 @@ class CycleFigure:
         self.pipe, self.field, self.numerics, self.family = pipe, field_, numerics, family
         self.U, self.figure, self.options = float(U), figure, options
         self.start: tuple | None = None  # (y0, T, c) of the last cycle
-        self.solves = 0
 
     def _start(self, pattern, c) -> tuple[np.ndarray, float]:
         """The last cycle, where the last coefficients are near c; else a settled one."""
@@ -86,10 +86,19 @@ class CycleFigure:
         return res.state, float(period)
 
     def __call__(self, c, gradient: bool = True) -> CycleEvaluation:
+        """The figure at c (with its gradient unless gradient is False); DesignError where
+        the cycle cannot be solved, followed or differentiated."""
+        from ..orbits import OrbitError
+
+        try:
+            return self._evaluate(np.asarray(c, dtype=float), gradient)
+        except OrbitError as e:
+            raise DesignError(f"the cycle at U = {self.U:g}: {e}") from None
+
+    def _evaluate(self, c, gradient: bool) -> CycleEvaluation:
         from ..orbits import OrbitError, pipe_system, shoot
         from ..orbits.base import default_options
 
-        c = np.asarray(c, dtype=float)
         pattern = self.family.pattern(c)
         system = pipe_system(self.pipe, self.field, pattern, self.numerics, linear=False)
         opts = self.options or default_options(system)
@@ -98,7 +107,6 @@ class CycleFigure:
             orbit = shoot(system, y0, T, self.U, options=opts, figures=False)
         except OrbitError as e:
             raise DesignError(f"the cycle at U = {self.U:g} is lost: {e}") from None
-        self.solves += 1
         amplitude = np.max(np.abs(system.samples(orbit.segments, orbit.period, self.U, opts, 16)
                                   [:, : system.half] @ system.model.tip.phi[:, 0]))  # fmt: skip
         if not amplitude > CYCLE_FLOOR:

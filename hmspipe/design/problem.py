@@ -60,6 +60,7 @@ class Design:
     starts: list
     baselines: dict  # 'uniform' and 'best 1 - s^n' -> their objective (and n)
     history: list = field(default_factory=list)  # (objective, {constraint: value}, c)
+    cycle_stable: bool | None = None  # a cycle objective's cycle at the optimum is stable
 
     @property
     def pattern(self) -> Pattern:
@@ -78,6 +79,7 @@ class Quantities:
         self.U_max = U_max
         self._cycles: dict = {}
         self._cache: dict = {}
+        self.stable: dict = {}  # (figure, U, c) -> the cycle's stability
 
     def cycle(self, name: str, U: float) -> CycleFigure:
         key = (name, float(U))
@@ -110,7 +112,7 @@ class Quantities:
     def get(self, name: str, c, U: float | None = None):
         """(value, gradient) of a quantity at c."""
         c = np.asarray(c, dtype=float)
-        key = (name, U, c.tobytes())
+        key = (name, U if name in CYCLE_FIGURES else None, c.tobytes())
         if key not in self._cache:
             if name == "U_cr":
                 e = evaluate(self.pipe, self.field, self.numerics, self.family, c, self.U_max)
@@ -128,6 +130,7 @@ class Quantities:
             else:
                 e = self.cycle(name, U)(c)
                 out = (e.value, e.gradient)
+                self.stable[name, U, c.tobytes()] = e.stable
             self._cache[key] = out
         return self._cache[key]
 
@@ -261,10 +264,11 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
     c = best[0]
     value, grad = q.get(objective, c, U)
     cert, mult = _certificate(q, c, value, objective, U, bounds, lo, hi, epigraph)
+    stable = q.stable.get((objective, U, c.tobytes()))
     return Design(
         family=fam, objective=objective, U=U, c=c, value=value, gradient=grad,
         constraints=[(b, q.get(b.quantity, c, b.U)[0]) for b in bounds], certificate=cert,
-        multipliers=mult, baselines=baselines, history=history,
+        multipliers=mult, baselines=baselines, history=history, cycle_stable=stable,
         starts=[{"start": [float(x) for x in e[3]], "value": float(e[1]), "feasible": e[2],
                  "iterations": int(e[4]), "message": str(e[5])} for e in ends],
     )  # fmt: skip
@@ -296,7 +300,7 @@ def _certificate(q, c, value, objective, U, bounds, lo, hi, epigraph) -> tuple[f
         if b.quantity == "U_cr":
             for Uj, gj in modes:
                 if Uj - b.value <= ACTIVE_TOL * max(1.0, abs(b.value)):
-                    active[f"{b.label} (mode crossing U = {Uj:.7g})"] = -gj
+                    active[f"{b.label} (mode crossing U = {Uj:.7g})"] = pad(-gj)
         elif _slack(q, b, c) <= ACTIVE_TOL * max(1.0, abs(b.value)):
             g = q.get(b.quantity, c, b.U)[1]
             active[b.label] = pad(g if b.upper else -g)
@@ -313,8 +317,8 @@ def _slack(q: Quantities, b: Bound, c) -> float:
 
 
 def _baselines(pipe, field_, numerics, fam, objective, U, q, U_max):
-    """The objective of uniform and of the best 1 - s^n (by U_cr for a U_cr design; by the
-    objective itself otherwise), and the starts: uniform, that 1 - s^n, 1/2, a ramp."""
+    """The objective of uniform, the best 1 - s^n by U_cr (with its objective for a U_cr
+    design), and the starts: uniform, that 1 - s^n, 1/2, a ramp."""
     from ..stability import LinearStability
 
     ucr = {}
@@ -339,19 +343,27 @@ def truncation_of(pipe, field_, numerics, family, objective, U, c, U_max) -> tup
 
     from .. import schema
     from ..convergence import tail_estimate
+    from ..stability import LinearStability
 
     values, modes = [], []
+    if numerics.modes + 4 > schema.MAX_MODES:  # no N + 4 to compare with: not estimated
+        return values, modes, math.inf
     for k in (0, 2, 4):
-        n = min(numerics.modes + k, schema.MAX_MODES)
+        n = numerics.modes + k
         num = replace(numerics, modes=n, quadrature=None)
-        values.append(Quantities(pipe, field_, num, family, U_max).get(objective, c, U)[0])
+        if objective == "U_cr":  # values only: the gradients are not needed here
+            ls = LinearStability(pipe, field_, family.pattern(c), num)
+            values.append(ls.critical_flow_velocity(U_max).U_cr)
+        else:
+            cf = CycleFigure(pipe, field_, num, family, U, objective)
+            values.append(cf(c, gradient=False).value)
         modes.append(n)
     d1, d2 = abs(values[1] - values[0]), abs(values[2] - values[1])
     return values, modes, d1 + d2 + tail_estimate(d1, d2, modes[1], modes[2])
 
 
 def converged(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int, target: float,
-              *, progress=None, stage=None, **kw) -> tuple[Design, list]:  # fmt: skip
+              *, progress=None, **kw) -> tuple[Design, list]:  # fmt: skip
     """optimize() at numerics' N, then again at N + 2, N + 4, ... from the last optimum,
     until the objective of the optimum meets `target` by its truncation estimate
     (truncation_of) or N reaches schema.MAX_MODES; returns the last design and the stages
@@ -368,11 +380,9 @@ def converged(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int, 
     while True:
         d = optimize(pipe, field_, num, coefficients, first=first, progress=progress,
                      **(kw | ({"starts": 1} if first is not None else {})))  # fmt: skip
-        values, modes, est = truncation_of(pipe, field_, num, d.family, objective, U, d.c,
-                                           kw.get("U_max", 40.0))  # fmt: skip
+        est = truncation_of(pipe, field_, num, d.family, objective, U, d.c,
+                            kw.get("U_max", 40.0))[2]  # fmt: skip
         stages.append((num.modes, d.value, est))
-        if stage is not None:
-            stage(num.modes, d.value, est)
         if est <= target * abs(d.value) or num.modes + 2 > schema.MAX_MODES:
             return d, stages
         first = d.c

@@ -25,14 +25,19 @@ def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: flo
     every = LinearStability(pipe, field_, d.pattern, numerics).critical_flow_velocity(U_max)
     finer = []
     for k in (2, 4):
-        num = replace(numerics, modes=min(numerics.modes + k, schema.MAX_MODES), quadrature=None)
-        finer.append((num.modes, LinearStability(pipe, field_, d.pattern, num)
-                      .critical_flow_velocity(U_max).U_cr))  # fmt: skip
-    d1, d2 = abs(finer[0][1] - every.U_cr), abs(finer[1][1] - finer[0][1])
+        if numerics.modes + k <= schema.MAX_MODES:
+            num = replace(numerics, modes=numerics.modes + k, quadrature=None)
+            finer.append((num.modes, LinearStability(pipe, field_, d.pattern, num)
+                          .critical_flow_velocity(U_max).U_cr))  # fmt: skip
+    if len(finer) == 2:
+        d1, d2 = abs(finer[0][1] - every.U_cr), abs(finer[1][1] - finer[0][1])
+        u_error = d1 + d2 + tail_estimate(d1, d2, finer[0][0], finer[1][0])
+    else:  # no N + 4 to compare with: not estimated
+        u_error = float("inf")
     doc = {
         "objective": d.objective, "U": d.U, "value": d.value,
         "U_cr": every.U_cr, "kind": every.kind, "frequency": every.frequency,
-        "U_cr_error": d1 + d2 + tail_estimate(d1, d2, finer[0][0], finer[1][0]),
+        "U_cr_error": u_error, "target": target, "cycle_stable": d.cycle_stable,
         "coefficients": [float(c) for c in d.c], "pattern": d.pattern.lam,
         "mean_lam": d.family.mean(d.c),
         "gradient": [float(g) for g in d.gradient],
@@ -66,6 +71,11 @@ def _steady(pipe, field_, pattern, numerics, U, figure, target) -> dict:
     }
 
 
+def public(doc: dict) -> dict:
+    """A checked() design without its optimizer history (the JSON and the store's report)."""
+    return {k: v for k, v in doc.items() if k != "history"}
+
+
 def described(doc: dict) -> list[str]:
     """The lines `hmspipe design` prints for a checked() design."""
     base = doc["baselines"]
@@ -95,19 +105,28 @@ def described(doc: dict) -> list[str]:
                      "stopped where U_cr is not smooth (a second loss of stability is born "
                      "below U_cr, or two modes cross together); the value is the best it "
                      "saw")  # fmt: skip
-    lines.append("  U_cr at finer N: " + ", ".join(
-        f"N = {f['modes']}: {f['U_cr']:.7f}" for f in doc["finer"])
+    lines.append("  U_cr at finer N: " + (", ".join(
+        f"N = {f['modes']}: {f['U_cr']:.7f}" for f in doc["finer"]) or "none (N at its cap)")
         + f" (estimated error {doc['U_cr_error']:.1e})")  # fmt: skip
     if doc.get("stages"):
         lines.append("  converged in N: " + ", ".join(
             f"N = {st['modes']}: {st['value']:.7g} (estimate {st['estimate']:.1e})"
             for st in doc["stages"]))  # fmt: skip
     for name, st in doc.get("steady", {}).items():
-        est = st["error_estimate"]
+        est, value = st["error_estimate"], st[doc["objective"]]
         lines.append(f"  steady state of the {name} at U = {doc['U']:g} (hmspipe.steady, N = "
-                     f"{st['modes']}): {st['status']}, {doc['objective']} = "
-                     f"{st[doc['objective']]:.6g}"
+                     f"{st['modes']}): {st['status']}"
+                     + (f", {doc['objective']} = {value:.6g}" if value is not None else "")
                      + (f" (estimated error {est:.1e})" if est is not None else ""))  # fmt: skip
+    if doc.get("cycle_stable") is False:
+        lines.append(f"  NOTE: the optimum's cycle at U = {doc['U']:g} is unstable (a hard "
+                     "onset's branch): the pipe settles elsewhere; see its steady "
+                     "state")  # fmt: skip
+    stages, target = doc.get("stages"), doc.get("target")
+    if stages and target is not None and not stages[-1]["estimate"] <= target * abs(
+            stages[-1]["value"]):  # fmt: skip
+        lines.append(f"  NOT CONVERGED: the target {target:g} was not met up to N = "
+                     f"{stages[-1]['modes']}")  # fmt: skip
     lines.append(f"  {len(doc['starts'])} starts, {doc['evaluations']} evaluations; their ends: "
                  + ", ".join(f"{st['value']:.7g}" + ("" if st["feasible"] else " (infeasible)")
                              for st in doc["starts"]))  # fmt: skip

@@ -120,9 +120,9 @@ def start_numerics(pipe, field_, pattern, numerics, target) -> Numerics:
 def design_from_flags(config: dict, U_max: float, *, coefficients: str, objective: str, at_U,
                       ucr_min, stress_max, amplitude_max, mean_max, lam_min: float,
                       lam_max: float, starts: int, loci: bool, post_flutter=None
-                      ) -> tuple[Study, Numerics]:  # fmt: skip
+                      ) -> Study:  # fmt: skip
     """`hmspipe design`'s study from a resolved scene configuration and its flags (each bad
-    flag a ConfigError naming it); returns the study and the numerics it started from."""
+    flag a ConfigError naming it)."""
     from ..config import ConfigError, axis_values, case_objects
     from ..design import Bound
     from ..errors import ParameterError
@@ -168,7 +168,7 @@ def design_from_flags(config: dict, U_max: float, *, coefficients: str, objectiv
                post_U=post_U,
                objective=objective, U=at_U, bounds=bounds, lam_range=(lam_min, lam_max),
                starts=starts)  # fmt: skip
-    return st, numerics
+    return st
 
 
 def design_counts(text: str) -> list:
@@ -187,18 +187,11 @@ def design_counts(text: str) -> list:
 
 
 def _loci(pipe, field_, pattern, numerics, U) -> np.ndarray:
-    """The LOCI_MODES eigenvalues of lowest frequency Im(Omega) > 0 at each U (the flutter
-    modes; the real ones of overdamped motion left out)."""
+    """The LOCI_MODES lowest modes' eigenvalues over U, each followed continuously
+    (LinearStability.loci: column j is mode j + 1 at U = 0)."""
     from ..stability import LinearStability
 
-    ls = LinearStability(pipe, field_, pattern, numerics)
-    out = np.full((U.size, LOCI_MODES), np.nan + 0j)
-    for i, u in enumerate(U):
-        ev = ls.eigenvalues(float(u))
-        ev = ev[ev.imag > 0.0]
-        ev = ev[np.argsort(ev.imag)][:LOCI_MODES]
-        out[i, : ev.size] = ev
-    return out
+    return LinearStability(pipe, field_, pattern, numerics).loci(U)[:, :LOCI_MODES]
 
 
 def _number(v) -> float:

@@ -39,6 +39,8 @@ def design_dataset(docs: list, lams: np.ndarray, loci: dict, s: np.ndarray,
     """A Dataset of checked() designs with their lam(s) (design, s); loci: pattern name ->
     (U, Omega (U, mode)); post: (U values, pattern name -> {figure: values}) of the
     post-flutter steady states, stored as post_<figure> (pattern, U_post)."""
+    from ..design.report import public
+
     width = max(len(d["coefficients"]) for d in docs)
     runs = max(len(d.get("history", [])) for d in docs)
     coef = np.full((len(docs), width), np.nan)
@@ -57,7 +59,7 @@ def design_dataset(docs: list, lams: np.ndarray, loci: dict, s: np.ndarray,
         "certificate": ("design", np.array([d["certificate"] for d in docs], dtype=float)),
         "modes": ("design", np.array([d["modes"] for d in docs], dtype=float)),
         "history_objective": (("design", "evaluation"), hist),
-        "design_json": ("design", np.array([json.dumps(_public(d)) for d in docs], dtype=str)),
+        "design_json": ("design", np.array([json.dumps(public(d)) for d in docs], dtype=str)),
     }
     names = list(loci)
     if names:
@@ -81,10 +83,6 @@ def design_dataset(docs: list, lams: np.ndarray, loci: dict, s: np.ndarray,
     ds = labelled(ds, kind="design", inputs=inputs)
     ds.attrs["design_objective"] = docs[0]["objective"]
     return ds
-
-
-def _public(doc: dict) -> dict:
-    return {k: v for k, v in doc.items() if k != "history"}
 
 
 def design_docs(ds: xr.Dataset) -> list:
