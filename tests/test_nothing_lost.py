@@ -235,6 +235,29 @@ def test_a_lost_dask_scheduler_stops_the_sweep_and_resume_computes_the_rest(tmp_
     values_equal(reference["slow"], open_store(store))
 
 
+def test_the_dask_clients_own_error_logs_never_reach_the_terminal():
+    """On a lost scheduler distributed.client logs its reconnection failure with a traceback
+    through a handler and level of its own (Dask's logging configuration), so quieting the
+    'distributed' logger alone let it through (a CI run printed it). Whatever the timing, a
+    client made by the pool leaves every Dask logger silent below CRITICAL: checked in a
+    process of its own, where the handlers write to the real stderr."""
+    pytest.importorskip("distributed")
+    code = (
+        "import logging\n"
+        "from hmspipe.runner import pool\n"
+        "try:\n"
+        "    pool._dask_client('tcp://127.0.0.1:1')\n"  # nothing listens on port 1
+        "except pool.ExecutorError as exc:\n"
+        "    print(exc)\n"
+        "for name in ('distributed', 'distributed.client', 'distributed.comm', 'tornado'):\n"
+        "    logging.getLogger(name).error('Traceback (most recent call last):')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert proc.returncode == 0 and "no Dask scheduler answers" in proc.stdout, proc.stderr
+    assert "Traceback" not in proc.stderr, proc.stderr
+
+
 # ------------------------------------------------------------- a flipped byte
 
 

@@ -139,7 +139,12 @@ def _dask_client(address: str):
     except ImportError:
         raise ExecutorError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
     # the client's own logs (a closed comm, its reconnection attempts, with tracebacks):
-    # what matters to the run, it says itself, in one line
+    # what matters to the run, it says itself, in one line. Dask's configuration gives some
+    # child loggers (distributed.client) levels and handlers of their own, so the parent's
+    # level alone does not hold them.
+    for name, logger in list(logging.root.manager.loggerDict.items()):
+        if name.split(".")[0] in ("distributed", "tornado") and isinstance(logger, logging.Logger):
+            logger.setLevel(logging.CRITICAL)
     logging.getLogger("distributed").setLevel(logging.CRITICAL)
     out: dict = {}
 
