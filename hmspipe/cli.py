@@ -418,6 +418,11 @@ DESIGN_FLAGS = [
         "every Bernstein coefficient, hence lam, at least this")),
     ("--lam-max", "lam_max", dict(type=UNIT, default=1.0, show_default=True, help=
         "every Bernstein coefficient, hence lam, at most this")),
+    ("--phi0-range", "phi0_range", dict(help=
+        "LOW:HIGH: phi0 a design variable too, in this range (at fixed groups beta, gamma, "
+        "alpha, P: it sets the grading's contrast)")),
+    ("--P-range", "P_range", dict(help=
+        "LOW:HIGH: the field P a design variable too, in this range")),
     ("--starts", "starts", dict(type=click.IntRange(1, 4), default=3, show_default=True, help=
         "optimizer starts: uniform, the best 1 - s^n, lam = 1/2, a ramp")),
     ("--U-max", "U_max", dict(help=

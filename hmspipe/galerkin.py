@@ -159,13 +159,16 @@ class PipeModel(_NumpyForms):
 
     # --- the nonlinear problem (Eq. 21 in the form of docs/MODEL.md, Sec. 3.4) ---------
 
-    def rhs_args(self, U: float, material: Material | None = None) -> tuple:
+    def rhs_args(self, U: float, material: Material | None = None, P: float | None = None
+                 ) -> tuple:  # fmt: skip
         """The argument tuple of rhs.pipe_rhs for flow velocity U (fresh scratch arrays), for
-        this model's material laws or for `material` sampled on the same grid (the arguments
-        are linear in mu, T, lam and J: hmspipe.design moves them along a derivative)."""
+        this model's material laws or for `material` sampled on the same grid, and its field
+        or the field P (the arguments are linear in mu, T, lam, J and P: hmspipe.design moves
+        them along a derivative)."""
         n, g, v = self.modes, self.grid, self.values
         m = self.mat if material is None else material
-        P, ang = self.field.P, self.field.angle
+        P = self.field.P if P is None else float(P)
+        ang = self.field.angle
         A = self.pipe.gamma * m.T + P * m.lam * np.cos(ang)
         B = -P * m.lam * np.sin(ang)
         lin = self.linear if material is None else self.linear_of(material)

@@ -20,6 +20,7 @@ from hmspipe.design import (
     Bernstein,
     Bound,
     CycleFigure,
+    Space,
     evaluate,
     kkt_residual,
     optimize,
@@ -67,6 +68,42 @@ def test_the_exact_gradient_of_u_cr_against_central_differences(P):
         assert abs(e.gradient[k] - fd) <= 1e-6 * max(abs(fd), 1e-2 * np.max(np.abs(e.gradient)))
     fd_P = (_ucr(c, fam, Field(P=P + 1e-3)) - _ucr(c, fam, Field(P=P - 1e-3))) / 2e-3
     assert e.dU_dP == pytest.approx(fd_P, rel=1e-6)
+
+
+def _ucr_at(pattern, pipe, field):
+    """U_cr refined by Brent's method to 1e-14, for any pipe and field."""
+    ls = LinearStability(pipe, field, pattern, NUM)
+    u = ls.critical_flow_velocity().U_cr
+    return brentq(ls.growth_rate, u - 1e-3, u + 1e-3, xtol=1e-14, rtol=1e-15)
+
+
+def test_the_gradient_in_phi0_and_p_as_design_variables_against_central_differences():
+    """A design that also moves phi0 (at fixed groups) and P: x = (c, phi0, P); the last two
+    components of U_cr's exact gradient against central differences of U_cr refined by
+    Brent's method. Uniform lam is the limit case: J = Gam = 1 whatever phi0, so U_cr does
+    not move with phi0 and its gradient there is 0."""
+    space = Space(Bernstein(5), ("P", "phi0"))  # given in any order, held in FREE's
+    assert space.free == ("phi0", "P") and space.labels[-2:] == ["phi0", "P"]
+    c = np.random.default_rng(5).uniform(0.3, 0.9, 6)
+    x = np.concatenate([c, [0.25, 40.0]])
+    e = evaluate(Pipe(), Field(), NUM, space, x)
+    pat = Bernstein(5).pattern(c)
+    assert e.U_cr == pytest.approx(_ucr_at(pat, Pipe(phi0=0.25), Field(P=40.0)), abs=1e-9)
+    h = 1e-4
+    fd_phi0 = (_ucr_at(pat, Pipe(phi0=0.25 + h), Field(P=40.0))
+               - _ucr_at(pat, Pipe(phi0=0.25 - h), Field(P=40.0))) / (2.0 * h)  # fmt: skip
+    fd_P = (_ucr_at(pat, Pipe(phi0=0.25), Field(P=40.0 + 1e-3))
+            - _ucr_at(pat, Pipe(phi0=0.25), Field(P=40.0 - 1e-3))) / 2e-3  # fmt: skip
+    assert abs(fd_phi0) > 1e-2  # the grading's contrast matters here
+    assert e.gradient[-2] == pytest.approx(fd_phi0, rel=1e-6)
+    assert e.gradient[-1] == pytest.approx(fd_P, rel=1e-6)
+    assert e.gradient[-1] == pytest.approx(e.dU_dP, rel=1e-12)
+    uniform = evaluate(Pipe(), Field(P=40.0), NUM, Space(Bernstein(5), ("phi0",)),
+                       np.concatenate([np.ones(6), [0.3]]))  # fmt: skip
+    assert abs(uniform.gradient[-1]) <= 1e-9 * np.max(np.abs(uniform.gradient[:-1]))
+    u1 = LinearStability(Pipe(phi0=0.05), Field(P=40.0), Pattern(), NUM).critical_flow_velocity()
+    u2 = LinearStability(Pipe(phi0=0.4), Field(P=40.0), Pattern(), NUM).critical_flow_velocity()
+    assert u1.U_cr == pytest.approx(u2.U_cr, abs=1e-10)
 
 
 def _bernstein_polynomial(fam, c):
@@ -142,19 +179,42 @@ def _fd4(f, x, k, h):
 @pytest.mark.slow
 @pytest.mark.parametrize("figure", ["sigma_max", "theta_tip_max_deg"])
 def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences(figure):
-    """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 6): the
-    linearized shooting system's gradient against fourth-order differences of the figure
-    (step 2e-3: their truncation ~1e-11, the orbit's noise / h ~5e-8), to 1e-6 relative."""
-    fam = Bernstein(3)
-    c = np.array([0.95, 0.9, 0.8, 0.6])
-    cf = CycleFigure(Pipe(), Field(P=40.0), Numerics(modes=6, basis="legendre"), fam, 14.0,
+    """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 6) as
+    functions of (c, phi0, P): the linearized shooting system's gradient (the coefficients'
+    and phi0's material derivatives, P's direction through the kernel's arguments) against
+    fourth-order differences of the figure (step 2e-3: their truncation ~1e-11, the orbit's
+    noise / h ~5e-8; 0.1 in P), to 1e-6 relative."""
+    space = Space(Bernstein(3), ("phi0", "P"))
+    x = np.array([0.95, 0.9, 0.8, 0.6, 0.2, 40.0])
+    cf = CycleFigure(Pipe(), Field(), Numerics(modes=6, basis="legendre"), space, 14.0,
                      figure)  # fmt: skip
-    e = cf(c)
+    e = cf(x)
     assert e.stable and e.value > 0
-    scale = np.max(np.abs(e.gradient))
-    for k in (0, fam.size - 1):
-        fd = _fd4(lambda x: cf(x, gradient=False).value, c, k, 2e-3)
-        assert abs(e.gradient[k] - fd) <= 1e-6 * scale, (k, e.gradient[k], fd)
+    scale = np.max(np.abs(e.gradient[:4]))
+    for k, h in ((0, 2e-3), (3, 2e-3), (4, 2e-3), (5, 0.1)):
+        fd = _fd4(lambda y: cf(y, gradient=False).value, x, k, h)
+        assert abs(e.gradient[k] - fd) <= 1e-6 * max(abs(fd), scale), (k, e.gradient[k], fd)
+
+
+def test_a_design_over_p_too_is_at_least_the_design_at_the_scenes_p():
+    """P free in [30, 50] with 3 coefficients (N = 6): the optimum's P lies in the range, its
+    KKT residual vanishes (an interior P has dU_cr/dP = 0 there, a P at a bound the sign
+    that bound needs), and its U_cr is not below the design at P = 40 alone (a subset of its
+    feasible set), which it re-checks at its own P."""
+    num = Numerics(modes=6, basis="legendre")
+    fixed = optimize(Pipe(), Field(P=40.0), num, 3, starts=1)
+    free = optimize(Pipe(), Field(P=40.0), num, 3, starts=1, free={"P": (30.0, 50.0)})
+    assert 30.0 <= free.free["P"] <= 50.0 and free.certificate < 1e-6
+    assert free.value >= fixed.value - 1e-9
+    pipe, field = free.at(Pipe(), Field(P=40.0))
+    again = LinearStability(pipe, field, free.pattern, num).critical_flow_velocity().U_cr
+    assert again == pytest.approx(free.value, abs=1e-9)
+    g = evaluate(Pipe(), field, num, Space(Bernstein(2), ("P",)), free.x).gradient[-1]
+    P = free.free["P"]
+    if 30.0 + 1e-6 < P < 50.0 - 1e-6:
+        assert abs(g) < 1e-5
+    else:
+        assert g * (1.0 if P >= 50.0 - 1e-6 else -1.0) > 0
 
 
 @pytest.mark.slow
@@ -228,6 +288,28 @@ def test_the_design_command_and_its_store(tmp_path, capsys):
     assert main(["plot", str(out), "-o", str(png)]) == 0 and png.stat().st_size > 0
 
 
+def test_the_design_command_over_phi0_and_p_stores_the_pipe_it_found(tmp_path, capsys):
+    """--phi0-range and --P-range: the optimum's phi0 and P in their ranges, in the JSON and
+    the store, and the stored pipe (pattern, phi0, P) has the U_cr reported."""
+    import xarray as xr
+
+    out = tmp_path / "free.h5"
+    assert main(["design", "--P", "40", "--phi0-range", "0.1:0.3", "--P-range", "30:50",
+                 "--coefficients", "3", "--starts", "1", "--modes", "6", "--basis", "legendre",
+                 "--no-loci", "--json", "-o", str(out)]) == 0  # fmt: skip
+    doc = json.loads(capsys.readouterr().out)
+    assert 0.1 <= doc["phi0"] <= 0.3 and 30.0 <= doc["P"] <= 50.0
+    assert doc["free"] == {"phi0": doc["phi0"], "P": doc["P"]}
+    with xr.open_dataset(out) as ds:
+        phi0, P = float(ds["phi0"].values[0]), float(ds["P"].values[0])
+        lam = str(ds["design_json"].values[0])
+    assert (phi0, P) == (doc["phi0"], doc["P"])
+    pattern = Pattern(lam=json.loads(lam)["pattern"])
+    num = Numerics(modes=6, basis="legendre")
+    again = LinearStability(Pipe(phi0=phi0), Field(P=P), pattern, num).critical_flow_velocity()
+    assert again.U_cr == pytest.approx(doc["U_cr"], abs=1e-9)
+
+
 def test_a_design_never_overwrites_a_file_it_did_not_write(tmp_path, capsys):
     """-o onto a file that is not an hmspipe store: one line, exit 2, before any computing,
     and the file untouched (with or without --force)."""
@@ -247,6 +329,10 @@ def test_a_design_never_overwrites_a_file_it_did_not_write(tmp_path, capsys):
     (["--stress-max", "3"], "--at"),
     (["--lam-min", "0.8", "--lam-max", "0.5"], "--lam-min"),
     (["--ucr-min", "fast"], "--ucr-min"),
+    (["--phi0-range", "0.1"], "--phi0-range"),
+    (["--phi0-range", "0.1:0.5"], "--phi0-range"),
+    (["--phi0-range", "0.3:0.1"], "--phi0-range"),
+    (["--P-range", "a:40"], "--P-range"),
 ])  # fmt: skip
 def test_bad_design_input_is_one_line_exit_2(args, key, capsys):
     assert main(["design", *args]) == 2

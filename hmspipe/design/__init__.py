@@ -9,12 +9,12 @@ KKT certificate) and report (the optimum re-checked at finer N, its JSON and tex
 """
 
 from .cycles import CYCLE_FIGURES, CycleEvaluation, CycleFigure
-from .family import Bernstein
+from .family import FREE, Bernstein, Space
 from .linear import DesignError, Evaluation, evaluate, material_derivatives
 from .problem import N_SCAN, Bound, Design, converged, kkt_residual, optimize, truncation_of
 from .report import checked, described, public
 
-__all__ = ["CYCLE_FIGURES", "N_SCAN", "Bernstein", "Bound", "CycleEvaluation", "CycleFigure",
-           "Design", "DesignError", "Evaluation", "checked", "converged", "described",
-           "evaluate", "kkt_residual", "material_derivatives", "optimize", "public",
-           "truncation_of"]  # fmt: skip
+__all__ = ["CYCLE_FIGURES", "FREE", "N_SCAN", "Bernstein", "Bound", "CycleEvaluation",
+           "CycleFigure", "Design", "DesignError", "Evaluation", "Space", "checked",
+           "converged", "described", "evaluate", "kkt_residual", "material_derivatives",
+           "optimize", "public", "truncation_of"]  # fmt: skip

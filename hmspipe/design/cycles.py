@@ -28,8 +28,8 @@ import numpy as np
 
 from ..params import Field, Material, Numerics, Pipe, material
 from ..schema import DESIGN_FIGURES as CYCLE_FIGURES
-from .family import Bernstein
-from .linear import DesignError, material_derivatives
+from .family import Bernstein, Space, as_space
+from .linear import DesignError, directions
 
 SAMPLES = 256  # phases of one period sampled to find the maximum
 WARM_START = 0.1  # a cycle starts from the last one when no coefficient moved further
@@ -63,22 +63,26 @@ class CycleFigure:
     solves the cycle by shooting from the last call's (from a settled simulation the first
     time), so that a design's evaluations, which move c a little, stay on one cycle."""
 
-    def __init__(self, pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein,
-                 U: float, figure: str = "sigma_max", options=None):  # fmt: skip
+    def __init__(self, pipe: Pipe, field_: Field, numerics: Numerics,
+                 family: Bernstein | Space, U: float, figure: str = "sigma_max",
+                 options=None):  # fmt: skip
         if figure not in CYCLE_FIGURES:
             raise DesignError(f"unknown cycle figure {figure!r}; choose from "
                               f"{', '.join(CYCLE_FIGURES)}")  # fmt: skip
-        self.pipe, self.field, self.numerics, self.family = pipe, field_, numerics, family
+        self.pipe, self.field, self.numerics = pipe, field_, numerics
+        self.space = as_space(family)
         self.U, self.figure, self.options = float(U), figure, options
         self.start: tuple | None = None  # (y0, T, c) of the last cycle
 
-    def _start(self, pattern, c) -> tuple[np.ndarray, float]:
-        """The last cycle, where the last coefficients are near c; else a settled one."""
-        if self.start is not None and np.max(np.abs(c - self.start[2])) <= WARM_START:
+    def _start(self, pipe, field_, pattern, c) -> tuple[np.ndarray, float]:
+        """The last cycle, where the last variables are near c (relative to 1 or to their
+        size); else a settled one."""
+        if self.start is not None and np.max(np.abs(c - self.start[2]) / np.maximum(
+                1.0, np.abs(c))) <= WARM_START:  # fmt: skip
             return self.start[:2]
         from ..steady import simulate
 
-        res = simulate(self.pipe, self.field, pattern, self.numerics, U=self.U)
+        res = simulate(pipe, field_, pattern, self.numerics, U=self.U)
         period = res.values.get("period")
         if res.status != "periodic" or res.state is None or not period:
             raise DesignError(f"no limit cycle at U = {self.U:g} to start from "
@@ -99,10 +103,10 @@ class CycleFigure:
         from ..orbits import OrbitError, pipe_system, shoot
         from ..orbits.base import default_options
 
-        pattern = self.family.pattern(c)
-        system = pipe_system(self.pipe, self.field, pattern, self.numerics, linear=False)
+        pipe, field_, pattern = self.space.at(c, self.pipe, self.field)
+        system = pipe_system(pipe, field_, pattern, self.numerics, linear=False)
         opts = self.options or default_options(system)
-        y0, T = self._start(pattern, c)
+        y0, T = self._start(pipe, field_, pattern, c)
         try:
             orbit = shoot(system, y0, T, self.U, options=opts, figures=False)
         except OrbitError as e:
@@ -113,29 +117,30 @@ class CycleFigure:
             raise DesignError(f"the cycle at U = {self.U:g} collapsed onto the hanging state")
         self.start = (orbit.y0.copy(), orbit.period, c.copy())
         Y = system.samples(orbit.segments, orbit.period, self.U, opts, SAMPLES)
-        g = _Figure(self.figure, system.model, self.pipe, pattern, Y, orbit.period)
+        g = _Figure(self.figure, system.model, pipe, pattern, Y, orbit.period)
         s_star, t_star, value = g.maximum()
         x = orbit.y0 if t_star == 0.0 else system.flow(orbit.y0, [0.0, t_star], self.U, opts)[1]
-        grad = np.full(self.family.size, np.nan)
+        grad = np.full(self.space.size, np.nan)
         if gradient:
-            grad = self._gradient(system, opts, x, orbit.period, g, s_star)
+            grad = self._gradient(system, pipe, opts, x, orbit.period, g, s_star)
         return CycleEvaluation(c=c, value=value, gradient=grad, s=s_star, t=t_star,
                                period=orbit.period, stable=orbit.stable,
                                y0=orbit.y0.copy())  # fmt: skip
 
-    def _gradient(self, system, opts, x, T, g, s_star) -> np.ndarray:
+    def _gradient(self, system, pipe, opts, x, T, g, s_star) -> np.ndarray:
         from ..orbits import System
 
         model = system.model
         n = system.n
         f = system.f(x, self.U)
-        grad_x, grad_c = g.derivatives(x, s_star, self.family)
-        out = np.empty(self.family.size)
-        for k, dm in enumerate(material_derivatives(model, self.pipe, self.family)):
-            direction = System(system.rhs, (lambda t, dm=dm: model.rhs_args(
-                self.U, along(model.mat, dm, t))), n, section=system.section, half=system.half,
-                weights=system.weights, name="design direction",
-                kernels=system.kernels)  # fmt: skip
+        grad_x, grad_c = g.derivatives(x, s_star, self.space)
+        out = np.empty(self.space.size)
+        P = model.field.P
+        for k, (dm, dP) in enumerate(directions(model, pipe, self.space)):
+            direction = System(system.rhs, (lambda t, dm=dm, dP=dP: model.rhs_args(
+                self.U, None if dm is None else along(model.mat, dm, t), P + t * dP)), n,
+                section=system.section, half=system.half, weights=system.weights,
+                name="design direction", kernels=system.kernels)  # fmt: skip
             direction.implicit = system.implicit
             _, M, psi = direction.variational(x, T, 0.0, opts, param=True)
             A = np.zeros((n + 1, n + 1))
@@ -208,18 +213,20 @@ class _Figure:
                         np.array([NEWTON_STEP * self.T]))  # fmt: skip
         return end, float(z[0]) % self.T, self.value_at(end, z[0])
 
-    def derivatives(self, x, s_star: float, family: Bernstein):
-        """(dg/dx at x, dg/dc_k at x): the second from J's dependence on c (the stress)."""
+    def derivatives(self, x, s_star: float, space: Space):
+        """(dg/dx at x, dg/dc_k at x): the second from J's dependence on the variables (the
+        stress; P does not enter J)."""
         n = self.n
         if self.name == "theta_tip_max_deg":
             gx = np.zeros(2 * n)
             gx[:n] = np.degrees(self.model.tip.phi[:, 0])
-            return gx, np.zeros(family.size)
+            return gx, np.zeros(space.size)
         s = np.array([s_star])
         v = self.model.basis(s).dphi[:, 0]
         J = material(self.pipe, self.pattern, s).J[0]
         gx = np.concatenate([J * v, self.pipe.alpha * v])
-        dJ = np.array([dm.J[0] for dm in material_derivatives(self.model, self.pipe, family, s)])
+        dJ = np.array([0.0 if dm is None else dm.J[0]
+                       for dm, _ in directions(self.model, self.pipe, space, s)])  # fmt: skip
         return gx, dJ * float(v @ x[:n])
 
 

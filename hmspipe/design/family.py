@@ -58,3 +58,68 @@ class Bernstein:
     def mean(self, c) -> float:
         """mean(lam) = int_0^1 lam ds."""
         return float(np.sum(c)) / self.size
+
+
+FREE = ("phi0", "P")  # the scalar parameters a design may move besides lam, in this order
+
+
+@dataclass(frozen=True)
+class Space:
+    """The variables of a design: x = (c_0, ..., c_m, then the free parameters of FREE that
+    it moves, in FREE's order). phi0 moves at fixed dimensionless groups (Eq. 16 scales
+    stiffness and mass by the clamp's composition, so it sets only the grading's contrast:
+    J = E(phi0 lam) / E(phi0), Gam = rho(phi0 lam) / rho(phi0)); P is the field (Eq. 24)."""
+
+    family: Bernstein
+    free: tuple = ()
+
+    def __post_init__(self):
+        bad = [f for f in self.free if f not in FREE]
+        if bad or len(set(self.free)) != len(self.free):
+            raise ValueError(f"free parameters {self.free!r}: each one of {', '.join(FREE)}")
+        object.__setattr__(self, "free", tuple(f for f in FREE if f in self.free))
+
+    @property
+    def size(self) -> int:
+        return self.family.size + len(self.free)
+
+    @property
+    def labels(self) -> list[str]:
+        return [f"lam coefficient {k}" for k in range(self.family.size)] + list(self.free)
+
+    def coefficients(self, x) -> np.ndarray:
+        return np.asarray(x, dtype=float)[: self.family.size]
+
+    def values(self, x) -> dict:
+        """The free parameters' values at x."""
+        tail = np.asarray(x, dtype=float)[self.family.size :]
+        return {name: float(v) for name, v in zip(self.free, tail, strict=True)}
+
+    def at(self, x, pipe, field_) -> tuple:
+        """(pipe, field, pattern) at x: the scene's pipe and field with x's free values."""
+        from dataclasses import replace
+
+        v = self.values(x)
+        if "phi0" in v:
+            pipe = replace(pipe, phi0=v["phi0"])
+        if "P" in v:
+            field_ = replace(field_, P=v["P"])
+        return pipe, field_, self.family.pattern(self.coefficients(x))
+
+    def point(self, c, pipe, field_) -> np.ndarray:
+        """x of the coefficients c with the free parameters at the scene's values."""
+        scene = {"phi0": pipe.phi0, "P": field_.P}
+        return np.concatenate([np.asarray(c, dtype=float), [scene[f] for f in self.free]])
+
+    def mean(self, x) -> float:
+        return self.family.mean(self.coefficients(x))
+
+    def mean_gradient(self) -> np.ndarray:
+        """d mean(lam) / dx: 1 / (m + 1) for each coefficient, 0 for a free parameter."""
+        m = self.family.size
+        return np.concatenate([np.full(m, 1.0 / m), np.zeros(len(self.free))])
+
+
+def as_space(family) -> Space:
+    """A Space of a Bernstein family (no free parameters) or the Space itself."""
+    return family if isinstance(family, Space) else Space(family)

@@ -7,7 +7,9 @@ with dOmega/dp = -w^H Q_p v / w^H Q_Omega v for the right and left null vectors 
 material laws mu, J, T, lam sampled on the grid (galerkin.PipeModel.linear_of), and the laws'
 derivatives in c_k follow from Eqs. (1)-(3): lam' = b_k, phi' = phi0 b_k,
 J' = E'(phi) phi' / E(phi0), Gam' = (1 - r) phi' / rho(phi0), mu' = (1 - beta) Gam',
-T' = (1 - beta) (1 - r) phi0 int_s^1 b_k / rho(phi0). Q_P = K_m1 (Eq. 24).
+T' = (1 - beta) (1 - r) phi0 int_s^1 b_k / rho(phi0). Q_P = K_m1 (Eq. 24). A design that
+also moves phi0 (at fixed groups) or P (family.Space) has their directions too: phi0's
+material derivative (phi0_derivative) and Q_P.
 
 U_cr is the least of the crossings of the modes, and where two modes cross together it is
 not differentiable (a max-min of eigenvalues: the optimum of a design often sits there). So
@@ -32,7 +34,7 @@ from ..boundary import Borders, bordered
 from ..errors import HmspipeError
 from ..galerkin import PipeModel
 from ..params import Field, Material, Numerics, Pipe, density, young_ratio
-from .family import Bernstein
+from .family import Bernstein, Space, as_space
 
 
 class DesignError(HmspipeError):
@@ -57,13 +59,16 @@ class Evaluation:
         return self.U_cr
 
 
-def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein, c,
+def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein | Space, c,
              U_max: float = 40.0) -> Evaluation:  # fmt: skip
-    """U_cr of lam = family(c) and its exact gradient (see the module)."""
+    """U_cr of lam = family(c) and its exact gradient (see the module); for a Space, c is its
+    x (the coefficients, then the free parameters, which replace the scene's)."""
     from ..stability import DIVERGENCE, FLUTTER, LinearStability
 
+    space = as_space(family)
     c = np.asarray(c, dtype=float)
-    ls = LinearStability(pipe, field_, family.pattern(c), numerics)
+    pipe, field_, pattern = space.at(c, pipe, field_)
+    ls = LinearStability(pipe, field_, pattern, numerics)
     r = ls.critical_flow_velocity(U_max=U_max)
     if r.kind not in (FLUTTER, DIVERGENCE):
         raise DesignError(f"no loss of stability up to U = {U_max:g} for this pattern")
@@ -76,8 +81,13 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein, c
     P = field_.P
     Q = om * om * lin.Mbar + om * (U * lin.G1 + lin.D) + lin.stiffness(U, P)
     _, v, w = bordered(Q, Borders.at(Q))
-    derivs = [model.linear_of(dm, material_only=True)
-              for dm in material_derivatives(model, pipe, family)]  # fmt: skip
+    derivs = [(None if dm is None else model.linear_of(dm, material_only=True), dP)
+              for dm, dP in directions(model, pipe, space)]  # fmt: skip
+
+    def Q_p(om, d, dP):
+        """dQ along one direction: a material derivative d (its matrices) and dP."""
+        out = dP * lin.K_m1
+        return out if d is None else out + om * om * d.Mbar + d.K + d.K_gamma + P * d.K_m1
 
     def gradient(om, v, w, U):
         den = w.conj() @ (2.0 * om * lin.Mbar + (U * lin.G1 + lin.D)) @ v
@@ -86,8 +96,7 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein, c
         def dU(Qp) -> float:
             return float(-(-(w.conj() @ Qp @ v) / den).real / dom_dU.real)
 
-        return np.array([dU(om * om * d.Mbar + d.K + d.K_gamma + P * d.K_m1) for d in derivs]
-                        ), dU(lin.K_m1)  # fmt: skip
+        return np.array([dU(Q_p(om, d, dP)) for d, dP in derivs]), dU(lin.K_m1)
 
     grad, dP = gradient(om, v, w, U)
     modes = [(U, grad, r.frequency)]
@@ -102,8 +111,8 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein, c
         Qs = z * z * lin.Mbar + z * (Us * lin.G1 + lin.D) + lin.stiffness(Us, P)
         _, vs, ws = bordered(Qs, Borders.at(Qs))
         den = ws.conj() @ (2.0 * z * lin.Mbar + (Us * lin.G1 + lin.D)) @ vs
-        g = np.array([float((-(ws.conj() @ (z * z * d.Mbar + d.K + d.K_gamma + P * d.K_m1)
-                                @ vs) / den).real) for d in derivs])  # fmt: skip
+        g = np.array([float((-(ws.conj() @ Q_p(z, d, dP) @ vs) / den).real)
+                      for d, dP in derivs])  # fmt: skip
         touches.append((float(z.real), g, Us))
     return Evaluation(c=c, U_cr=U, gradient=grad, kind=r.kind, frequency=r.frequency,
                       dU_dP=dP, modes=modes, touches=touches)  # fmt: skip
@@ -191,6 +200,36 @@ def material_derivatives(model: PipeModel, pipe: Pipe, family: Bernstein, s=None
         dT = (1.0 - pipe.beta) * (1.0 - r) * pipe.phi0 * tk / rho0
         out.append(Material(s=s, J=dE * dphi / young_ratio(pipe.phi0), Gam=dgam,
                             mu=(1.0 - pipe.beta) * dgam, T=dT, lam=bk))  # fmt: skip
+    return out
+
+
+def phi0_derivative(model: PipeModel, pipe: Pipe, s=None) -> Material:
+    """The derivative of the material laws in phi0 at fixed lam and fixed groups (Eqs. 1-3,
+    16): phi = phi0 lam, so J' = (E'(phi) lam - J E'(phi0)) / E(phi0),
+    Gam' = (1 - r) (lam - Gam) / rho(phi0), mu' = (1 - beta) Gam',
+    T' = (1 - beta) int_s^1 Gam'; all vanish for a uniform lam (phi0 then changes nothing)."""
+    s = model.grid.s if s is None else np.asarray(s, dtype=float)
+    pattern = model.pattern
+    lam = pattern.values(s)
+    r, phi0 = pipe.density_ratio, pipe.phi0
+    rho0 = density(phi0, r)
+    J = young_ratio(phi0 * lam) / young_ratio(phi0)
+    gam = density(phi0 * lam, r) / rho0
+    dJ = (young_slope(phi0 * lam) * lam - J * young_slope(phi0)) / young_ratio(phi0)
+    dgam = (1.0 - r) * (lam - gam) / rho0
+    tail_lam = pattern.integral_from(s)
+    tail_gam = (r * (1.0 - s) + (1.0 - r) * phi0 * tail_lam) / rho0
+    dT = (1.0 - pipe.beta) * (1.0 - r) * (tail_lam - tail_gam) / rho0
+    return Material(s=s, J=dJ, Gam=dgam, mu=(1.0 - pipe.beta) * dgam, T=dT,
+                    lam=np.zeros_like(s))  # fmt: skip
+
+
+def directions(model: PipeModel, pipe: Pipe, space: Space, s=None) -> list:
+    """(material derivative or None, dP) along each variable of the space: the coefficients'
+    material derivatives, then phi0's, then P's (no material change, dP = 1)."""
+    out = [(dm, 0.0) for dm in material_derivatives(model, pipe, space.family, s)]
+    for name in space.free:
+        out.append((phi0_derivative(model, pipe, s), 0.0) if name == "phi0" else (None, 1.0))
     return out
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..params import Field, Numerics, Pattern, Pipe
 from .cycles import CYCLE_FIGURES, CycleFigure
-from .family import Bernstein
+from .family import Bernstein, Space, as_space
 from .linear import DesignError, evaluate
 
 N_SCAN = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0)  # 1 - s^n scanned
@@ -45,13 +45,14 @@ class Bound:
 
 @dataclass
 class Design:
-    """The optimum found: its coefficients, objective, the constraints' values, the
-    certificate, the starts and their ends, the baselines and every evaluation."""
+    """The optimum found: its variables (the coefficients, then any free parameters),
+    objective, the constraints' values, the certificate, the starts and their ends, the
+    baselines and every evaluation."""
 
-    family: Bernstein
+    space: Space
     objective: str
     U: float | None
-    c: np.ndarray
+    x: np.ndarray
     value: float
     gradient: np.ndarray
     constraints: list  # (Bound, value at the optimum)
@@ -63,8 +64,26 @@ class Design:
     cycle_stable: bool | None = None  # a cycle objective's cycle at the optimum is stable
 
     @property
+    def family(self) -> Bernstein:
+        return self.space.family
+
+    @property
+    def c(self) -> np.ndarray:
+        """The coefficients of lam."""
+        return self.space.coefficients(self.x)
+
+    @property
+    def free(self) -> dict:
+        """The free parameters' values at the optimum."""
+        return self.space.values(self.x)
+
+    @property
     def pattern(self) -> Pattern:
         return self.family.pattern(self.c)
+
+    def at(self, pipe: Pipe, field_: Field) -> tuple:
+        """(pipe, field) of the optimum: the scene's with the free parameters' values."""
+        return self.space.at(self.x, pipe, field_)[:2]
 
     @property
     def active(self) -> list:
@@ -72,10 +91,11 @@ class Design:
 
 
 class Quantities:
-    """The quantities of one problem at c, each evaluated once per c."""
+    """The quantities of one problem at x (a Space's variables), each evaluated once per x."""
 
     def __init__(self, pipe, field_, numerics, family, U_max):
-        self.pipe, self.field, self.numerics, self.family = pipe, field_, numerics, family
+        self.pipe, self.field, self.numerics = pipe, field_, numerics
+        self.space = as_space(family)
         self.U_max = U_max
         self._cycles: dict = {}
         self._cache: dict = {}
@@ -84,7 +104,7 @@ class Quantities:
     def cycle(self, name: str, U: float) -> CycleFigure:
         key = (name, float(U))
         if key not in self._cycles:
-            self._cycles[key] = CycleFigure(self.pipe, self.field, self.numerics, self.family,
+            self._cycles[key] = CycleFigure(self.pipe, self.field, self.numerics, self.space,
                                             U, name)  # fmt: skip
         return self._cycles[key]
 
@@ -115,7 +135,7 @@ class Quantities:
         key = (name, U if name in CYCLE_FIGURES else None, c.tobytes())
         if key not in self._cache:
             if name == "U_cr":
-                e = evaluate(self.pipe, self.field, self.numerics, self.family, c, self.U_max)
+                e = evaluate(self.pipe, self.field, self.numerics, self.space, c, self.U_max)
                 out = (e.U_cr, e.gradient)
                 self._cache["modes", None, c.tobytes()] = sorted(
                     [(Uj, gj) for Uj, gj, _ in e.modes], key=lambda mg: mg[0]
@@ -126,7 +146,7 @@ class Quantities:
                     default=(-1.0, np.zeros(c.size)),
                 )
             elif name == "mean_lam":
-                out = (self.family.mean(c), np.full(c.size, 1.0 / c.size))
+                out = (self.space.mean(c), self.space.mean_gradient())
             else:
                 e = self.cycle(name, U)(c)
                 out = (e.value, e.gradient)
@@ -152,13 +172,15 @@ def kkt_residual(grad_min: np.ndarray, active_grads: dict) -> tuple[float, dict]
 
 def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 8, *,
              objective: str = "U_cr", U: float | None = None, bounds=(), lam_range=(0.0, 1.0),
-             starts: int = 3, U_max: float = 40.0, first=None, progress=None
+             free=None, starts: int = 3, U_max: float = 40.0, first=None, progress=None
              ) -> Design:  # fmt: skip
     """The best pattern of `coefficients` Bernstein coefficients (lam_range bounding each
-    coefficient, hence lam): U_cr maximized, or a cycle figure at U minimized, under `bounds`
-    (a list of Bound), by SLSQP from `starts` starts: `first` if given (the coefficients of
-    a coarser N's optimum), then uniform, the best 1 - s^n of N_SCAN, lam = 1/2 and a ramp
-    (each scaled into a mean bound where one is given).
+    coefficient, hence lam), and of the parameters in `free` ({'phi0' or 'P': (low, high)},
+    family.Space) within their ranges: U_cr maximized, or a cycle figure at U minimized,
+    under `bounds` (a list of Bound), by SLSQP from `starts` starts: `first` if given (the
+    variables of a coarser N's optimum), then uniform, the best 1 - s^n of N_SCAN, lam = 1/2
+    and a ramp (each scaled into a mean bound where one is given; the free parameters at the
+    scene's values, clipped into their ranges).
 
     U_cr enters in the epigraph form (linear.evaluate): maximizing U_cr is maximizing t under
     t <= U_j(c) for the critical and near-critical modes j (MODE_SLOTS of them, the lowest
@@ -171,14 +193,19 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
                           f"{', '.join(CYCLE_FIGURES)}")  # fmt: skip
     if objective != "U_cr" and U is None:
         raise DesignError(f"the objective {objective} needs the flow U of its cycle")
+    free = dict(free or {})
     fam = Bernstein(coefficients - 1)
-    m = fam.size
+    space = Space(fam, tuple(free))
+    m = space.size
     lo, hi = lam_range
-    q = Quantities(pipe, field_, numerics, fam, U_max)
+    ranges = [(float(a), float(b)) for a, b in (free[f] for f in space.free)]
+    low = np.array([lo] * fam.size + [a for a, _ in ranges])
+    high = np.array([hi] * fam.size + [b for _, b in ranges])
+    q = Quantities(pipe, field_, numerics, space, U_max)
     epigraph = objective == "U_cr"
 
     def coef(x):
-        return np.clip(x[:m], lo, hi)
+        return np.clip(x[:m], low, high)
 
     def pad(g):
         return np.concatenate([g, [0.0]]) if epigraph else g
@@ -233,17 +260,19 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
                                                         - b.value),
                      "jac": lambda x, b=b, sg=sg: sg * pad(q.get(b.quantity, coef(x),
                                                                  b.U)[1])})  # fmt: skip
-    baselines, firsts = _baselines(pipe, field_, numerics, fam, objective, U, q, U_max)
+    q0 = q if not free else Quantities(pipe, field_, numerics, fam, U_max)
+    baselines, firsts = _baselines(pipe, field_, numerics, fam, objective, U, q0, U_max)
+    firsts = [space.point(c0, pipe, field_) for c0 in firsts]
     if first is not None:
         firsts.insert(0, np.asarray(first, dtype=float))
     mean_max = min((b.value for b in bounds if b.quantity == "mean_lam" and b.upper),
                    default=None)  # fmt: skip
-    box = [(lo, hi)] * m + ([(None, None)] if epigraph else [])
+    box = list(zip(low, high, strict=True)) + ([(None, None)] if epigraph else [])
     ends = []
     for c0 in firsts[:starts]:
-        c0 = np.clip(c0, lo, hi)
-        if mean_max is not None and fam.mean(c0) > mean_max:
-            c0 = c0 * (mean_max / fam.mean(c0))
+        c0 = np.clip(c0, low, high)
+        if mean_max is not None and space.mean(c0) > mean_max:
+            c0[: fam.size] *= mean_max / space.mean(c0)
         try:
             x0 = np.concatenate([c0, [q.modes(c0)[0][0]]]) if epigraph else c0
             res = minimize(fun, x0, jac=jac, method="SLSQP", bounds=box, constraints=cons,
@@ -263,10 +292,10 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
     best = max(good, key=lambda e: -sign * e[1])
     c = best[0]
     value, grad = q.get(objective, c, U)
-    cert, mult = _certificate(q, c, value, objective, U, bounds, lo, hi, epigraph)
+    cert, mult = _certificate(q, c, value, objective, U, bounds, low, high, epigraph)
     stable = q.stable.get((objective, U, c.tobytes()))
     return Design(
-        family=fam, objective=objective, U=U, c=c, value=value, gradient=grad,
+        space=space, objective=objective, U=U, x=c, value=value, gradient=grad,
         constraints=[(b, q.get(b.quantity, c, b.U)[0]) for b in bounds], certificate=cert,
         multipliers=mult, baselines=baselines, history=history, cycle_stable=stable,
         starts=[{"start": [float(x) for x in e[3]], "value": float(e[1]), "feasible": e[2],
@@ -274,19 +303,21 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
     )  # fmt: skip
 
 
-def _certificate(q, c, value, objective, U, bounds, lo, hi, epigraph) -> tuple[float, dict]:
-    """The KKT residual of the problem as SLSQP saw it (in (c, t) for the epigraph form, where
+def _certificate(q, c, value, objective, U, bounds, low, high, epigraph
+                 ) -> tuple[float, dict]:  # fmt: skip
+    """The KKT residual of the problem as SLSQP saw it (in (x, t) for the epigraph form, where
     each mode within ACTIVE_TOL of U_cr is an active constraint t <= U_j), and the
     multipliers."""
     m = c.size
     pad = (lambda g: np.concatenate([g, [0.0]])) if epigraph else (lambda g: g)
     active = {}
-    for k in range(m):
+    for k, label in enumerate(q.space.labels):
         e = np.eye(m)[k]
-        if c[k] <= lo + ACTIVE_TOL:
-            active[f"lam coefficient {k} >= {lo:g}"] = pad(-e)
-        if c[k] >= hi - ACTIVE_TOL:
-            active[f"lam coefficient {k} <= {hi:g}"] = pad(e)
+        tol = ACTIVE_TOL * max(1.0, abs(high[k]))
+        if c[k] <= low[k] + tol:
+            active[f"{label} >= {low[k]:g}"] = pad(-e)
+        if c[k] >= high[k] - tol:
+            active[f"{label} <= {high[k]:g}"] = pad(e)
     modes = q.modes(c, distinct=True)
     if epigraph or any(b.quantity == "U_cr" for b in bounds):
         v, g = q.touch(c)
@@ -337,8 +368,8 @@ def _baselines(pipe, field_, numerics, fam, objective, U, q, U_max):
 
 
 def truncation_of(pipe, field_, numerics, family, objective, U, c, U_max) -> tuple:
-    """The objective of family(c) at N, N + 2 and N + 4 and its truncation estimate (the
-    figures' rule: d1 + d2 + the tail of convergence.tail_estimate)."""
+    """The objective of family(c) (a Space's x) at N, N + 2 and N + 4 and its truncation
+    estimate (the figures' rule: d1 + d2 + the tail of convergence.tail_estimate)."""
     from dataclasses import replace
 
     from .. import schema
@@ -352,7 +383,7 @@ def truncation_of(pipe, field_, numerics, family, objective, U, c, U_max) -> tup
         n = numerics.modes + k
         num = replace(numerics, modes=n, quadrature=None)
         if objective == "U_cr":  # values only: the gradients are not needed here
-            ls = LinearStability(pipe, field_, family.pattern(c), num)
+            ls = LinearStability(*as_space(family).at(c, pipe, field_), num)
             values.append(ls.critical_flow_velocity(U_max).U_cr)
         else:
             cf = CycleFigure(pipe, field_, num, family, U, objective)
@@ -380,10 +411,10 @@ def converged(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int, 
     while True:
         d = optimize(pipe, field_, num, coefficients, first=first, progress=progress,
                      **(kw | ({"starts": 1} if first is not None else {})))  # fmt: skip
-        est = truncation_of(pipe, field_, num, d.family, objective, U, d.c,
+        est = truncation_of(pipe, field_, num, d.space, objective, U, d.x,
                             kw.get("U_max", 40.0))[2]  # fmt: skip
         stages.append((num.modes, d.value, est))
         if est <= target * abs(d.value) or num.modes + 2 > schema.MAX_MODES:
             return d, stages
-        first = d.c
+        first = d.x
         num = replace(num, modes=num.modes + 2, quadrature=None)

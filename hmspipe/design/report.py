@@ -22,6 +22,8 @@ def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: flo
     from ..convergence import tail_estimate
     from ..stability import LinearStability
 
+    scene = (pipe, field_)
+    pipe, field_ = d.at(pipe, field_)  # the scene's, with the free parameters' optimum
     every = LinearStability(pipe, field_, d.pattern, numerics).critical_flow_velocity(U_max)
     finer = []
     for k in (2, 4):
@@ -38,7 +40,8 @@ def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: flo
         "objective": d.objective, "U": d.U, "value": d.value,
         "U_cr": every.U_cr, "kind": every.kind, "frequency": every.frequency,
         "U_cr_error": u_error, "target": target, "cycle_stable": d.cycle_stable,
-        "coefficients": [float(c) for c in d.c], "pattern": d.pattern.lam,
+        "coefficients": [float(c) for c in d.c], "pattern": d.pattern.lam, "free": d.free,
+        "phi0": pipe.phi0, "P": field_.P,
         "mean_lam": d.family.mean(d.c),
         "gradient": [float(g) for g in d.gradient],
         "constraints": [{"constraint": b.label, "value": float(v)} for b, v in d.constraints],
@@ -50,9 +53,9 @@ def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: flo
                        "frequency": c.frequency} for c in every.crossings],
     }  # fmt: skip
     if d.objective != "U_cr":
-        pats = (("optimum", d.pattern), ("uniform", Pattern()))
-        doc["steady"] = {name: _steady(pipe, field_, pat, numerics, d.U, d.objective, target)
-                         for name, pat in pats}  # fmt: skip
+        pats = (("optimum", (pipe, field_), d.pattern), ("uniform", scene, Pattern()))
+        doc["steady"] = {name: _steady(*at, pat, numerics, d.U, d.objective, target)
+                         for name, at, pat in pats}  # fmt: skip
     return doc
 
 
@@ -95,6 +98,10 @@ def described(doc: dict) -> list[str]:
                  f"uniform's {v0:.6g}); U_cr = {doc['U_cr']:.7f} ({doc['kind']})"]  # fmt: skip
     lines.append("  coefficients " + ", ".join(f"{c:.4f}" for c in doc["coefficients"])
                  + f" (mean lam {doc['mean_lam']:.4f})")  # fmt: skip
+    if doc.get("free"):
+        lines.append("  free parameters at the optimum: " + ", ".join(
+            f"{k} = {v:.6g}" for k, v in doc["free"].items())
+            + " (the baselines at the scene's values)")  # fmt: skip
     for c in doc["constraints"]:
         lines.append(f"  constraint {c['constraint']}: {c['value']:.7g}")
     act = ", ".join(f"{k} ({v:.3g})" for k, v in doc["active"].items()) or "none"

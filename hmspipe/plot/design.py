@@ -6,6 +6,8 @@ optimizer."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from .frame import add_legend, legend_row_count, new_frame, proxy
@@ -31,6 +33,8 @@ def design(ds):
         colour, _ = style_of(i)
         k = int(np.sum(np.isfinite(ds["coefficients"].values[i])))
         label = f"optimum, {k} coefficients, N = {int(ds['modes'].values[i])}"
+        free = json.loads(str(ds["design_json"].values[i])).get("free") or {}
+        label += "".join(f", {name} = {v:.4g}" for name, v in free.items())
         ax.plot(s, ds["lam"].values[i], color=colour, lw=1.6, gid=f"lam:{i}")
         handles.append(proxy(label, color=colour, lw=1.6))
     ax.plot(s, np.ones_like(s), color=BASELINE, ls=":", lw=1.2)

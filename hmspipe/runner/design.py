@@ -6,7 +6,7 @@ it all (`hmspipe design -o`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -77,28 +77,29 @@ def study(pipe: Pipe, field_: Field, numerics: Numerics, counts, *, target=None,
         "target": target, "U_max": U_max} | {k: v for k, v in kw.items() if k != "bounds"}
         | {"bounds": [b.label for b in kw.get("bounds", ())]})  # fmt: skip
     best = max(docs, key=lambda d: d["U_cr"] if d["objective"] == "U_cr" else -d["value"])
-    patterns = {"optimum": Pattern(lam=best["pattern"]), "uniform": Pattern(),
-                "1 - s^5": Pattern(5.0), f"1 - s^{n_best:g}": Pattern(n_best)}  # fmt: skip
+    optimal = (replace(pipe, phi0=best["phi0"]), replace(field_, P=best["P"]))
+    scene = (pipe, field_)  # the baselines' (free parameters at the scene's values)
+    patterns = {"optimum": (*optimal, Pattern(lam=best["pattern"])),
+                "uniform": (*scene, Pattern()), "1 - s^5": (*scene, Pattern(5.0)),
+                f"1 - s^{n_best:g}": (*scene, Pattern(n_best))}  # fmt: skip
     if loci:
         num = numerics if target is None else _modes(numerics, best["modes"])
         top = LOCI_REACH * max(best["U_cr"], 1e-3)
         U = np.linspace(0.0, top, LOCI_POINTS)
-        for name, pat in patterns.items():
-            out.loci[name] = (U, _loci(pipe, field_, pat, num, U))
+        for name, case in patterns.items():
+            out.loci[name] = (U, _loci(*case, num, U))
     if post_U is not None and len(post_U):
         from ..steady import simulate
 
         out.post_U = np.asarray(post_U, dtype=float)
-        for name, pat in patterns.items():
-            out.post[name] = [simulate(pipe, field_, pat, numerics, U=float(u), target=target,
+        for name, case in patterns.items():
+            out.post[name] = [simulate(*case, numerics, U=float(u), target=target,
                                        truncation=target is None) for u in out.post_U]  # fmt: skip
     return out
 
 
 def _modes(numerics, n) -> Numerics:
     """numerics on the target's basis at N = n."""
-    from dataclasses import replace
-
     from ..convergence import target_numerics
 
     return replace(target_numerics(numerics), modes=int(n), quadrature=None)
@@ -119,8 +120,8 @@ def start_numerics(pipe, field_, pattern, numerics, target) -> Numerics:
 
 def design_from_flags(config: dict, U_max: float, *, coefficients: str, objective: str, at_U,
                       ucr_min, stress_max, amplitude_max, mean_max, lam_min: float,
-                      lam_max: float, starts: int, loci: bool, post_flutter=None
-                      ) -> Study:  # fmt: skip
+                      lam_max: float, starts: int, loci: bool, post_flutter=None,
+                      phi0_range=None, P_range=None) -> Study:  # fmt: skip
     """`hmspipe design`'s study from a resolved scene configuration and its flags (each bad
     flag a ConfigError naming it)."""
     from ..config import ConfigError, axis_values, case_objects
@@ -153,6 +154,9 @@ def design_from_flags(config: dict, U_max: float, *, coefficients: str, objectiv
             post_U = axis_values(post_flutter, "U", max_count=POST_POINTS)
         except ValueError as exc:
             raise ConfigError(f"--post-flutter: {exc}") from None
+    free = {name: free_range(text, name, flag) for name, text, flag in
+            (("phi0", phi0_range, "--phi0-range"), ("P", P_range, "--P-range"))
+            if text is not None}  # fmt: skip
     pipe, field_, pattern, numerics, _ = case_objects(config, {})
     target = config["numerics"]["target"]
     numerics = start_numerics(pipe, field_, pattern, numerics, target)
@@ -167,8 +171,27 @@ def design_from_flags(config: dict, U_max: float, *, coefficients: str, objectiv
     st = study(pipe, field_, numerics, counts, target=target, U_max=U_max, loci=loci,
                post_U=post_U,
                objective=objective, U=at_U, bounds=bounds, lam_range=(lam_min, lam_max),
-               starts=starts)  # fmt: skip
+               free=free, starts=starts)  # fmt: skip
     return st
+
+
+def free_range(text: str, name: str, flag: str) -> tuple[float, float]:
+    """--phi0-range / --P-range LOW:HIGH, each end a valid value of the parameter and
+    LOW < HIGH, or a ConfigError naming the flag."""
+    from .. import schema
+    from ..config import ConfigError
+    from ..errors import ParameterError
+
+    low, sep, high = str(text).partition(":")
+    if not sep:
+        raise ConfigError(f"{flag}: {text!r}: give LOW:HIGH, the range {name} moves in")
+    try:
+        lo, hi = (float(schema.axis_param(name).check(v.strip(), flag)) for v in (low, high))
+    except ParameterError as exc:
+        raise ConfigError(f"{flag}: {exc.text()}") from None
+    if not lo < hi:
+        raise ConfigError(f"{flag}: {text!r}: LOW must be below HIGH")
+    return lo, hi
 
 
 def design_counts(text: str) -> list:
