@@ -373,7 +373,7 @@ def test_the_modes_and_the_touch_that_bound_u_cr_are_where_they_say():
     def top(x):
         lx = LinearStability(pipe, Field(), fam.pattern(x), num)
         u_cr = lx.critical_flow_velocity().U_cr
-        return max(float(np.ravel(lx.eigenvalues(u)).real.max()) for u, _ in
+        return max(float(np.ravel(lx.eigenvalues(u)).real.max()) for u, *_ in
                    growth_maxima(lx, u_cr))  # fmt: skip
 
     for k in range(fam.size):
@@ -381,3 +381,35 @@ def test_the_modes_and_the_touch_that_bound_u_cr_are_where_they_say():
         d[k] = 1e-4
         fd = (top(c + d) - top(c - d)) / 2e-4
         assert g[k] == pytest.approx(fd, rel=1e-5, abs=1e-6 * np.max(np.abs(g)))
+
+
+def test_a_window_of_flutter_thinner_than_the_scan_is_the_design_s_u_cr():
+    """P = 100, 8 coefficients near the design's optimum, moved so that a second pair's
+    growth maximum (at U* ~ 14.772) pokes 0.009 above the axis: a window of flutter about
+    0.014 wide that the U_cr scan steps over (it reports the later crossing, 14.781). The
+    design's U_cr is the window's loss: checked by the eigenvalues themselves (stable just
+    below, unstable inside), by Brent's method on the growth rate, and its gradient against
+    central differences of that Brent root."""
+    fam = Bernstein(7)
+    c = np.array([0.0764932573, 1.0, 1.0, 0.999999885, 0.999994782, 0.999992365, 0.187321373,
+                  1.43981044e-05])  # fmt: skip
+    field = Field(P=100.0)
+    e = evaluate(Pipe(), field, NUM, fam, c)
+    ls = LinearStability(Pipe(), field, fam.pattern(c), NUM)
+    scan = ls.critical_flow_velocity().U_cr
+    assert scan > e.U_cr + 5e-3
+    assert ls.growth_rate(e.U_cr * (1.0 - 1e-6)) < 0.0 < ls.growth_rate(e.U_cr + 5e-3)
+    assert ls.growth_rate(e.U_cr - 0.5) < 0.0
+
+    def loss(x):
+        lx = LinearStability(Pipe(), field, fam.pattern(x), NUM)
+        return brentq(lx.growth_rate, e.U_cr - 2e-3, e.U_cr + 3e-3, xtol=1e-14, rtol=1e-15)
+
+    # growth_rate subtracts a round-off allowance (1e-10 |Omega| ~ 5e-9), which moves its
+    # root by about 2e-9 at this slope
+    assert loss(c) == pytest.approx(e.U_cr, abs=1e-8)
+    for k in (0, 6):
+        d = np.zeros(fam.size)
+        d[k] = 1e-6
+        fd = (loss(c + d) - loss(c - d)) / 2e-6
+        assert e.gradient[k] == pytest.approx(fd, rel=1e-4)

@@ -69,16 +69,19 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein | 
     c = np.asarray(c, dtype=float)
     pipe, field_, pattern = space.at(c, pipe, field_)
     ls = LinearStability(pipe, field_, pattern, numerics)
-    r = ls.critical_flow_velocity(U_max=U_max)
+    r, bumps, U, frequency, windows = onset(ls, U_max)
     if r.kind not in (FLUTTER, DIVERGENCE):
         raise DesignError(f"no loss of stability up to U = {U_max:g} for this pattern")
     if r.U_cr <= 0.0:
         raise DesignError("the hanging state is unstable already without flow (U_cr = 0)")
     model = ls.model
     lin = model.linear
-    U = r.U_cr
-    om = 1j * r.frequency if r.kind == FLUTTER else 0.0
     P = field_.P
+    if windows:  # the bisected loss polished by Newton, for its null vectors
+        found = mode_crossing(lin, P, U, frequency)
+        if found is not None and abs(found[0] - U) <= 1e-8 * U:
+            U, frequency = found[0], found[1]
+    om = 1j * frequency if frequency else 0.0
     Q = om * om * lin.Mbar + om * (U * lin.G1 + lin.D) + lin.stiffness(U, P)
     _, v, w = bordered(Q, Borders.at(Q))
     derivs = [(None if dm is None else model.linear_of(dm, material_only=True), dP)
@@ -99,51 +102,129 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein | 
         return np.array([dU(Q_p(om, d, dP)) for d, dP in derivs]), dU(lin.K_m1)
 
     grad, dP = gradient(om, v, w, U)
-    modes = [(U, grad, r.frequency)]
-    if r.kind == FLUTTER:
-        for omega_j in near_critical(np.ravel(ls.eigenvalues(U)), r.frequency):
+    modes = [(U, grad, frequency)]
+    later = [(r.U_cr, r.frequency)] if windows else []  # the scan's crossing, now above U
+    later += [(Uw, ww) for Uw, ww in windows if Uw > U]
+    for Uj, wj in later:
+        if wj:
+            Qj = -wj * wj * lin.Mbar + 1j * wj * (Uj * lin.G1 + lin.D) + lin.stiffness(Uj, P)
+            _, vj, wwj = bordered(Qj, Borders.at(Qj))
+            modes.append((Uj, gradient(1j * wj, vj, wwj, Uj)[0], wj))
+    if frequency:
+        for omega_j in near_critical(np.ravel(ls.eigenvalues(U)), frequency):
             found = mode_crossing(lin, P, U, omega_j)
             if found is not None and all(abs(found[1] - m[2]) > 1e-6 * m[2] for m in modes):
                 Uj, wj, vj, ww = found
                 modes.append((Uj, gradient(1j * wj, vj, ww, Uj)[0], wj))
     touches = []
-    for Us, z in growth_maxima(ls, U):
+    for Us, z, _ in bumps:
         Qs = z * z * lin.Mbar + z * (Us * lin.G1 + lin.D) + lin.stiffness(Us, P)
         _, vs, ws = bordered(Qs, Borders.at(Qs))
         den = ws.conj() @ (2.0 * z * lin.Mbar + (Us * lin.G1 + lin.D)) @ vs
         g = np.array([float((-(ws.conj() @ Q_p(z, d, dP) @ vs) / den).real)
                       for d, dP in derivs])  # fmt: skip
         touches.append((float(z.real), g, Us))
-    return Evaluation(c=c, U_cr=U, gradient=grad, kind=r.kind, frequency=r.frequency,
+    kind = FLUTTER if windows else r.kind
+    return Evaluation(c=c, U_cr=U, gradient=grad, kind=kind, frequency=frequency,
                       dU_dP=dP, modes=modes, touches=touches)  # fmt: skip
 
 
-TOUCH_SCAN = 80  # U values of the scan for growth maxima below U_cr
+def onset(ls, U_max: float) -> tuple:
+    """(r, bumps, U, frequency, windows): the scan's U_cr r (LinearStability), the growth
+    maxima near the axis (growth_maxima) and the first loss of stability (first_loss)."""
+    from ..stability import DIVERGENCE, FLUTTER
+
+    r = ls.critical_flow_velocity(U_max=U_max)
+    if r.kind not in (FLUTTER, DIVERGENCE) or not r.U_cr > 0.0:
+        return r, [], r.U_cr, r.frequency, []
+    bumps = growth_maxima(ls, r.U_cr)
+    return (r, bumps, *first_loss(r, bumps))
+
+
+def first_loss(r, bumps) -> tuple[float, float, list]:
+    """(U, frequency, windows) of the first loss of stability: the scan's crossing r, or the
+    loss crossing of a window of flutter it stepped over (a bump of growth_maxima above the
+    axis below r.U_cr, thinner than the scan's step); windows lists those (U, omega)."""
+    windows = sorted((loss for _, _, loss in bumps if loss is not None
+                      and loss[0] < r.U_cr * (1.0 - 1e-12)), key=lambda uw: uw[0])  # fmt: skip
+    if windows and windows[0][0] < r.U_cr:
+        return windows[0][0], windows[0][1], windows
+    return r.U_cr, r.frequency, []
+
+
+TOUCH_SCAN = 80  # U values of the scan for growth maxima up to U_cr
+TOUCH_ABOVE = 0.02  # and this far beyond it (relative): a bump there is born below U_cr soon
 
 
 def growth_maxima(ls, U_cr: float) -> list:
-    """(U*, Omega*) of the local maxima in U of the largest growth rate below U_cr that come
-    within NEAR_CRITICAL Im Omega of the axis (a scan, then golden-section refinement)."""
-    U = np.linspace(0.0, U_cr, TOUCH_SCAN + 2)[1:-1]
-    g = np.array([ls.growth_rate(float(u)) for u in U])
+    """(U*, Omega*, loss) of the local maxima in U of each flutter mode's growth rate (each
+    mode followed, LinearStability.loci) on (0, (1 + TOUCH_ABOVE) U_cr) that come within
+    NEAR_CRITICAL Im Omega of the axis (either side): a scan, then golden-section refinement on the
+    followed eigenvalue. A mode other than the critical one can have its maximum just beside
+    U_cr (P = 100: a pair at Im 50 peaks at Re -0.4 just above the critical crossing, and a
+    step of the coefficients of 3e-3 brings it across, U_cr falling by 0.04). A maximum
+    above the axis is a window of flutter (one the U_cr scan may have stepped over): `loss`
+    is its loss crossing (U, omega), else None; so the touch a design keeps below the axis
+    passes through it continuously."""
+    top = (1.0 + TOUCH_ABOVE) * U_cr
+    U = np.linspace(0.0, top, TOUCH_SCAN + 2)[1:]
+    paths = ls.loci(U)
     out = []
-    for k in range(1, U.size - 1):
-        if not (g[k] >= g[k - 1] and g[k] >= g[k + 1]):
-            continue
-        a, b = U[k - 1], U[k + 1]
-        phi = (math.sqrt(5.0) - 1.0) / 2.0
-        while b - a > 1e-9 * U_cr:
-            x1, x2 = b - phi * (b - a), a + phi * (b - a)
-            if ls.growth_rate(x1) >= ls.growth_rate(x2):
-                b = x2
-            else:
-                a = x1
-        Us = 0.5 * (a + b)
-        ev = np.ravel(ls.eigenvalues(Us))
-        z = ev[int(np.argmax(ev.real))]
-        if z.real > -NEAR_CRITICAL * abs(z.imag) and z.real < 0.0:
-            out.append((Us, complex(z.real, abs(z.imag))))
+    for j in range(paths.shape[1]):
+        re, im = paths[:, j].real, paths[:, j].imag
+        for k in range(1, U.size - 1):
+            if not (re[k] >= re[k - 1] and re[k] >= re[k + 1] and im[k] > 0.0
+                    and re[k] > -2.0 * NEAR_CRITICAL * im[k]):  # fmt: skip
+                continue
+            Us, zs = _followed_maximum(ls, U[k - 1], U[k + 1], paths[k, j], 1e-9 * U_cr)
+            fresh = all(abs(Us - u) > 1e-6 * U_cr or abs(zs - w) > 1e-6 * abs(zs)
+                        for u, w, _ in out)  # fmt: skip
+            if not (abs(zs.real) < NEAR_CRITICAL * zs.imag and fresh):
+                continue
+            if zs.real < 0.0:
+                out.append((Us, zs, None))
+            elif re[k - 1] < 0.0:  # a window: above the axis, as continuous as below it
+                out.append((Us, zs, _loss_crossing(ls, U[k - 1], paths[k - 1, j], Us, zs)))
     return out
+
+
+def _loss_crossing(ls, a: float, za: complex, b: float, zb: complex) -> tuple[float, float]:
+    """(U, omega) where the followed eigenvalue, stable at a (za) and unstable at b (zb),
+    crosses the axis: bisection, each midpoint's eigenvalue the one nearest the mean of the
+    bracket's, to 1e-13 relative."""
+    while b - a > 1e-13 * b:
+        m = 0.5 * (a + b)
+        ev = np.ravel(ls.eigenvalues(m))
+        ev = ev.real + 1j * np.abs(ev.imag)
+        z = complex(ev[int(np.argmin(np.abs(ev - 0.5 * (za + zb))))])
+        if z.real < 0.0:
+            a, za = m, z
+        else:
+            b, zb = m, z
+    return 0.5 * (a + b), 0.5 * (za.imag + zb.imag)
+
+
+def _followed_maximum(ls, a: float, b: float, z0: complex, tol: float) -> tuple:
+    """(U*, Omega*) of the maximum of Re Omega on [a, b] for the eigenvalue that is z0 inside
+    it, by golden sections, each step's eigenvalue the one nearest the last."""
+    phi = (math.sqrt(5.0) - 1.0) / 2.0
+    z = complex(z0)
+
+    def growth(u: float) -> float:
+        nonlocal z
+        ev = np.ravel(ls.eigenvalues(u))
+        z = complex(ev[int(np.argmin(np.abs(ev - z)))])
+        return z.real
+
+    while b - a > tol:
+        x1, x2 = b - phi * (b - a), a + phi * (b - a)
+        if growth(x1) >= growth(x2):
+            b = x2
+        else:
+            a = x1
+    Us = 0.5 * (a + b)
+    growth(Us)
+    return Us, complex(z.real, abs(z.imag))
 
 
 NEAR_CRITICAL = 0.02  # a pair with Re Omega > -NEAR_CRITICAL Im Omega at U_cr is tracked too

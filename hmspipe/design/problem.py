@@ -20,11 +20,16 @@ import numpy as np
 from ..params import Field, Numerics, Pattern, Pipe
 from .cycles import CYCLE_FIGURES, CycleFigure
 from .family import Bernstein, Space, as_space
-from .linear import DesignError, evaluate
+from .linear import DesignError, evaluate, onset
 
 N_SCAN = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 15.0, 20.0)  # 1 - s^n scanned
 QUANTITIES = ("U_cr", "mean_lam", *CYCLE_FIGURES)
 ACTIVE_TOL = 1e-6  # a constraint within this (relative) of its bound is active
+CERTIFIED = 1e-4  # a KKT residual (relative) below this certifies a local optimum
+PROBE_DIRECTIONS = 16  # random feasible directions of the probe of an uncertified optimum
+PROBE_STEPS = (1e-2, 1e-3, 1e-4)  # their lengths, relative to each variable's range
+PROBE_ROUNDS = 3  # SLSQP restarted from the probe's best step at most this often
+PROBE_GAIN = 1e-9  # a probe's gain (relative) that is worth a restart
 MODE_SLOTS = 3  # modes of U_cr the optimizer sees at once (linear.evaluate)
 
 
@@ -56,12 +61,13 @@ class Design:
     value: float
     gradient: np.ndarray
     constraints: list  # (Bound, value at the optimum)
-    certificate: float  # the KKT residual, relative to the objective's gradient
+    certificate: float  # the KKT residual (kkt_residual's scale)
     multipliers: dict  # label of each active constraint -> its multiplier
     starts: list
     baselines: dict  # 'uniform' and 'best 1 - s^n' -> their objective (and n)
     history: list = field(default_factory=list)  # (objective, {constraint: value}, c)
     cycle_stable: bool | None = None  # a cycle objective's cycle at the optimum is stable
+    probe: dict | None = None  # an uncertified U_cr optimum's sampled neighbourhood (probe())
 
     @property
     def family(self) -> Bernstein:
@@ -157,7 +163,9 @@ class Quantities:
 
 def kkt_residual(grad_min: np.ndarray, active_grads: dict) -> tuple[float, dict]:
     """The KKT residual of a minimization at a point: |grad f + sum mu_i grad h_i|_inf over
-    mu >= 0 (h_i <= 0 the active constraints), relative to |grad f|_inf, and the mu_i."""
+    mu >= 0 (h_i <= 0 the active constraints), relative to the largest of |grad f|_inf and
+    the |mu_i grad h_i|_inf (the terms that cancel: a steep constraint's gradient, known to
+    its relative accuracy, leaves a residual in proportion), and the mu_i."""
     from scipy.optimize import nnls
 
     scale = max(float(np.max(np.abs(grad_min))), 1e-300)
@@ -166,6 +174,7 @@ def kkt_residual(grad_min: np.ndarray, active_grads: dict) -> tuple[float, dict]
     G = np.array(list(active_grads.values())).T
     mu, _ = nnls(G, -grad_min)
     res = grad_min + G @ mu
+    scale = max(scale, float(np.max(np.abs(G) * mu[None, :])))
     return float(np.max(np.abs(res))) / scale, {k: float(m) for k, m in
                                                 zip(active_grads, mu, strict=True)}  # fmt: skip
 
@@ -268,11 +277,9 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
     mean_max = min((b.value for b in bounds if b.quantity == "mean_lam" and b.upper),
                    default=None)  # fmt: skip
     box = list(zip(low, high, strict=True)) + ([(None, None)] if epigraph else [])
-    ends = []
-    for c0 in firsts[:starts]:
-        c0 = np.clip(c0, low, high)
-        if mean_max is not None and space.mean(c0) > mean_max:
-            c0[: fam.size] *= mean_max / space.mean(c0)
+
+    def run(c0, label=None) -> tuple:
+        """SLSQP from c0: (end, objective, feasible, start, iterations, message)."""
         try:
             x0 = np.concatenate([c0, [q.modes(c0)[0][0]]]) if epigraph else c0
             res = minimize(fun, x0, jac=jac, method="SLSQP", bounds=box, constraints=cons,
@@ -280,21 +287,55 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
             c_end = coef(res.x)
             feasible = all(_slack(q, b, c_end) >= -1e-6 * max(1.0, abs(b.value))
                            for b in bounds)  # fmt: skip
-            ends.append((c_end, q.get(objective, c_end, U)[0], feasible, c0, res.nit,
-                         res.message))  # fmt: skip
+            return (c_end, q.get(objective, c_end, U)[0], feasible, c0, res.nit,
+                    res.message if label is None else f"{label}: {res.message}")  # fmt: skip
         except DesignError as e:
-            ends.append((None, math.nan, False, c0, 0, str(e)))
-    good = [e for e in ends if e[0] is not None and e[2]]
-    if not good:
-        raise DesignError("no start reached a feasible design: "
-                          + "; ".join(str(e[5]) for e in ends))  # fmt: skip
+            return (None, math.nan, False, c0, 0, str(e))
+
+    ends = []
+    for c0 in firsts[:starts]:
+        c0 = np.clip(c0, low, high)
+        if mean_max is not None and space.mean(c0) > mean_max:
+            c0[: fam.size] *= mean_max / space.mean(c0)
+        ends.append(run(c0))
     sign = -1.0 if epigraph else 1.0
-    best = max(good, key=lambda e: -sign * e[1])
+
+    def best_end() -> tuple:
+        good = [e for e in ends if e[0] is not None and e[2]]
+        if not good:
+            raise DesignError("no start reached a feasible design: "
+                              + "; ".join(str(e[5]) for e in ends))  # fmt: skip
+        return max(good, key=lambda e: -sign * e[1])
+
+    best = best_end()
+
+    def certified(e) -> bool:
+        return _certificate(q, e[0], e[1], objective, U, bounds, low, high, epigraph)[0] \
+            <= CERTIFIED  # fmt: skip
+
+    sampled = None
+    for _ in range(PROBE_ROUNDS if epigraph else 0):  # a U_cr optimum the KKT test cannot
+        if certified(best):  # certify: probed, and SLSQP restarted from any better step
+            break
+        sampled = probe(pipe, field_, numerics, space, best[0], best[1], low, high, bounds,
+                        U_max)  # fmt: skip
+        if not sampled["best_gain"] > PROBE_GAIN * abs(best[1]):
+            break
+        y = np.asarray(sampled["best_x"], dtype=float)
+        ends.append((y, q.get(objective, y, U)[0], True, best[0], 0, "the probe's best step"))
+        ends.append(run(y, "from the probe's best step"))
+        best, sampled = best_end(), None
+    if epigraph and sampled is None and not certified(best):
+        sampled = probe(pipe, field_, numerics, space, best[0], best[1], low, high, bounds,
+                        U_max)  # fmt: skip
     c = best[0]
     value, grad = q.get(objective, c, U)
     cert, mult = _certificate(q, c, value, objective, U, bounds, low, high, epigraph)
     stable = q.stable.get((objective, U, c.tobytes()))
+    if sampled is not None:
+        sampled = {k: v for k, v in sampled.items() if k != "best_x"}
     return Design(
+        probe=sampled,
         space=space, objective=objective, U=U, x=c, value=value, gradient=grad,
         constraints=[(b, q.get(b.quantity, c, b.U)[0]) for b in bounds], certificate=cert,
         multipliers=mult, baselines=baselines, history=history, cycle_stable=stable,
@@ -322,7 +363,7 @@ def _certificate(q, c, value, objective, U, bounds, low, high, epigraph
     if epigraph or any(b.quantity == "U_cr" for b in bounds):
         v, g = q.touch(c)
         if v >= -ACTIVE_TOL:
-            active["a growth maximum below U_cr at the axis"] = pad(g)
+            active["a growth maximum near U_cr at the axis"] = pad(g)
     if epigraph:
         for Uj, gj in modes:
             if Uj - value <= ACTIVE_TOL * max(1.0, value):
@@ -340,6 +381,35 @@ def _certificate(q, c, value, objective, U, bounds, low, high, epigraph
     else:
         grad_min = q.get(objective, c, U)[1]
     return kkt_residual(grad_min, active)
+
+
+def probe(pipe, field_, numerics, space, x, value, low, high, bounds, U_max) -> dict:
+    """Where the KKT test cannot certify a U_cr optimum (U_cr not differentiable there: two
+    flutter pairs coalescing at the crossing, say), the evidence that it is a local maximum
+    all the same: U_cr at x + h d for PROBE_DIRECTIONS random directions d (scaled to each
+    variable's range, clipped into the box, those that break a mean bound left out) and the
+    steps h of PROBE_STEPS; the largest gain found, absolute and relative to U_cr."""
+    from ..stability import LinearStability
+
+    rng = np.random.default_rng(0)
+    width = np.maximum(high - low, 1e-12)
+    means = [b for b in bounds if b.quantity == "mean_lam"]
+    best, best_x, tried = -math.inf, x, 0
+    for _ in range(PROBE_DIRECTIONS):
+        d = rng.normal(size=x.size)
+        d /= np.linalg.norm(d)
+        for h in PROBE_STEPS:
+            y = np.clip(x + h * d * width, low, high)
+            if any((space.mean(y) - b.value) * (1 if b.upper else -1) > 0 for b in means):
+                continue
+            u = onset(LinearStability(*space.at(y, pipe, field_), numerics), U_max)[2]
+            if math.isfinite(u):
+                tried += 1
+                if u - value > best:
+                    best, best_x = u - value, y
+    return {"directions": PROBE_DIRECTIONS, "steps": list(PROBE_STEPS), "evaluated": tried,
+            "best_gain": best, "relative_gain": best / value if value else math.nan,
+            "best_x": best_x}  # fmt: skip
 
 
 def _slack(q: Quantities, b: Bound, c) -> float:
@@ -384,7 +454,7 @@ def truncation_of(pipe, field_, numerics, family, objective, U, c, U_max) -> tup
         num = replace(numerics, modes=n, quadrature=None)
         if objective == "U_cr":  # values only: the gradients are not needed here
             ls = LinearStability(*as_space(family).at(c, pipe, field_), num)
-            values.append(ls.critical_flow_velocity(U_max).U_cr)
+            values.append(onset(ls, U_max)[2])
         else:
             cf = CycleFigure(pipe, field_, num, family, U, objective)
             values.append(cf(c, gradient=False).value)

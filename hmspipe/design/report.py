@@ -10,9 +10,10 @@ from dataclasses import replace
 import numpy as np
 
 from ..params import Field, Numerics, Pattern, Pipe
-from .problem import Design
+from .linear import onset
+from .problem import CERTIFIED, Design
 
-CERTIFIED = 1e-4  # a KKT residual (relative) below this certifies a local optimum
+COALESCING = 1e-2  # another eigenvalue this near the critical one (relative) at U_cr
 
 
 def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: float,
@@ -24,28 +25,31 @@ def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: flo
 
     scene = (pipe, field_)
     pipe, field_ = d.at(pipe, field_)  # the scene's, with the free parameters' optimum
-    every = LinearStability(pipe, field_, d.pattern, numerics).critical_flow_velocity(U_max)
+    every, _, u_first, f_first, windows = onset(
+        LinearStability(pipe, field_, d.pattern, numerics), U_max)  # fmt: skip
     finer = []
     for k in (2, 4):
         if numerics.modes + k <= schema.MAX_MODES:
             num = replace(numerics, modes=numerics.modes + k, quadrature=None)
-            finer.append((num.modes, LinearStability(pipe, field_, d.pattern, num)
-                          .critical_flow_velocity(U_max).U_cr))  # fmt: skip
+            finer.append((num.modes, onset(LinearStability(pipe, field_, d.pattern, num),
+                                           U_max)[2]))  # fmt: skip
     if len(finer) == 2:
-        d1, d2 = abs(finer[0][1] - every.U_cr), abs(finer[1][1] - finer[0][1])
+        d1, d2 = abs(finer[0][1] - u_first), abs(finer[1][1] - finer[0][1])
         u_error = d1 + d2 + tail_estimate(d1, d2, finer[0][0], finer[1][0])
     else:  # no N + 4 to compare with: not estimated
         u_error = float("inf")
     doc = {
         "objective": d.objective, "U": d.U, "value": d.value,
-        "U_cr": every.U_cr, "kind": every.kind, "frequency": every.frequency,
+        "U_cr": u_first, "kind": "flutter" if windows else every.kind, "frequency": f_first,
+        "windows": [{"U": u, "frequency": w} for u, w in windows],
         "U_cr_error": u_error, "target": target, "cycle_stable": d.cycle_stable,
         "coefficients": [float(c) for c in d.c], "pattern": d.pattern.lam, "free": d.free,
         "phi0": pipe.phi0, "P": field_.P,
         "mean_lam": d.family.mean(d.c),
         "gradient": [float(g) for g in d.gradient],
         "constraints": [{"constraint": b.label, "value": float(v)} for b, v in d.constraints],
-        "certificate": d.certificate, "active": d.multipliers,
+        "certificate": d.certificate, "active": d.multipliers, "probe": d.probe,
+        "separation": _separation(pipe, field_, d.pattern, numerics, u_first, f_first),
         "baselines": d.baselines, "starts": d.starts, "evaluations": len(d.history),
         "modes": numerics.modes, "basis": numerics.basis,
         "finer": [{"modes": m, "U_cr": u} for m, u in finer],
@@ -57,6 +61,21 @@ def checked(d: Design, pipe: Pipe, field_: Field, numerics: Numerics, U_max: flo
         doc["steady"] = {name: _steady(*at, pat, numerics, d.U, d.objective, target)
                          for name, at, pat in pats}  # fmt: skip
     return doc
+
+
+def _separation(pipe, field_, pattern, numerics, U, frequency) -> float | None:
+    """|Omega' - Omega_cr| / |Omega_cr| at U_cr for the eigenvalue Omega' nearest the critical
+    one (a flutter onset): near 0 where two pairs coalesce at the crossing, and U_cr is not
+    differentiable there (the gradient of a simple eigenvalue does not exist)."""
+    from ..stability import LinearStability
+
+    if not frequency:
+        return None
+    ev = np.ravel(LinearStability(pipe, field_, pattern, numerics).eigenvalues(U))
+    ev = ev[ev.imag > 0.0]
+    k = int(np.argmin(np.abs(ev - 1j * frequency)))
+    others = np.delete(ev, k)
+    return float(np.min(np.abs(others - ev[k])) / abs(ev[k])) if others.size else None
 
 
 def _steady(pipe, field_, pattern, numerics, U, figure, target) -> dict:
@@ -108,10 +127,21 @@ def described(doc: dict) -> list[str]:
     lines.append(f"  certificate: KKT residual {doc['certificate']:.1e}; active (multiplier): "
                  f"{act}")  # fmt: skip
     if not doc["certificate"] <= CERTIFIED:
-        lines.append(f"  NOT CERTIFIED: the KKT residual is above {CERTIFIED:g}; the optimizer "
-                     "stopped where U_cr is not smooth (a second loss of stability is born "
-                     "below U_cr, or two modes cross together); the value is the best it "
-                     "saw")  # fmt: skip
+        sep = doc.get("separation")
+        why = (f"two flutter pairs coalesce at the crossing (the nearest eigenvalue "
+               f"{sep:.1e} away, relative), where U_cr has no gradient and no KKT point "
+               "exists" if sep is not None and sep < COALESCING else
+               "U_cr is not smooth there (a second loss of stability is born near U_cr, or "
+               "two modes cross together)")  # fmt: skip
+        lines.append(f"  NOT CERTIFIED: the KKT residual is above {CERTIFIED:g}; {why}; the "
+                     "value is the best the optimizer saw")  # fmt: skip
+        pr = doc.get("probe")
+        if pr and pr["evaluated"]:
+            lines.append(f"  probed instead: {pr['evaluated']} feasible steps (of "
+                         f"{pr['directions']} random directions, {pr['steps'][-1]:g} to "
+                         f"{pr['steps'][0]:g} of each range) raise U_cr by at most "
+                         f"{pr['best_gain']:.1e} ({pr['relative_gain']:.1e} relative)"
+                         + (": none raises it" if pr["best_gain"] <= 0 else ""))  # fmt: skip
     lines.append("  U_cr at finer N: " + (", ".join(
         f"N = {f['modes']}: {f['U_cr']:.7f}" for f in doc["finer"]) or "none (N at its cap)")
         + f" (estimated error {doc['U_cr_error']:.1e})")  # fmt: skip
@@ -137,6 +167,11 @@ def described(doc: dict) -> list[str]:
     lines.append(f"  {len(doc['starts'])} starts, {doc['evaluations']} evaluations; their ends: "
                  + ", ".join(f"{st['value']:.7g}" + ("" if st["feasible"] else " (infeasible)")
                              for st in doc["starts"]))  # fmt: skip
+    if doc.get("windows"):
+        lines.append("  NOTE: a window of flutter thinner than the U_cr scan's step opens at U = "
+                     + ", ".join(f"{w['U']:.7f}" for w in doc["windows"])
+                     + f" (found by the growth maxima); U_cr is its loss, the scan's crossing "
+                     f"{doc['crossings'][0]['U']:.7f} comes after")  # fmt: skip
     later = doc["crossings"][1:]
     if later:
         lines.append("  NOTE: the optimal pipe crosses again above U_cr: " + ", ".join(

@@ -20,7 +20,7 @@ ATTRS = {
     "objective": ("1", "the objective at the optimum (U_cr, or the cycle figure at U)"),
     "U_cr": ("1", "critical flow velocity of the optimum"),
     "U_cr_error": ("1", "truncation estimate of U_cr (N + 2, N + 4 and the tail)"),
-    "certificate": ("1", "KKT residual at the optimum, relative to the objective's gradient"),
+    "certificate": ("1", "KKT residual at the optimum, relative to its largest term"),
     "phi0": ("1", "particle volume fraction at the clamp of the optimum (--phi0-range)"),
     "P": ("1", "magnetic parameter P of the optimum (a design variable with --P-range)"),
     "modes": ("1", "Galerkin modes N of the design"),
