@@ -365,7 +365,7 @@ def test_the_modes_and_the_touch_that_bound_u_cr_are_where_they_say():
     pipe = Pipe(beta=0.298, gamma=0.0, alpha=0.0)
     c = np.array([0.99, 0.97, 0.99])
     e = evaluate(pipe, Field(), num, fam, c)
-    ((re, g, Us),) = e.touches
+    ((re, g, Us, _),) = e.touches
     ls = LinearStability(pipe, Field(), fam.pattern(c), num)
     assert Us < e.U_cr and -1.0 < re < 0.0
     assert ls.growth_rate(Us) >= max(ls.growth_rate(Us - 1e-4), ls.growth_rate(Us + 1e-4))

@@ -17,10 +17,12 @@ each flutter mode whose eigenvalue at U_cr lies within NEAR_CRITICAL of the axis
 crossing U_j (Newton on the bordered g(i omega; U) = 0 from that eigenvalue) with its own
 gradient (Evaluation.modes), and problem.optimize maximizes t under t <= U_j for them all
 (the epigraph form, smooth where U_cr is not). U_cr also jumps where a mode whose growth rate
-has a local maximum just below the axis at some U* < U_cr touches it (a loss and a regain
-are born there: the S-shaped boundaries of Gregory and Paidoussis); that maximum, with its
-gradient dRe(Omega)/dc at U* (the U* term vanishes at a maximum), is Evaluation.touches,
-and the optimizer keeps it below the axis.
+has a local maximum near the axis at some U* near or below U_cr touches it (a loss and a
+regain are born there: the S-shaped boundaries of Gregory and Paidoussis); each mode's
+maximum, with its gradient dRe(Omega)/dc at U* (the U* term vanishes at a maximum), is
+Evaluation.touches, and the optimizer keeps them below the axis. A maximum already above the
+axis is a window of flutter; where it is thinner than the U_cr scan's step, the scan steps
+over it, and U_cr is the window's loss (first_loss), found from that maximum.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ class Evaluation:
     frequency: float
     dU_dP: float = float("nan")
     modes: list = None  # (U_j, gradient_j, omega_j) of the critical and near-critical modes
-    touches: list = None  # (Re Omega*, gradient, U*) of growth maxima just below the axis
+    touches: list = None  # (Re Omega*, gradient, U*, |Omega*|) of growth maxima near the axis
 
     @property
     def value(self) -> float:
@@ -77,7 +79,7 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein | 
     model = ls.model
     lin = model.linear
     P = field_.P
-    if windows:  # the bisected loss polished by Newton, for its null vectors
+    if frequency:  # the crossing polished by Newton, for its null vectors
         found = mode_crossing(lin, P, U, frequency)
         if found is not None and abs(found[0] - U) <= 1e-8 * U:
             U, frequency = found[0], found[1]
@@ -123,7 +125,7 @@ def evaluate(pipe: Pipe, field_: Field, numerics: Numerics, family: Bernstein | 
         den = ws.conj() @ (2.0 * z * lin.Mbar + (Us * lin.G1 + lin.D)) @ vs
         g = np.array([float((-(ws.conj() @ Q_p(z, d, dP) @ vs) / den).real)
                       for d, dP in derivs])  # fmt: skip
-        touches.append((float(z.real), g, Us))
+        touches.append((float(z.real), g, Us, abs(z)))
     kind = FLUTTER if windows else r.kind
     return Evaluation(c=c, U_cr=U, gradient=grad, kind=kind, frequency=frequency,
                       dU_dP=dP, modes=modes, touches=touches)  # fmt: skip

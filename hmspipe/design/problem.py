@@ -29,6 +29,7 @@ CERTIFIED = 1e-4  # a KKT residual (relative) below this certifies a local optim
 PROBE_DIRECTIONS = 16  # random feasible directions of the probe of an uncertified optimum
 PROBE_STEPS = (1e-2, 1e-3, 1e-4)  # their lengths, relative to each variable's range
 PROBE_ROUNDS = 3  # SLSQP restarted from the probe's best step at most this often
+MAX_ITERATIONS = 150  # of each SLSQP run
 PROBE_GAIN = 1e-9  # a probe's gain (relative) that is worth a restart
 MODE_SLOTS = 3  # modes of U_cr the optimizer sees at once (linear.evaluate)
 
@@ -127,8 +128,8 @@ class Quantities:
         return (found + [found[-1]] * MODE_SLOTS)[:MODE_SLOTS]
 
     def touch(self, c) -> tuple:
-        """(Re Omega*, gradient) of the growth maximum below U_cr nearest the axis (linear.
-        evaluate's touches), or (-1, 0) where none is near."""
+        """(Re Omega*, gradient, |Omega*|) of the growth maximum near U_cr nearest the axis
+        (linear.evaluate's touches), or (-1, 0, 1) where none is near."""
         c = np.asarray(c, dtype=float)
         key = ("touch", None, c.tobytes())
         if key not in self._cache:
@@ -147,9 +148,9 @@ class Quantities:
                     [(Uj, gj) for Uj, gj, _ in e.modes], key=lambda mg: mg[0]
                 )[:MODE_SLOTS]
                 self._cache["touch", None, c.tobytes()] = max(
-                    [(v, g) for v, g, _ in e.touches],
+                    [(v, g, a) for v, g, _, a in e.touches],
                     key=lambda vg: vg[0],
-                    default=(-1.0, np.zeros(c.size)),
+                    default=(-1.0, np.zeros(c.size), 1.0),
                 )
             elif name == "mean_lam":
                 out = (self.space.mean(c), self.space.mean_gradient())
@@ -283,7 +284,7 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
         try:
             x0 = np.concatenate([c0, [q.modes(c0)[0][0]]]) if epigraph else c0
             res = minimize(fun, x0, jac=jac, method="SLSQP", bounds=box, constraints=cons,
-                           options={"maxiter": 100, "ftol": 1e-12})  # fmt: skip
+                           options={"maxiter": MAX_ITERATIONS, "ftol": 1e-12})  # fmt: skip
             c_end = coef(res.x)
             feasible = all(_slack(q, b, c_end) >= -1e-6 * max(1.0, abs(b.value))
                            for b in bounds)  # fmt: skip
@@ -313,17 +314,22 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
         return _certificate(q, e[0], e[1], objective, U, bounds, low, high, epigraph)[0] \
             <= CERTIFIED  # fmt: skip
 
-    sampled = None
+    sampled, polished = None, False
     for _ in range(PROBE_ROUNDS if epigraph else 0):  # a U_cr optimum the KKT test cannot
-        if certified(best):  # certify: probed, and SLSQP restarted from any better step
-            break
+        if certified(best):  # certify: probed, and SLSQP restarted from any better step, or
+            break  # once from the optimum itself (a fresh quasi-Newton model)
         sampled = probe(pipe, field_, numerics, space, best[0], best[1], low, high, bounds,
                         U_max)  # fmt: skip
-        if not sampled["best_gain"] > PROBE_GAIN * abs(best[1]):
+        if sampled["best_gain"] > PROBE_GAIN * abs(best[1]):
+            y = np.asarray(sampled["best_x"], dtype=float)
+            ends.append((y, q.get(objective, y, U)[0], True, best[0], 0,
+                         "the probe's best step"))  # fmt: skip
+            ends.append(run(y, "from the probe's best step"))
+        elif not polished:
+            ends.append(run(best[0], "again from the optimum"))
+            polished = True
+        else:
             break
-        y = np.asarray(sampled["best_x"], dtype=float)
-        ends.append((y, q.get(objective, y, U)[0], True, best[0], 0, "the probe's best step"))
-        ends.append(run(y, "from the probe's best step"))
         best, sampled = best_end(), None
     if epigraph and sampled is None and not certified(best):
         sampled = probe(pipe, field_, numerics, space, best[0], best[1], low, high, bounds,
@@ -361,8 +367,8 @@ def _certificate(q, c, value, objective, U, bounds, low, high, epigraph
             active[f"{label} <= {high[k]:g}"] = pad(e)
     modes = q.modes(c, distinct=True)
     if epigraph or any(b.quantity == "U_cr" for b in bounds):
-        v, g = q.touch(c)
-        if v >= -ACTIVE_TOL:
+        v, g, size = q.touch(c)
+        if v >= -ACTIVE_TOL * size:  # Re Omega* within ACTIVE_TOL |Omega*| of the axis
             active["a growth maximum near U_cr at the axis"] = pad(g)
     if epigraph:
         for Uj, gj in modes:
