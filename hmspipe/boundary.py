@@ -330,6 +330,8 @@ class CurveOptions:
     ds_max: float = 0.25
     max_points: int = 2000
     min_cos: float = 0.95  # a step whose tangent turns more than this is halved
+    max_correction: float = 0.5  # and one whose corrector moves more than this times ds (a
+    # jump to another branch: the S-shaped curves' two sides lie close near their folds)
 
 
 def _scales(z, q_range) -> np.ndarray:
@@ -396,7 +398,8 @@ def _march(dfn, kind, z0, t, S, q_range, U_range, opts):
         pred = z + ds * S * t
         znew = _newton(dfn, pred, t, pred, S)
         tn = None if znew is None else _tangent(dfn, znew, S, t)
-        if znew is None or tn @ t < opts.min_cos:
+        if znew is None or tn @ t < opts.min_cos or \
+                np.linalg.norm((znew - pred) / S) > opts.max_correction * ds:  # fmt: skip
             ds *= 0.5
             if ds < opts.ds_min:
                 stop = "the corrector failed"
@@ -556,6 +559,7 @@ class Boundaries:
     seeds: list
     inputs: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    regions: tuple | None = None  # (q values, U values, code (q, U)): stability_regions
 
     def crossings_at(self, q: float) -> list:
         """Every crossing of the stability boundary at q: (U, kind, frequency), by U."""
@@ -563,6 +567,33 @@ class Boundaries:
         for c in self.curves:
             out += [(p.U, c.kind, p.omega) for p in c.at_q(q)]
         return sorted(out)
+
+
+REGION_Q, REGION_U = 61, 81  # the grid of stability_regions
+STABLE, FLUTTERING, DIVERGING = 0, 1, 2  # its codes
+
+
+def stability_regions(pencil: Pencil, q_range, U_range, nq: int = REGION_Q,
+                      nU: int = REGION_U) -> tuple:  # fmt: skip
+    """(q, U, code): the linear stability of the hanging state on an nq x nU grid, code
+    STABLE, FLUTTERING (the eigenvalue of largest growth, beyond round-off, is complex) or
+    DIVERGING (it is real). A picture of the regions between the curves for the figure's
+    shading; the curves themselves are continued, not read off this grid."""
+    from .crossings import NOISE
+    from .stability import LinearStability
+
+    q = np.linspace(min(q_range), max(q_range), nq)
+    U = np.linspace(min(U_range), max(U_range), nU)
+    code = np.zeros((nq, nU), dtype=np.int8)
+    for i, qi in enumerate(q):
+        ev = LinearStability(*pencil.objects(float(qi)), pencil.numerics).eigenvalues(U)
+        g = ev.real - NOISE * (1.0 + np.abs(ev))
+        k = np.argmax(g, axis=-1)
+        top = np.take_along_axis(ev, k[:, None], axis=-1)[:, 0]
+        unstable = np.take_along_axis(g, k[:, None], axis=-1)[:, 0] > 0.0
+        code[i] = np.where(~unstable, STABLE, np.where(np.abs(top.imag) > NOISE * (
+            1.0 + np.abs(top)), FLUTTERING, DIVERGING))  # fmt: skip
+    return q, U, code
 
 
 SEEDS = 5  # q values, evenly over the range, where every crossing starts a curve
@@ -578,12 +609,14 @@ def default_seeds(lo: float, hi: float, q_at=()) -> list:
 
 def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, q: str,
                q_range, U_range=(0.0, 30.0), q_at=(), seeds=None, lyapunov: bool = True,
-               options: CurveOptions | None = None, starts=None) -> Boundaries:  # fmt: skip
+               options: CurveOptions | None = None, starts=None, regions: bool = False
+               ) -> Boundaries:  # fmt: skip
     """The Hopf and fold curves of the hanging state in (U, q) over q_range: each started
     from the crossings (stability.every_crossing) at the seed values of q (default:
     default_seeds; starts: {seed: crossings} found already, at this N or near
     it), a crossing already on a traced curve skipped; the curves' points at q_at and at the
-    seeds labelled as crossings."""
+    seeds labelled as crossings; regions: also the grid of stability_regions (for a
+    figure's shading)."""
     import time
 
     from .stability import LinearStability
@@ -618,10 +651,11 @@ def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, 
                 continue
     from .params import as_dict
 
+    regions = stability_regions(pencil, (lo, hi), U_range) if regions else None
     return Boundaries(q=q, q_range=(lo, hi), U_range=tuple(U_range), curves=curves,
                       seeds=seeds, inputs=as_dict(pipe, field_, pattern) | {
                           "modes": numerics.modes, "basis": numerics.basis},
-                      wall_s=time.perf_counter() - t0)  # fmt: skip
+                      wall_s=time.perf_counter() - t0, regions=regions)  # fmt: skip
 
 
 def converged_boundaries(

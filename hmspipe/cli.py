@@ -315,12 +315,9 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, paper, qu
         raise SystemExit(3)
 
 
-BOUNDARY_PARAMETERS = ("P", "beta", "gamma", "alpha", "phi0", "n")
-
-
 @cli.command("boundary")
 @schema_options(PIPE_KEYS + ("numerics.target",), ranged=False)
-@click.option("--q", "q_name", type=click.Choice(BOUNDARY_PARAMETERS), required=True,
+@click.option("--q", "q_name", type=click.Choice(schema.BOUNDARY_PARAMETERS), required=True,
               help="the second parameter, besides U")  # fmt: skip
 @click.option("--range", "q_range", required=True, help="its range, a:b")
 @click.option("--at", "q_at", default=None, help="q values whose every crossing is listed, a,b,c")
@@ -366,7 +363,7 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, pap
     pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
     b = converged_boundaries(pipe, field_, pattern, numerics, q_name, (lo, hi),
                              target=scene.config["numerics"]["target"], U_range=(0.0, u_max),
-                             q_at=at, lyapunov=lyapunov)  # fmt: skip
+                             q_at=at, lyapunov=lyapunov, regions=output is not None)  # fmt: skip
     head = texts.describe(scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"])
 
     def dataset():

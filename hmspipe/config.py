@@ -452,6 +452,8 @@ def _validate(config, fail, text, name, one_case: bool = False,
     stability_only = "U" not in axes
     if config.get("method") == "continuation" and (stability_only or len(axes["U"]) < 2):
         fail("method", "continuation needs a U axis of two or more values (its range)")
+    if config.get("method") == "boundary":
+        _check_boundary_axes(axes, fail)
     if stability_only and config["outputs"] != ["linear_ucr"]:
         fail("sweep", "needs the flow velocities U (or outputs: [linear_ucr] alone for a map)")
     if stability_only and not axes and not one_case:
@@ -515,6 +517,25 @@ def _folder(name: str) -> Path:
     """Where a scene's relative files (a pattern's CSV table) lie: beside the scene file,
     or the current folder for the command line."""
     return Path(name).parent if name and not name.startswith("<") else Path.cwd()
+
+
+def _check_boundary_axes(axes: dict, fail) -> None:
+    """A `method: boundary` scene: the U axis (the range of the curves, two values or more)
+    and one other axis q of schema.BOUNDARY_PARAMETERS with two finite values or more (its
+    range; every crossing is listed at its values)."""
+    if "U" not in axes or len(axes["U"]) < 2:
+        fail("method", "boundary needs a U axis of two or more values (the range of U)")
+    others = [k for k in axes if k != "U"]
+    if len(others) != 1 or others[0] not in schema.BOUNDARY_PARAMETERS:
+        fail(
+            "sweep",
+            "method: boundary needs U and exactly one other axis q, one of "
+            f"{', '.join(schema.BOUNDARY_PARAMETERS)} (found: {', '.join(others) or 'none'})",
+        )
+    q = others[0]
+    values = [float(v) for v in axes[q]]
+    if len(values) < 2 or not all(math.isfinite(v) for v in values) or min(values) == max(values):
+        fail(f"sweep.{q}", "method: boundary needs two or more finite values (q's range)")
 
 
 def _resolve_pattern(config, axes: dict, fail, folder: Path) -> None:

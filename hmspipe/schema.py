@@ -265,11 +265,16 @@ PARAMS: tuple[Param, ...] = (
     Param("continuation.direction", "none", kind=CHOICE, choices=("none", "up", "down", "both"),
           help="warm start along U: each U starts from the previous state"),
     Param("name", "", kind=TEXT, help="a label"),
-    Param("method", "integrate", kind=CHOICE, choices=("integrate", "continuation"),
-          help="integrate each case to its steady state, or continue each line along U "
-          "(hmspipe.orbits: branches, their stability and bifurcations)"),
+    Param("method", "integrate", kind=CHOICE, choices=("integrate", "continuation", "boundary"),
+          help="integrate each case to its steady state, continue each line along U "
+          "(hmspipe.orbits: branches, their stability and bifurcations), or continue the "
+          "stability boundaries in (U, q) over the scene's U axis and its one other axis q "
+          "(hmspipe.boundary: every crossing at q's values)"),
 )
 # fmt: on
+
+# the parameters a stability boundary is continued in, besides U (hmspipe.boundary)
+BOUNDARY_PARAMETERS = ("P", "beta", "gamma", "alpha", "phi0", "n")
 
 # the flow velocity: the one axis of every dynamic scene (not a section key)
 FLOW = Param(

@@ -62,6 +62,33 @@ def test_the_s_curve_of_the_classical_pipe_against_the_wform():
         assert len(grid.crossings) == count, beta
 
 
+def test_a_narrow_range_across_the_s_is_one_curve_that_never_jumps_to_its_other_side():
+    """beta in [0.25, 0.33] at N = 10: near the folds the S's two sides lie close, and a
+    step once converged onto the far side (the curve jumped from U 7.34 to 8.25, missing the
+    S, and a second curve traced it again). One curve, each step within the predictor's
+    reach (ds_max with the corrector's allowance), and at beta = 0.295 the three crossings
+    the grid search finds (loss, regain, loss), to 1e-7."""
+    from hmspipe.boundary import CurveOptions, _scales
+
+    pipe = Pipe(gamma=0.0, alpha=0.0)
+    num = Numerics(modes=10, basis="legendre")
+    b = boundaries(pipe, Field(), Pattern(), num, "beta", (0.25, 0.33),
+                   q_at=(0.25, 0.29, 0.295, 0.3, 0.33), lyapunov=False)  # fmt: skip
+    (curve,) = b.curves
+    opts = CurveOptions()
+    z = [np.array([p.U, p.q, p.omega]) for p in curve.points if not p.label]
+    reach = opts.ds_max * (1.0 + opts.max_correction)
+    for a, c in zip(z[:-1], z[1:], strict=True):
+        assert np.linalg.norm((c - a) / _scales(a, (0.25, 0.33))) <= 1.05 * reach
+    hits = sorted(curve.at_q(0.295), key=lambda p: p.U)
+    grid = LinearStability(Pipe(beta=0.295, gamma=0.0, alpha=0.0), Field(), Pattern(),
+                           num).critical_flow_velocity(U_max=15.0).crossings  # fmt: skip
+    assert [p.direction for p in hits] == [c.direction for c in grid] == ["loss", "regain",
+                                                                           "loss"]  # fmt: skip
+    for p, c in zip(hits, grid, strict=True):
+        assert abs(p.U - c.U) < 1e-7
+
+
 def test_divergence_and_flutter_curves_meet_at_a_zero_hopf_point():
     """The antiparallel field (P < 0): the divergence curve (the flow restabilizes the buckled
     pipe) and the flutter curve meet where the pencil has 0 and a pair +-i omega at once;
@@ -140,3 +167,53 @@ def test_a_boundaries_store_is_ragged_curves_that_plot_and_read(tmp_path, capsys
     assert styles == {"-", "--"}
     texts = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
     assert any("generalized Hopf" in t for t in texts) and any("hard" in t for t in texts)
+
+
+def test_a_scene_with_method_boundary_writes_the_curves_and_resumes_finished(tmp_path, capsys):
+    """`method: boundary` in a scene: its U axis the range of U, its one other axis q (here
+    beta, over the S of the classical pipe) the range of q and where every crossing is
+    listed; the store holds the resolved scene, its crossings at q's values are the grid
+    search's (to 1e-7), --resume of the finished store computes nothing; a second q axis is
+    one line naming `sweep`, exit 2."""
+    from hmspipe.store import open_store
+
+    scene = tmp_path / "b.yaml"
+    scene.write_text("method: boundary\npipe: {gamma: 0, alpha: 0}\n"
+                     "numerics: {modes: 8, basis: legendre}\n"
+                     "sweep:\n  U: 0:12:2\n  beta: [0.27, 0.295, 0.32]\n")  # fmt: skip
+    store = tmp_path / "b.h5"
+    assert main(["sweep", str(scene), "-o", str(store)]) == 0
+    assert "boundary curves" in capsys.readouterr().out
+    ds = open_store(store, kind="boundaries")
+    assert json.loads(ds.attrs["config"])["method"] == "boundary"
+    num = Numerics(modes=8, basis="legendre")
+    for beta in (0.27, 0.295, 0.32):
+        mine = sorted(
+            float(u)
+            for u, q, lab in zip(ds.U.values, ds.beta.values, ds.label.values, strict=True)
+            if lab == "crossing" and q == beta
+        )
+        grid = LinearStability(Pipe(beta=beta, gamma=0.0, alpha=0.0), Field(), Pattern(),
+                               num).critical_flow_velocity(U_max=12.0).crossings  # fmt: skip
+        assert len(mine) == len(grid) and np.allclose(mine, [c.U for c in grid], atol=1e-7)
+    # the shading's grid agrees with the curves: at a q of one crossing, stable below it and
+    # flutter above (both sides beyond a grid step)
+    from hmspipe import plot
+    from hmspipe.boundary import FLUTTERING, STABLE
+
+    i = int(np.argmin(np.abs(ds.region_q.values - 0.27)))
+    q = float(ds.region_q.values[i])
+    (u_c,) = [c.U for c in LinearStability(Pipe(beta=q, gamma=0.0, alpha=0.0), Field(),
+                                           Pattern(), num).critical_flow_velocity(
+                                               U_max=12.0).crossings]  # fmt: skip
+    rU, code = ds.region_U.values, ds.region.values[i]
+    step = rU[1] - rU[0]
+    assert np.all(code[rU < u_c - step] == STABLE) and np.all(code[rU > u_c + step] == FLUTTERING)
+    fig = plot.figure(ds, "boundary")
+    assert any(m.get_gid() == "regions" for ax in fig.axes for m in ax.collections)
+    assert main(["sweep", str(scene), "-o", str(store), "--resume"]) == 0
+    assert "0 computed" in capsys.readouterr().out
+    scene.write_text(scene.read_text() + "  P: [0, 40]\n")
+    assert main(["sweep", str(scene), "-o", str(tmp_path / "c.h5")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "sweep" in err and "Traceback" not in err

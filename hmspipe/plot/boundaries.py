@@ -2,7 +2,8 @@
 each flutter curve solid where the onset is soft (l1 < 0) and dashed where it is hard
 (l1 > 0), each divergence curve in its own colour, the parts of a curve that do not bound
 the stable hanging state (other eigenvalues unstable there) thin, and the special points
-marked, one marker per kind, named in the legend."""
+marked, one marker per kind, named in the legend; under them, where the store has its grid,
+the regions shaded: stable (white), flutter, divergence."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from .frame import add_legend, legend_row_count, new_frame, proxy
 from .style import LABELS, MARK_GREY
 
 FLUTTER_COLOUR, DIVERGENCE_COLOUR = "#2166ac", "#b2182b"
+REGION_COLOURS = ("#ffffff", "#d1e5f0", "#fddbc7")  # stable, flutter, divergence (light)
 SPECIAL_MARKS = {
     "fold_q": ("fold of the boundary in q", "s"),
     "hopf_hopf": ("Hopf-Hopf", "D"),
@@ -43,6 +45,8 @@ def boundaries(ds):
                           legend_rows=legend_row_count(4 + len(set(special)), 2))  # fmt: skip
     ax = axes[0]
     handles, seen = [], set()
+    if "region" in ds:
+        handles += _shade(ax, ds)
     start = 0
     for size, kind in zip(sizes, kinds, strict=True):
         sl = slice(start, start + size)
@@ -78,10 +82,30 @@ def boundaries(ds):
     ax.set_xlabel(LABELS.get(q, q))
     ax.set_ylabel(LABELS["U"])
     lo = [v for v in (np.nanmin(U) if U.size else math.nan,) if math.isfinite(v)]
-    if lo:
+    if "region" in ds:
+        ax.set_ylim(float(ds["region_U"].min()), float(ds["region_U"].max()))
+    elif lo:
         ax.set_ylim(bottom=max(0.0, lo[0] - 0.5))
     add_legend(fig, handles, ncols=2)
     return fig
+
+
+def _shade(ax, ds) -> list:
+    """The regions of the store's grid (stable, flutter, divergence of the hanging state)
+    shaded under the curves; their legend patches."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.patches import Patch
+
+    code = np.asarray(ds["region"].values, dtype=float)
+    mesh = ax.pcolormesh(np.asarray(ds["region_q"].values, float),
+                         np.asarray(ds["region_U"].values, float), code.T,
+                         cmap=ListedColormap(REGION_COLOURS),
+                         norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3), shading="nearest",
+                         zorder=0, rasterized=True)  # fmt: skip
+    mesh.set_gid("regions")
+    names = ("stable", "flutter (linear)", "divergence (linear)")
+    return [Patch(facecolor=REGION_COLOURS[k], edgecolor=MARK_GREY, lw=0.4,
+                  label=f"{names[k]} region") for k in (1, 2) if np.any(code == k)]  # fmt: skip
 
 
 def _runs(flutter: bool, hard, bound):

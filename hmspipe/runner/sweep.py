@@ -70,6 +70,8 @@ def run_sweep(
     check_writable(store)
     if scene.config.get("method") == "continuation":
         return run_continuation(scene, store, workers, scheduler, resume, force, quiet)
+    if scene.config.get("method") == "boundary":
+        return run_boundary(scene, store, resume, force)
     if resume:
         scene = in_store_order(scene, store)
     layout = Layout(scene)
@@ -105,21 +107,8 @@ def run_continuation(
     `branches` store, written whole at the end. A killed run leaves no store: it is run
     again; --resume of a finished store of the same scene finds it complete."""
     t0 = time.perf_counter()
-    if resume and store.exists() and store_kind(store) == "branches":
-        try:
-            same = open_store(store, kind="branches").attrs.get("scene_hash") == scene.hash()
-        except StoreError:
-            same = False
-        if same:
-            return {
-                "store": str(store),
-                "cases": 0,
-                "computed": 0,
-                "counts": {},
-                "complete": True,
-                "wall_s": time.perf_counter() - t0,
-                "interrupted": False,
-            }
+    if resume and _finished(store, "branches", scene):
+        return _nothing_to_do(store, t0)
     check_output(store, force)
     U = scene.axes["U"]
     axes = {k: v for k, v in scene.axes.items() if k != "U"}
@@ -145,6 +134,52 @@ def run_continuation(
     return {"store": str(store), "cases": len(lines), "computed": len(lines),
             "counts": {"branch lines": len(lines), "bifurcations": bifs}, "complete": True,
             "wall_s": time.perf_counter() - t0, "interrupted": False}  # fmt: skip
+
+
+def _finished(store: Path, kind: str, scene: Scene) -> bool:
+    """A store of this kind, of this very scene, written whole (a written-at-the-end kind)."""
+    if not (store.exists() and store_kind(store) == kind):
+        return False
+    try:
+        return open_store(store, kind=kind).attrs.get("scene_hash") == scene.hash()
+    except StoreError:
+        return False
+
+
+def _nothing_to_do(store: Path, t0: float) -> dict:
+    return {"store": str(store), "cases": 0, "computed": 0, "counts": {}, "complete": True,
+            "wall_s": time.perf_counter() - t0, "interrupted": False}  # fmt: skip
+
+
+def run_boundary(scene: Scene, store: Path, resume: bool = False, force: bool = False) -> dict:
+    """A scene with `method: boundary`: the stability boundaries of the hanging state in
+    (U, q) by continuation (hmspipe.boundary, converged to the scene's target), over the U
+    axis's range and the range of its one other axis q, every crossing listed at q's values,
+    into one `boundaries` store with the resolved scene, written whole at the end."""
+    from ..boundary import converged_boundaries
+    from ..config import case_objects
+    from ..store import boundaries_dataset
+
+    t0 = time.perf_counter()
+    if resume and _finished(store, "boundaries", scene):
+        return _nothing_to_do(store, t0)
+    check_output(store, force)
+    U = [float(u) for u in scene.axes["U"]]
+    (q,) = [k for k in scene.axes if k != "U"]
+    at = [float(v) for v in scene.axes[q]]
+    pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
+    with StoreLock(store):
+        b = converged_boundaries(pipe, field_, pattern, numerics, q, (min(at), max(at)),
+                                 target=scene.config["numerics"]["target"],
+                                 U_range=(min(U), max(U)), q_at=at, regions=True)  # fmt: skip
+        ds = boundaries_dataset(b)
+        ds.attrs.update(Layout(scene).attrs())
+        write_dataset(ds, store)
+    special = sum(len(c.special) for c in b.curves)
+    return {"store": str(store), "cases": len(b.curves), "computed": len(b.curves),
+            "counts": {"boundary curves": len(b.curves), "special points": special},
+            "complete": True, "wall_s": time.perf_counter() - t0,
+            "interrupted": False}  # fmt: skip
 
 
 def _axes_scene(axes: dict, pipe, field, pattern, numerics, truncation: bool, U_max, dU):

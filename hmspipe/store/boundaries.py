@@ -61,7 +61,21 @@ def boundaries_dataset(b) -> xr.Dataset:
         name = {"omega": "special_frequency"}.get(key, f"special_{key}")
         data[name] = ("special", np.array([float(s[key]) for _, s in sp], dtype=float))
     data["special_curve"] = ("special", np.array([k for k, _ in sp], dtype=float))
-    ds = xr.Dataset(data)
+    coords = {}
+    if b.regions is not None:
+        from ..boundary import DIVERGING, FLUTTERING, STABLE
+
+        rq, rU, code = b.regions
+        coords = {"region_q": ("region_q", np.asarray(rq, float)),
+                  "region_U": ("region_U", np.asarray(rU, float))}  # fmt: skip
+        data["region"] = (("region_q", "region_U"), np.asarray(code, dtype=np.int8), {
+            "long_name": "linear stability of the hanging state on a grid (for shading)",
+            "flag_values": np.array([STABLE, FLUTTERING, DIVERGING], dtype=np.int8),
+            "flag_meanings": "stable flutter divergence"})  # fmt: skip
+    ds = xr.Dataset(data, coords=coords)
+    if coords:
+        ds["region_q"].attrs.update(long_name=f"{b.q} of the region grid")
+        ds["region_U"].attrs.update(units="1", long_name="U of the region grid")
     for k, (units, long_name) in ATTRS.items():
         if k in ds:
             ds[k].attrs.update(units=units, long_name=long_name)
