@@ -603,8 +603,12 @@ def default_seeds(lo: float, hi: float, q_at=()) -> list:
     """Where the curves are started: SEEDS values evenly over [lo, hi] (a curve that crosses
     none of them within the U range is not found), and the q values asked for where they
     are no more than SEEDS (each seed costs a U_cr search, a ladder with a target)."""
-    extra = {float(x) for x in q_at} if len(q_at) <= SEEDS else set()
-    return sorted(set(np.linspace(lo, hi, SEEDS).tolist()) | extra)
+    extra = [float(x) for x in q_at] if len(q_at) <= SEEDS else []
+    out: list = []
+    for x in sorted(extra + np.linspace(lo, hi, SEEDS).tolist()):  # one of each value
+        if not out or abs(x - out[-1]) > 1e-12 * max(1.0, abs(x)):
+            out.append(x)
+    return out
 
 
 def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, q: str,

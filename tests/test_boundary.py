@@ -217,3 +217,36 @@ def test_a_scene_with_method_boundary_writes_the_curves_and_resumes_finished(tmp
     assert main(["sweep", str(scene), "-o", str(tmp_path / "c.h5")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "sweep" in err and "Traceback" not in err
+
+
+def test_boundaries_drawn_over_the_grid_map_of_their_pipe_only(tmp_path, capsys):
+    """Figs. 4 and 5 as curves over the grid maps: a boundaries store over beta drawn over
+    the stability map of the same pipe (--overlay), its curves over the map's line; over a
+    map of another pipe (gamma 18.9 against 0) or another axis, one line naming it, exit 2."""
+    from hmspipe import plot
+    from hmspipe.store import open_store
+
+    common = ["--gamma", "0", "--alpha", "0", "--modes", "8", "--basis", "legendre"]
+    grid, curves = tmp_path / "map.h5", tmp_path / "b.h5"
+    assert main(["stability", "--beta", "0.25:0.33:9", *common, "-o", str(grid)]) == 0
+    assert main(["boundary", "--q", "beta", "--range", "0.25:0.33", *common, "--no-lyapunov",
+                 "-o", str(curves)]) == 0  # fmt: skip
+    fig = plot.figure(open_store(grid), "stability_map", overlay=open_store(curves))
+    assert any((ln.get_gid() or "").startswith("overlay:") for ax in fig.axes for ln in ax.lines)
+    png = tmp_path / "ov.png"
+    assert main(["plot", str(grid), "--overlay", str(curves), "-o", str(png)]) == 0
+    assert png.stat().st_size > 0
+    capsys.readouterr()
+    other = tmp_path / "other.h5"
+    assert main(["stability", "--beta", "0.25:0.33:5", "--modes", "8", "--basis", "legendre",
+                 "-o", str(other)]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["plot", str(other), "--overlay", str(curves), "-o", str(png)]) == 2
+    err = capsys.readouterr().err
+    assert "gamma" in err and err.count("\n") == 1
+    over_p = tmp_path / "p.h5"
+    assert main(["boundary", "--q", "P", "--range", "0:10", *common, "--no-lyapunov", "-o",
+                 str(over_p)]) == 0  # fmt: skip
+    capsys.readouterr()
+    assert main(["plot", str(grid), "--overlay", str(over_p), "-o", str(png)]) == 2
+    assert "over P" in capsys.readouterr().err

@@ -1216,7 +1216,7 @@ def test_overlay(sweep, branch_stores, two_lines):
     assert overlay_lines(fig)["overlay:stable"]
     assert "continuation (P = 20), stable" in legend_texts(fig)
     # an overlay only over the bifurcation kind, and only of a branches store
-    with pytest.raises(plot.OverlayError, match="over the bifurcation kind, not figures"):
+    with pytest.raises(plot.OverlayError, match="over the bifurcation, stability_map, ucr_beta kinds, not figures"):
         plot.figure(sweep, "figures", overlay=two_lines)
     with pytest.raises(plot.OverlayError, match="holds no continued branches"):
         plot.figure(sweep, "bifurcation", overlay=sweep)
@@ -1234,7 +1234,7 @@ def test_overlay_files_and_cli(tmp_path, stores, branch_stores):
     assert out == [tmp_path / "o.png"] and out[0].read_bytes()[:4] == b"\x89PNG"
     written = plot.plot_store(branch_stores["two"], tmp_path / "b.svg")
     assert [p.name for p in written] == ["b_branches.svg", "b_multipliers.svg"]
-    with pytest.raises(plot.OverlayError, match="holds a 'sweep', not the branches"):
+    with pytest.raises(plot.OverlayError, match="holds a .sweep., not branches or boundaries"):
         plot.plot_store(stores["sweep"], tmp_path / "x.png", overlay=stores["sweep"])
     with pytest.raises(plot.OverlayError, match="not traces"):
         plot.plot_store(stores["sweep"], tmp_path / "x.png", kind="traces",

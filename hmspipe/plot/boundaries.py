@@ -31,51 +31,14 @@ def has_boundaries(ds) -> bool:
 
 
 def boundaries(ds):
-    from ..boundary import HOPF_CURVE
-
     q = ds.attrs.get("boundary_q", "q")
-    Q = np.asarray(ds[q].values, dtype=float)
     U = np.asarray(ds["U"].values, dtype=float)
-    l1 = np.asarray(ds["l1"].values, dtype=float)
-    bounding = np.asarray(ds["unstable_others"].values, dtype=float) == 0
-    sizes = np.asarray(ds["curve_size"].values, dtype=int)
-    kinds = np.asarray(ds["curve_kind"].values).astype(str)
     special = np.asarray(ds["special_kind"].values).astype(str)
     fig, axes = new_frame(1, row_height=3.2,
                           legend_rows=legend_row_count(4 + len(set(special)), 2))  # fmt: skip
     ax = axes[0]
-    handles, seen = [], set()
-    if "region" in ds:
-        handles += _shade(ax, ds)
-    start = 0
-    for size, kind in zip(sizes, kinds, strict=True):
-        sl = slice(start, start + size)
-        start += size
-        colour = FLUTTER_COLOUR if kind == HOPF_CURVE else DIVERGENCE_COLOUR
-        x, y, hard, bound = Q[sl], U[sl], l1[sl] > 0, bounding[sl]
-        for i0, i1, ls, lw in _runs(kind == HOPF_CURVE, hard, bound):
-            ax.plot(x[i0 : i1 + 1], y[i0 : i1 + 1], color=colour, ls=ls, lw=lw,
-                    gid=f"curve:{kind}")  # fmt: skip
-        key = (kind, bool(np.any(hard)))
-        if kind not in seen:
-            seen.add(kind)
-            name = "flutter (Hopf)" if kind == HOPF_CURVE else "divergence (fold)"
-            handles.append(proxy(name + (", soft onset" if kind == HOPF_CURVE else ""),
-                                 color=colour, lw=1.6))  # fmt: skip
-        if kind == HOPF_CURVE and key[1] and "hard" not in seen:
-            seen.add("hard")
-            handles.append(proxy("flutter, hard onset (l1 > 0)", color=colour, ls="--", lw=1.6))
-    if np.any(~bounding):
-        handles.append(proxy("not bounding the stable state", color=MARK_GREY, lw=0.6))
-    sq = np.asarray(ds["special_q"].values, dtype=float)
-    su = np.asarray(ds["special_U"].values, dtype=float)
-    for kind in dict.fromkeys(special):
-        label, marker = SPECIAL_MARKS.get(kind, (kind, "o"))
-        pick = special == kind
-        ax.plot(sq[pick], su[pick], ls="none", marker=marker, color="k", ms=5,
-                mfc="white" if kind == "fold_q" else "k", gid=f"special:{kind}")  # fmt: skip
-        handles.append(proxy(label, ls="none", marker=marker, color="k", ms=5,
-                             mfc="white" if kind == "fold_q" else "k"))  # fmt: skip
+    handles = _shade(ax, ds) if "region" in ds else []
+    handles += draw_curves(ax, ds)
     q_range = json.loads(ds.attrs.get("inputs", "{}")).get("q_range")
     if q_range:
         ax.set_xlim(*q_range)
@@ -88,6 +51,59 @@ def boundaries(ds):
         ax.set_ylim(bottom=max(0.0, lo[0] - 0.5))
     add_legend(fig, handles, ncols=2)
     return fig
+
+
+def draw_curves(ax, ds, colour=None, overlay: bool = False) -> list:
+    """The curves and special points of a boundaries store on ax (module); overlay: all in
+    one colour, thinner, over another figure (one legend entry for the curves). Returns the
+    legend handles."""
+    from ..boundary import HOPF_CURVE
+
+    q = ds.attrs.get("boundary_q", "q")
+    Q = np.asarray(ds[q].values, dtype=float)
+    U = np.asarray(ds["U"].values, dtype=float)
+    l1 = np.asarray(ds["l1"].values, dtype=float)
+    bounding = np.asarray(ds["unstable_others"].values, dtype=float) == 0
+    sizes = np.asarray(ds["curve_size"].values, dtype=int)
+    kinds = np.asarray(ds["curve_kind"].values).astype(str)
+    special = np.asarray(ds["special_kind"].values).astype(str)
+    handles, seen = [], set()
+    start = 0
+    for size, kind in zip(sizes, kinds, strict=True):
+        sl = slice(start, start + size)
+        start += size
+        c = colour or (FLUTTER_COLOUR if kind == HOPF_CURVE else DIVERGENCE_COLOUR)
+        x, y, hard, bound = Q[sl], U[sl], l1[sl] > 0, bounding[sl]
+        for i0, i1, ls, lw in _runs(kind == HOPF_CURVE, hard, bound):
+            ax.plot(x[i0 : i1 + 1], y[i0 : i1 + 1], color=c, ls=ls,
+                    lw=min(lw, 1.0) if overlay else lw, zorder=3,
+                    gid=f"{'overlay' if overlay else 'curve'}:{kind}")  # fmt: skip
+        if overlay:
+            continue
+        key = (kind, bool(np.any(hard)))
+        if kind not in seen:
+            seen.add(kind)
+            name = "flutter (Hopf)" if kind == HOPF_CURVE else "divergence (fold)"
+            handles.append(proxy(name + (", soft onset" if kind == HOPF_CURVE else ""),
+                                 color=c, lw=1.6))  # fmt: skip
+        if kind == HOPF_CURVE and key[1] and "hard" not in seen:
+            seen.add("hard")
+            handles.append(proxy("flutter, hard onset (l1 > 0)", color=c, ls="--", lw=1.6))
+    if overlay:
+        handles.append(proxy("continued boundary, every crossing",
+                             color=colour or "k", lw=1.0))  # fmt: skip
+    elif np.any(~bounding):
+        handles.append(proxy("not bounding the stable state", color=MARK_GREY, lw=0.6))
+    sq = np.asarray(ds["special_q"].values, dtype=float)
+    su = np.asarray(ds["special_U"].values, dtype=float)
+    for kind in dict.fromkeys(special):
+        label, marker = SPECIAL_MARKS.get(kind, (kind, "o"))
+        pick = special == kind
+        ax.plot(sq[pick], su[pick], ls="none", marker=marker, color="k", ms=5, zorder=4,
+                mfc="white" if kind == "fold_q" else "k", gid=f"special:{kind}")  # fmt: skip
+        handles.append(proxy(label, ls="none", marker=marker, color="k", ms=5,
+                             mfc="white" if kind == "fold_q" else "k"))  # fmt: skip
+    return handles
 
 
 def _shade(ax, ds) -> list:

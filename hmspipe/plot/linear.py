@@ -118,6 +118,48 @@ def _draw_lines(ax, lines, labels, colours=None) -> list:
     return handles
 
 
+PHYSICAL = ("beta", "gamma", "alpha", "phi0", "density_ratio", "P", "n")  # a case's pipe
+
+
+def _same(a, b) -> bool:
+    x, y = as_number(a), as_number(b)
+    if math.isnan(x) or math.isnan(y):
+        return str(a).strip().lower() == str(b).strip().lower()
+    if math.isinf(x) or math.isinf(y):
+        return x == y
+    return abs(x - y) <= 1e-9 + 1e-9 * abs(y)
+
+
+def _boundary_overlay(ds, overlay, x: str, panels) -> list:
+    """Where a boundaries store's curves go on a figure of U_cr over x: panels is a list of
+    (axes, fixed params of the panel, [(line params, colour)]); the curves are drawn in the
+    panel (and the colour of the line) whose pipe is the overlay's, the map's own inputs
+    agreeing with it too; OverlayError naming the parameter otherwise. Returns the legend
+    handles."""
+    from .boundaries import draw_curves
+    from .registry import OverlayError
+
+    q = overlay.attrs.get("boundary_q")
+    if q != x:
+        raise OverlayError(f"the boundaries are over {q}; this figure's axis is {x}")
+    theirs = inputs_of(overlay)
+    mine = inputs_of(ds)
+    for k in PHYSICAL:
+        if k != x and k in mine and k in theirs and k not in ds.dims and \
+                not _same(mine[k], theirs[k]):  # fmt: skip
+            raise OverlayError(f"the boundaries are at {k} = {theirs[k]}, the map at {mine[k]}")
+    for ax, fixed, lines in panels:
+        if any(k in theirs and not _same(v, theirs[k]) for k, v in fixed.items()):
+            continue
+        for params, colour in lines:
+            if all(k not in theirs or _same(v, theirs[k]) for k, v in params.items()
+                   if k in PHYSICAL and k != x):  # fmt: skip
+                return draw_curves(ax, overlay, colour=colour, overlay=True)
+    where = ", ".join(f"{k} = {theirs[k]}" for k in PHYSICAL if k != x and k in theirs
+                      and k in ds.dims)  # fmt: skip
+    raise OverlayError(f"no line of this figure has the boundaries' {where or 'pipe'}")
+
+
 def _p_zero(ds, da) -> int | None:
     if "P" not in da.dims or ds.sizes["P"] < 2:
         return None
@@ -126,9 +168,10 @@ def _p_zero(ds, da) -> int | None:
     return int(hits[0]) if hits.size else None
 
 
-def stability_map(ds):
+def stability_map(ds, overlay=None):
     """U_cr as filled contours over two axes (P up), or as lines over one axis; beside it
-    the increase over P = 0 when P is an axis that holds 0."""
+    the increase over P = 0 when P is an axis that holds 0. overlay: a boundaries store
+    over the lines' axis, its curves (every crossing) over the line of its pipe."""
     from matplotlib.ticker import MaxNLocator
 
     da = _ucr_source(ds)
@@ -143,6 +186,11 @@ def stability_map(ds):
         )
         ok = np.isfinite(Z)
         contour = ok.sum() >= 4 and np.nanmax(Z) > np.nanmin(Z)
+    if contour and overlay is not None:
+        from .registry import OverlayError
+
+        raise OverlayError("boundary curves are drawn over a map along one axis: --select "
+                           "the other (P=40, say)")  # fmt: skip
     if contour:
         X, Y = np.asarray(ds[x].values, float), np.asarray(ds[y].values, float)
         fields = [("U_cr", Z)]
@@ -207,15 +255,19 @@ def stability_map(ds):
         ax.set_ylabel(LABELS[name])
     if extra:
         handles.append(proxy("divergence", color=MARK_GREY, ls="none", marker="s", mfc="none"))
-    add_legend(fig, handles if len(lines) > 1 or extra else [])
+    if overlay is not None:
+        drawn = [(p, colours[lab][0]) for (p, *_), lab in zip(lines, labels, strict=True)]
+        handles += _boundary_overlay(ds, overlay, x, [(axes[0], {}, drawn)])
+    add_legend(fig, handles if len(lines) > 1 or extra or overlay is not None else [])
     if len(lines) == 1 and not extra and labels[0]:
         axes[0].set_title(labels[0])
     return fig
 
 
-def ucr_beta(ds):
+def ucr_beta(ds, overlay=None):
     """U_cr against beta, a line per pattern n, a panel per P (the least and the largest P
-    when there are more than four)."""
+    when there are more than four). overlay: a boundaries store over beta, its curves
+    (every crossing) in the panel of its P over the line of its n."""
     da = _ucr_source(ds)
     kinds = ds["kind"] if "kind" in ds and ds["kind"].dims == da.dims else None
     if "P" in da.dims:
@@ -226,21 +278,22 @@ def ucr_beta(ds):
                 f"P = {fmt_value('P', P[i])}",
                 da.isel(P=i),
                 None if kinds is None else kinds.isel(P=i),
+                {"P": float(P[i])},
             )
             for i in picks
         ]
     else:
         p = inputs_of(ds).get("P")
-        views = [(f"P = {fmt_value('P', p)}" if p is not None else "", da, kinds)]
+        views = [(f"P = {fmt_value('P', p)}" if p is not None else "", da, kinds, {})]
     panels = []
-    for title, v, k in views:
+    for title, v, k, fixed in views:
         lines = _lines_over(ds, v, "beta", k)
         if lines:
-            panels.append((title, lines))
+            panels.append((title, lines, fixed))
     if not panels:
         raise StoreError("no ucr_beta plot: no U_cr has been computed")
     allp = []
-    for _, lines in panels:
+    for _, lines, _ in panels:
         for p, *_ in lines:
             if p not in allp:
                 allp.append(p)
@@ -248,7 +301,7 @@ def ucr_beta(ds):
     colours = [style_of(i) for i in range(len(allp))]
     fig, axes = new_frame(len(panels), legend_rows=legend_row_count(len(allp)))
     extra = False
-    for ax, (title, lines) in zip(axes, panels, strict=True):
+    for ax, (title, lines, _) in zip(axes, panels, strict=True):
         idx = [allp.index(p) for p, *_ in lines]
         _draw_lines(ax, lines, [labels[i] for i in idx], [colours[i] for i in idx])
         extra |= any(d.any() for *_, d in lines)
@@ -261,6 +314,10 @@ def ucr_beta(ds):
     ]
     if extra:
         handles.append(proxy("divergence", color=MARK_GREY, ls="none", marker="s", mfc="none"))
+    if overlay is not None:
+        handles += _boundary_overlay(ds, overlay, "beta", [
+            (ax, fixed, [(p, colours[allp.index(p)][0]) for p, *_ in lines])
+            for ax, (_, lines, fixed) in zip(axes, panels, strict=True)])  # fmt: skip
     add_legend(fig, handles)
     return fig
 

@@ -80,7 +80,8 @@ def plot_store(
 ) -> list[Path]:
     """Draw the figures of a store file: the one kind asked for, or every kind it holds
     (one file each, see outputs_for); overlay: a branches store file (hmspipe continue -o)
-    drawn over the bifurcation diagram, the one kind drawn then. Returns the paths
+    drawn over the bifurcation diagram, or a boundaries store (hmspipe boundary -o) over
+    the stability map or ucr_beta, the one kind drawn then. Returns the paths
     written; every figure is made before any file is written."""
     from ..store import check_writable, open_store
 
@@ -93,20 +94,24 @@ def plot_store(
     if overlay is not None:
         fits = [k for k, e in REGISTRY.items() if e.overlays]
         if kind is not None and kind not in fits:
-            raise OverlayError(f"an overlay is drawn over the {', '.join(fits)} kind, not {kind}")
-        kind = kind or fits[0]
+            raise OverlayError(f"an overlay is drawn over the {', '.join(fits)} kinds, not "
+                               f"{kind}")  # fmt: skip
         over = Path(overlay)
     ds = open_store(path)
     held = ds.attrs.get("hmspipe_kind")
     if held not in STORE_KINDS:
         raise StoreError(f"{path}: holds a {held!r}, which hmspipe plot does not draw")
     if over is not None:
-        from .branches import as_overlay
+        from .registry import as_overlay, overlay_kinds
 
         try:
-            over_ds = as_overlay(over)
+            over_ds = as_overlay(over, REGISTRY[kind].overlays if kind else None)
         except StoreError as exc:
             raise OverlayError(str(exc)) from None
+        if kind is None:
+            under = overlay_kinds(over_ds.attrs.get("hmspipe_kind"))
+            drawable = [k for k in under if REGISTRY[k].available(_select(ds, select))]
+            kind = (drawable or under)[0]
     ds = _select(ds, select)
     kinds = [kind] if kind else available_kinds(ds)
     if not kinds:

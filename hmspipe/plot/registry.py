@@ -23,14 +23,14 @@ if TYPE_CHECKING:
 class FigureKind:
     """One kind of figure: `needs` names the data it is drawn from (for the error when a store
     lacks it), `available(ds)` says whether ds holds that data, `draw(ds)` makes the Figure
-    (under the style's rcParams, see `figure`); `overlays`: whether it draws a branches
-    store over itself (`draw(ds, overlay=...)`)."""
+    (under the style's rcParams, see `figure`); `overlays`: the kind of store it draws over
+    itself (`draw(ds, overlay=...)`), if any."""
 
     name: str
     needs: str
     available: Callable[[Dataset], bool]
     draw: Callable[..., Figure]
-    overlays: bool = False
+    overlays: str | None = None
 
 
 REGISTRY: dict[str, FigureKind] = {
@@ -41,7 +41,7 @@ REGISTRY: dict[str, FigureKind] = {
             "tip or stress extrema (theta_tip_max_deg, ...) over a U axis (a sweep)",
             bifurcation.has_bifurcation,
             bifurcation.bifurcation,
-            overlays=True,
+            overlays="branches",
         ),
         FigureKind(
             "figures",
@@ -56,12 +56,14 @@ REGISTRY: dict[str, FigureKind] = {
             "sweep with linear_ucr)",
             linear.has_stability_map,
             linear.stability_map,
+            overlays="boundaries",
         ),
         FigureKind(
             "ucr_beta",
             "U_cr over several beta and several patterns n",
             linear.has_ucr_beta,
             linear.ucr_beta,
+            overlays="boundaries",
         ),
         FigureKind(
             "argand",
@@ -147,7 +149,8 @@ def available_kinds(ds) -> list[str]:
 def figure(ds, kind: str, select: str | None = None, overlay=None):
     """The figure of one kind from a store's Dataset (optionally narrowed by a --select
     spec), a matplotlib Figure made without pyplot; overlay: a branches store (its Dataset
-    or path) drawn over a kind that overlays (bifurcation). Raises StoreError, one line,
+    or path) drawn over the bifurcation kind, or a boundaries store over a stability map or
+    ucr_beta (its curves in the panel of its P). Raises StoreError, one line,
     when the data lacks what the kind needs, OverlayError when the overlay cannot be
     drawn."""
     import matplotlib as mpl
@@ -158,8 +161,8 @@ def figure(ds, kind: str, select: str | None = None, overlay=None):
     if overlay is not None:
         if not entry.overlays:
             over = ", ".join(k for k, e in REGISTRY.items() if e.overlays)
-            raise OverlayError(f"an overlay is drawn over the {over} kind, not {kind}")
-        overlay = branches.as_overlay(overlay)
+            raise OverlayError(f"an overlay is drawn over the {over} kinds, not {kind}")
+        overlay = as_overlay(overlay, entry.overlays)
     picked = _select(ds, select)
     if not entry.available(picked):
         held = ds.attrs.get("hmspipe_kind", "unknown")
@@ -171,6 +174,35 @@ def figure(ds, kind: str, select: str | None = None, overlay=None):
         if words is not None:  # a figure of a truncated model says so on its face
             fig.text(0.995, 0.995, words, ha="right", va="top", fontsize=6, color="#b2182b")
         return fig
+
+
+def as_overlay(overlay, held: str | None = None):
+    """The Dataset of an overlay (a Dataset or a store path) of the store kind `held`
+    (default: whichever of branches and boundaries it is); OverlayError when it is another
+    kind or holds nothing to draw."""
+    from . import boundaries as boundary_plot
+
+    if isinstance(overlay, str | bytes) or hasattr(overlay, "__fspath__"):
+        from ..store import open_store
+
+        path = overlay
+        overlay = open_store(path)
+        kind = overlay.attrs.get("hmspipe_kind")
+        if kind not in ("branches", "boundaries") or held is not None and kind != held:
+            want = held or "branches or boundaries"
+            raise OverlayError(f"{path}: holds a {kind!r}, not {want} (hmspipe continue -o, "
+                               "hmspipe boundary -o)")  # fmt: skip
+    kind = overlay.attrs.get("hmspipe_kind")
+    if (held or kind) == "boundaries":
+        if not boundary_plot.has_boundaries(overlay):
+            raise OverlayError(f"the overlay ({kind!r} store) holds no boundary curves")
+        return overlay
+    return branches.as_overlay(overlay)
+
+
+def overlay_kinds(held: str) -> list[str]:
+    """The figure kinds drawn under an overlay store of that kind."""
+    return [k for k, e in REGISTRY.items() if e.overlays == held]
 
 
 def largest_estimate(ds) -> float | None:
