@@ -413,3 +413,18 @@ def test_a_window_of_flutter_thinner_than_the_scan_is_the_design_s_u_cr():
         d[k] = 1e-6
         fd = (loss(c + d) - loss(c - d)) / 2e-6
         assert e.gradient[k] == pytest.approx(fd, rel=1e-4)
+
+
+def test_a_window_between_two_points_of_the_touch_scan_is_found_by_the_finer_scan():
+    """P = 150, 8 coefficients near the design's optimum: a pair at Im 66 is above the axis
+    on [17.102, 17.126] only (growth rate at most 3.5e-3), narrower than the U_cr scan's
+    step and than the touch scan's: the finer scan near the axis finds it. Checked by the
+    eigenvalues themselves: stable just below the design's U_cr, unstable inside."""
+    fam = Bernstein(7)
+    c = np.array([0.6905529753, 1.0, 1.0, 1.0, 0.9999999994, 0.9999999995, 0.2895238393, 0.0])
+    field = Field(P=150.0)
+    e = evaluate(Pipe(), field, NUM, fam, c)
+    ls = LinearStability(Pipe(), field, fam.pattern(c), NUM)
+    assert ls.critical_flow_velocity().U_cr > e.U_cr + 0.02
+    assert ls.growth_rate(e.U_cr * (1.0 - 1e-6)) < 0.0 < ls.growth_rate(e.U_cr + 0.01)
+    assert np.all([ls.growth_rate(u) < 0.0 for u in np.linspace(0.5, e.U_cr - 1e-3, 200)])

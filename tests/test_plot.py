@@ -1215,8 +1215,8 @@ def test_overlay(sweep, branch_stores, two_lines):
     fig = plot.figure(sweep, "bifurcation", select="P=0,n=uniform", overlay=other)
     assert overlay_lines(fig)["overlay:stable"]
     assert "continuation (P = 20), stable" in legend_texts(fig)
-    # an overlay only over the bifurcation kind, and only of a branches store
-    with pytest.raises(plot.OverlayError, match="over the bifurcation, stability_map, ucr_beta kinds, not figures"):
+    # an overlay only over the kinds that draw one, and only of a store they draw
+    with pytest.raises(plot.OverlayError, match="ucr_beta kinds, not figures"):
         plot.figure(sweep, "figures", overlay=two_lines)
     with pytest.raises(plot.OverlayError, match="holds no continued branches"):
         plot.figure(sweep, "bifurcation", overlay=sweep)

@@ -161,33 +161,58 @@ TOUCH_ABOVE = 0.02  # and this far beyond it (relative): a bump there is born be
 def growth_maxima(ls, U_cr: float) -> list:
     """(U*, Omega*, loss) of the local maxima in U of each flutter mode's growth rate (each
     mode followed, LinearStability.loci) on (0, (1 + TOUCH_ABOVE) U_cr) that come within
-    NEAR_CRITICAL Im Omega of the axis (either side): a scan, then golden-section refinement on the
-    followed eigenvalue. A mode other than the critical one can have its maximum just beside
-    U_cr (P = 100: a pair at Im 50 peaks at Re -0.4 just above the critical crossing, and a
-    step of the coefficients of 3e-3 brings it across, U_cr falling by 0.04). A maximum
-    above the axis is a window of flutter (one the U_cr scan may have stepped over): `loss`
-    is its loss crossing (U, omega), else None; so the touch a design keeps below the axis
+    NEAR_CRITICAL Im Omega of the axis (either side): a scan, each of its intervals where a
+    mode is that near the axis scanned again TOUCH_FINE times finer, then golden-section
+    refinement on the followed eigenvalue. A mode other than the critical one can have its
+    maximum just beside U_cr (P = 100: a pair at Im 50 peaks at Re -0.4 just above the
+    critical crossing, and a step of the coefficients of 3e-3 brings it across, U_cr falling
+    by 0.04; P = 150: a pair at Im 66 is above the axis on [17.102, 17.126] only, between
+    two points of the U_cr scan). A maximum above the axis is a window of flutter: `loss` is
+    its loss crossing (U, omega), else None; so the touch a design keeps below the axis
     passes through it continuously."""
     top = (1.0 + TOUCH_ABOVE) * U_cr
     U = np.linspace(0.0, top, TOUCH_SCAN + 2)[1:]
     paths = ls.loci(U)
-    out = []
+    out: list = []
     for j in range(paths.shape[1]):
-        re, im = paths[:, j].real, paths[:, j].imag
-        for k in range(1, U.size - 1):
-            if not (re[k] >= re[k - 1] and re[k] >= re[k + 1] and im[k] > 0.0
-                    and re[k] > -2.0 * NEAR_CRITICAL * im[k]):  # fmt: skip
-                continue
-            Us, zs = _followed_maximum(ls, U[k - 1], U[k + 1], paths[k, j], 1e-9 * U_cr)
-            fresh = all(abs(Us - u) > 1e-6 * U_cr or abs(zs - w) > 1e-6 * abs(zs)
-                        for u, w, _ in out)  # fmt: skip
-            if not (abs(zs.real) < NEAR_CRITICAL * zs.imag and fresh):
-                continue
-            if zs.real < 0.0:
-                out.append((Us, zs, None))
-            elif re[k - 1] < 0.0:  # a window: above the axis, as continuous as below it
-                out.append((Us, zs, _loss_crossing(ls, U[k - 1], paths[k - 1, j], Us, zs)))
+        z = paths[:, j]
+        _maxima_along(ls, U, z, U_cr, out)
+        near = (z.imag > 0.0) & (np.abs(z.real) < NEAR_CRITICAL * z.imag)
+        for i in np.flatnonzero(near[:-1] | near[1:]):
+            fine = np.linspace(U[i], U[i + 1], TOUCH_FINE + 1)
+            ev = ls.eigenvalues(fine)
+            ev = ev.real + 1j * np.abs(ev.imag)
+            zf = np.empty(fine.size, dtype=complex)
+            zf[0] = z[i]
+            for m in range(1, fine.size):
+                zf[m] = ev[m][int(np.argmin(np.abs(ev[m] - zf[m - 1])))]
+            _maxima_along(ls, fine, zf, U_cr, out)
     return out
+
+
+TOUCH_FINE = 40  # points of the finer scan of an interval where a mode is near the axis
+
+
+def _maxima_along(ls, U: np.ndarray, z: np.ndarray, U_cr: float, out: list) -> None:
+    """growth_maxima's local maxima of one followed eigenvalue sampled at U (z), refined
+    and classified, appended to out where they are new."""
+    re, im = z.real, z.imag
+    for k in range(1, U.size - 1):
+        if not (re[k] >= re[k - 1] and re[k] >= re[k + 1] and im[k] > 0.0
+                and re[k] > -2.0 * NEAR_CRITICAL * im[k]):  # fmt: skip
+            continue
+        Us, zs = _followed_maximum(ls, U[k - 1], U[k + 1], z[k], 1e-9 * U_cr)
+        fresh = all(abs(Us - u) > 1e-6 * U_cr or abs(zs - w) > 1e-6 * abs(zs)
+                    for u, w, _ in out)  # fmt: skip
+        if not (abs(zs.real) < NEAR_CRITICAL * zs.imag and fresh):
+            continue
+        if zs.real < 0.0:
+            out.append((Us, zs, None))
+            continue
+        left = np.flatnonzero(re[:k] < 0.0)  # a window: above the axis, as continuous as
+        if left.size:  # below it; its loss from the last stable sample before the maximum
+            a = int(left[-1])
+            out.append((Us, zs, _loss_crossing(ls, U[a], z[a], Us, zs)))
 
 
 def _loss_crossing(ls, a: float, za: complex, b: float, zb: complex) -> tuple[float, float]:
