@@ -410,7 +410,8 @@ DESIGN_FLAGS = [
     ("--amplitude-max", "amplitude_max", dict(type=float, help=
         "at most this tip rotation (deg) of the cycle at --at")),
     ("--mean-max", "mean_max", dict(type=click.FloatRange(0.0, 1.0, min_open=True), help=
-        "at most this mean of lam (the magnet material used)")),
+        "at most this mean of lam (the magnet material used; with --phi0-range, the mean "
+        "particle fraction relative to the scene's phi0)")),
     ("--lam-min", "lam_min", dict(type=UNIT, default=0.0, show_default=True, help=
         "every Bernstein coefficient, hence lam, at least this")),
     ("--lam-max", "lam_max", dict(type=UNIT, default=1.0, show_default=True, help=

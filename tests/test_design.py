@@ -98,6 +98,14 @@ def test_the_gradient_in_phi0_and_p_as_design_variables_against_central_differen
     assert e.gradient[-2] == pytest.approx(fd_phi0, rel=1e-6)
     assert e.gradient[-1] == pytest.approx(fd_P, rel=1e-6)
     assert e.gradient[-1] == pytest.approx(e.dU_dP, rel=1e-12)
+    # the magnet material used, relative to the scene's phi0 (0.2): phi0 mean(lam) / 0.2
+    assert space.mean(x, 0.2) == pytest.approx(0.25 * np.mean(c) / 0.2, rel=1e-14)
+    g = space.mean_gradient(x, 0.2)
+    for k in (0, 6, 7):
+        d = np.zeros(x.size)
+        d[k] = 1e-6
+        fd = (space.mean(x + d, 0.2) - space.mean(x - d, 0.2)) / 2e-6
+        assert g[k] == pytest.approx(fd, rel=1e-8, abs=1e-12)
     uniform = evaluate(Pipe(), Field(P=40.0), NUM, Space(Bernstein(5), ("phi0",)),
                        np.concatenate([np.ones(6), [0.3]]))  # fmt: skip
     assert abs(uniform.gradient[-1]) <= 1e-9 * np.max(np.abs(uniform.gradient[:-1]))
@@ -286,6 +294,11 @@ def test_the_design_command_and_its_store(tmp_path, capsys):
         assert all(st == "periodic" for st in status[:, 1]) and np.all(tip[:, 1] > 1.0)
     png = tmp_path / "d.png"
     assert main(["plot", str(out), "-o", str(png)]) == 0 and png.stat().st_size > 0
+    from hmspipe import plot
+    from hmspipe.store import open_store
+
+    fig = plot.figure(open_store(out), "design")  # lam against uniform and the paper's 1 - s^5
+    assert any(ln.get_gid() == "lam:1 - s^5" for ax in fig.axes for ln in ax.lines)
 
 
 def test_the_design_command_over_phi0_and_p_stores_the_pipe_it_found(tmp_path, capsys):

@@ -111,13 +111,24 @@ class Space:
         scene = {"phi0": pipe.phi0, "P": field_.P}
         return np.concatenate([np.asarray(c, dtype=float), [scene[f] for f in self.free]])
 
-    def mean(self, x) -> float:
-        return self.family.mean(self.coefficients(x))
+    def mean(self, x, phi0_scene: float | None = None) -> float:
+        """The magnet material used: mean(lam), times phi0 / phi0_scene where phi0 moves
+        (the mean particle fraction relative to the scene's clamp fraction)."""
+        v = self.family.mean(self.coefficients(x))
+        if "phi0" in self.free and phi0_scene:
+            v *= self.values(x)["phi0"] / phi0_scene
+        return v
 
-    def mean_gradient(self) -> np.ndarray:
-        """d mean(lam) / dx: 1 / (m + 1) for each coefficient, 0 for a free parameter."""
+    def mean_gradient(self, x, phi0_scene: float | None = None) -> np.ndarray:
+        """d mean / dx: 1 / (m + 1) for each coefficient (times phi0 / phi0_scene where phi0
+        moves, and mean(lam) / phi0_scene for phi0 itself), 0 for P."""
         m = self.family.size
-        return np.concatenate([np.full(m, 1.0 / m), np.zeros(len(self.free))])
+        g = np.concatenate([np.full(m, 1.0 / m), np.zeros(len(self.free))])
+        if "phi0" in self.free and phi0_scene:
+            k = m + self.free.index("phi0")
+            g[:m] *= self.values(x)["phi0"] / phi0_scene
+            g[k] = self.family.mean(self.coefficients(x)) / phi0_scene
+        return g
 
 
 def as_space(family) -> Space:

@@ -153,7 +153,10 @@ class Quantities:
                     default=(-1.0, np.zeros(c.size), 1.0),
                 )
             elif name == "mean_lam":
-                out = (self.space.mean(c), self.space.mean_gradient())
+                out = (
+                    self.space.mean(c, self.pipe.phi0),
+                    self.space.mean_gradient(c, self.pipe.phi0),
+                )
             else:
                 e = self.cycle(name, U)(c)
                 out = (e.value, e.gradient)
@@ -296,8 +299,8 @@ def optimize(pipe: Pipe, field_: Field, numerics: Numerics, coefficients: int = 
     ends = []
     for c0 in firsts[:starts]:
         c0 = np.clip(c0, low, high)
-        if mean_max is not None and space.mean(c0) > mean_max:
-            c0[: fam.size] *= mean_max / space.mean(c0)
+        if mean_max is not None and space.mean(c0, pipe.phi0) > mean_max:
+            c0[: fam.size] *= mean_max / space.mean(c0, pipe.phi0)
         ends.append(run(c0))
     sign = -1.0 if epigraph else 1.0
 
@@ -406,7 +409,8 @@ def probe(pipe, field_, numerics, space, x, value, low, high, bounds, U_max) -> 
         d /= np.linalg.norm(d)
         for h in PROBE_STEPS:
             y = np.clip(x + h * d * width, low, high)
-            if any((space.mean(y) - b.value) * (1 if b.upper else -1) > 0 for b in means):
+            if any((space.mean(y, pipe.phi0) - b.value) * (1 if b.upper else -1) > 0
+                   for b in means):  # fmt: skip
                 continue
             u = onset(LinearStability(*space.at(y, pipe, field_), numerics), U_max)[2]
             if math.isfinite(u):

@@ -39,8 +39,10 @@ def design(ds):
         handles.append(proxy(label, color=colour, lw=1.6))
     ax.plot(s, np.ones_like(s), color=BASELINE, ls=":", lw=1.2)
     ax.plot(s, ds["lam_best_power"].values, color=BASELINE, ls="--", lw=1.2)
+    ax.plot(s, 1.0 - s**5, color=BASELINE, ls="-.", lw=1.0, gid="lam:1 - s^5")
     handles += [proxy("uniform", color=BASELINE, ls=":", lw=1.2),
-                proxy("best 1 - s^n", color=BASELINE, ls="--", lw=1.2)]  # fmt: skip
+                proxy("best 1 - s^n", color=BASELINE, ls="--", lw=1.2),
+                proxy("1 - s^5 (the paper's)", color=BASELINE, ls="-.", lw=1.0)]  # fmt: skip
     ax.set_xlabel(LABELS.get("s", "s"))
     ax.set_ylabel("lam(s)")
     ax.set_ylim(-0.05, 1.05)
