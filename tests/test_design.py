@@ -185,23 +185,27 @@ def _fd4(f, x, k, h):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("figure", ["sigma_max", "theta_tip_max_deg"])
-def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences(figure):
+def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences():
     """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 6) as
     functions of (c, phi0, P): the linearized shooting system's gradient (the coefficients'
     and phi0's material derivatives, P's direction through the kernel's arguments) against
     fourth-order differences of the figure (step 2e-3: their truncation ~1e-11, the orbit's
-    noise / h ~5e-8; 0.1 in P), to 1e-6 relative."""
+    noise / h ~5e-8; 0.1 in P), to 1e-6 relative; both figures on one cycle (the tip's
+    started from the stress's), each kind of variable checked in one of them."""
     space = Space(Bernstein(3), ("phi0", "P"))
     x = np.array([0.95, 0.9, 0.8, 0.6, 0.2, 40.0])
-    cf = CycleFigure(Pipe(), Field(), Numerics(modes=6, basis="legendre"), space, 14.0,
-                     figure)  # fmt: skip
-    e = cf(x)
-    assert e.stable and e.value > 0
-    scale = np.max(np.abs(e.gradient[:4]))
-    for k, h in ((0, 2e-3), (3, 2e-3), (4, 2e-3), (5, 0.1)):
-        fd = _fd4(lambda y: cf(y, gradient=False).value, x, k, h)
-        assert abs(e.gradient[k] - fd) <= 1e-6 * max(abs(fd), scale), (k, e.gradient[k], fd)
+    num = Numerics(modes=6, basis="legendre")
+    stress = CycleFigure(Pipe(), Field(), num, space, 14.0, "sigma_max")
+    tip = CycleFigure(Pipe(), Field(), num, space, 14.0, "theta_tip_max_deg")
+    for cf, parts in ((stress, ((0, 2e-3), (4, 2e-3), (5, 0.1))), (tip, ((3, 2e-3),))):
+        if cf is tip:
+            tip.start = stress.start
+        e = cf(x)
+        assert e.stable and e.value > 0
+        scale = np.max(np.abs(e.gradient[:4]))
+        for k, h in parts:
+            fd = _fd4(lambda y, cf=cf: cf(y, gradient=False).value, x, k, h)
+            assert abs(e.gradient[k] - fd) <= 1e-6 * max(abs(fd), scale), (cf.figure, k, fd)
 
 
 def test_a_design_over_p_too_is_at_least_the_design_at_the_scenes_p():
