@@ -1,10 +1,9 @@
-"""Design of the magnetization (hmspipe.design, issue 22): the exact gradients (of U_cr, of
-its P dependence, of the cycle's stress and tip rotation) against finite differences of
-values refined far below their steps; the family against closed forms; the optimum's U_cr
-against the independent w-form with the same polynomial lam; the KKT certificate on a
-problem with known multipliers; the optimum against feasible points it must beat; the cycle
-figure against a settled simulation (hmspipe.steady, not shooting); the command and its
-store."""
+"""Design of the magnetization (hmspipe.design, issue 22): the exact gradients of U_cr
+and of its P dependence against finite differences of values refined far below their steps;
+the family against closed forms; the optimum's U_cr against the independent w-form with the
+same polynomial lam; the KKT certificate on a problem with known multipliers; the optimum
+against feasible points it must beat; windows of flutter against the eigenvalues; the
+command and its store. The cycle designs' checks are in test_design_cycles.py."""
 
 import json
 import math
@@ -18,8 +17,6 @@ from hmspipe import Field, Numerics, Pattern, Pipe
 from hmspipe.cli import main
 from hmspipe.design import (
     Bernstein,
-    Bound,
-    CycleFigure,
     Space,
     evaluate,
     kkt_residual,
@@ -184,30 +181,6 @@ def _fd4(f, x, k, h):
     return (8.0 * (f(x + e) - f(x - e)) - (f(x + 2 * e) - f(x - 2 * e))) / (12.0 * h)
 
 
-@pytest.mark.slow
-def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences():
-    """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 6) as
-    functions of (c, phi0, P): the linearized shooting system's gradient (the coefficients'
-    and phi0's material derivatives, P's direction through the kernel's arguments) against
-    fourth-order differences of the figure (step 2e-3: their truncation ~1e-11, the orbit's
-    noise / h ~5e-8; 0.1 in P), to 1e-6 relative; both figures on one cycle (the tip's
-    started from the stress's), each kind of variable checked in one of them."""
-    space = Space(Bernstein(3), ("phi0", "P"))
-    x = np.array([0.95, 0.9, 0.8, 0.6, 0.2, 40.0])
-    num = Numerics(modes=6, basis="legendre")
-    stress = CycleFigure(Pipe(), Field(), num, space, 14.0, "sigma_max")
-    tip = CycleFigure(Pipe(), Field(), num, space, 14.0, "theta_tip_max_deg")
-    for cf, parts in ((stress, ((0, 2e-3), (4, 2e-3), (5, 0.1))), (tip, ((3, 2e-3),))):
-        if cf is tip:
-            tip.start = stress.start
-        e = cf(x)
-        assert e.stable and e.value > 0
-        scale = np.max(np.abs(e.gradient[:4]))
-        for k, h in parts:
-            fd = _fd4(lambda y, cf=cf: cf(y, gradient=False).value, x, k, h)
-            assert abs(e.gradient[k] - fd) <= 1e-6 * max(abs(fd), scale), (cf.figure, k, fd)
-
-
 def test_a_design_over_p_too_is_at_least_the_design_at_the_scenes_p():
     """P free in [30, 50] with 3 coefficients (N = 6): the optimum's P lies in the range, its
     KKT residual vanishes (an interior P has dU_cr/dP = 0 there, a P at a bound the sign
@@ -248,26 +221,6 @@ def test_the_optimum_beats_every_feasible_point_it_must_and_is_stationary():
         step *= 1e-3 / np.linalg.norm(step)
         moved = evaluate(Pipe(), field, NUM, fam, np.clip(d.c + step, 0.0, 1.0)).U_cr
         assert moved <= d.value + 1e-5
-
-
-@pytest.mark.slow
-def test_a_stress_design_is_feasible_better_than_uniform_and_seen_by_a_settled_simulation():
-    """The least stress of the cycle at U = 14 (P = 40, N = 6, 4 coefficients) at a U_cr of
-    at least uniform's: feasible, KKT, below uniform's, and the settled simulation of
-    hmspipe.steady (no shooting) finds the same stress maximum to its settling tolerance."""
-    from hmspipe.steady import simulate
-
-    num = Numerics(modes=6, basis="legendre")
-    field = Field(P=40.0)
-    u0 = LinearStability(Pipe(), field, Pattern(), num).critical_flow_velocity().U_cr
-    d = optimize(Pipe(), field, num, 4, objective="sigma_max", U=14.0,
-                 bounds=[Bound("U_cr", u0, upper=False)], starts=2)  # fmt: skip
-    ((b, ucr),) = d.constraints
-    assert ucr >= u0 - 1e-6 * u0 and d.certificate < 1e-5
-    assert d.value < d.baselines["uniform"]["value"]
-    settled = simulate(Pipe(), field, d.pattern, num, U=14.0)
-    assert settled.status == "periodic"
-    assert settled.values["sigma_max"] == pytest.approx(d.value, rel=1e-5)
 
 
 def test_the_design_command_and_its_store(tmp_path, capsys):

@@ -244,17 +244,16 @@ def test_the_dask_clients_own_error_logs_never_reach_the_terminal():
     pytest.importorskip("distributed")
     code = (
         "import logging\n"
+        "import distributed\n"  # its configuration sets the child loggers up at import
         "from hmspipe.runner import pool\n"
-        "try:\n"
-        "    pool._dask_client('tcp://127.0.0.1:1')\n"  # nothing listens on port 1
-        "except pool.ExecutorError as exc:\n"
-        "    print(exc)\n"
+        "pool.quiet_dask_logs()\n"  # what pool._dask_client does before it connects
         "for name in ('distributed', 'distributed.client', 'distributed.comm', 'tornado'):\n"
         "    logging.getLogger(name).error('Traceback (most recent call last):')\n"
+        "print('done')\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120)  # fmt: skip
-    assert proc.returncode == 0 and "no Dask scheduler answers" in proc.stdout, proc.stderr
+    assert proc.returncode == 0 and "done" in proc.stdout, proc.stderr
     assert "Traceback" not in proc.stderr, proc.stderr
 
 

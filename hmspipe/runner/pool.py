@@ -128,24 +128,29 @@ def scheduler_address(text: str) -> str:
     return f"{scheme}://{rest}"
 
 
+def quiet_dask_logs() -> None:
+    """Silence the Dask client's own logs (a closed comm, its reconnection attempts, with
+    tracebacks): what matters to the run, it says itself, in one line. Dask's configuration
+    gives some child loggers (distributed.client) levels and handlers of their own, so the
+    parent's level alone does not hold them."""
+    import logging
+
+    for name, logger in list(logging.root.manager.loggerDict.items()):
+        if name.split(".")[0] in ("distributed", "tornado") and isinstance(logger, logging.Logger):
+            logger.setLevel(logging.CRITICAL)
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+
 def _dask_client(address: str):
     """A client of the Dask scheduler at a checked address, within CONNECT_TIMEOUT (the
     client's own timeout does not hold against a port that accepts and never answers, such as
     a web server's: the connection is made in a daemon thread that is abandoned)."""
-    import logging
 
     try:
         from distributed import Client
     except ImportError:
         raise ExecutorError("--scheduler needs Dask: pip install 'hmspipe[dask]'") from None
-    # the client's own logs (a closed comm, its reconnection attempts, with tracebacks):
-    # what matters to the run, it says itself, in one line. Dask's configuration gives some
-    # child loggers (distributed.client) levels and handlers of their own, so the parent's
-    # level alone does not hold them.
-    for name, logger in list(logging.root.manager.loggerDict.items()):
-        if name.split(".")[0] in ("distributed", "tornado") and isinstance(logger, logging.Logger):
-            logger.setLevel(logging.CRITICAL)
-    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    quiet_dask_logs()
     out: dict = {}
 
     def connect():
