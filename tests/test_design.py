@@ -3,7 +3,7 @@ and of its P dependence against finite differences of values refined far below t
 the family against closed forms; the optimum's U_cr against the independent w-form with the
 same polynomial lam; the KKT certificate on a problem with known multipliers; the optimum
 against feasible points it must beat; windows of flutter against the eigenvalues; the
-command and its store. The cycle designs' checks are in test_design_cycles.py."""
+command and its store. The cycle designs' checks come last (the heaviest)."""
 
 import json
 import math
@@ -17,6 +17,8 @@ from hmspipe import Field, Numerics, Pattern, Pipe
 from hmspipe.cli import main
 from hmspipe.design import (
     Bernstein,
+    Bound,
+    CycleFigure,
     Space,
     evaluate,
     kkt_residual,
@@ -398,3 +400,47 @@ def test_a_window_between_two_points_of_the_touch_scan_is_found_by_the_finer_sca
     assert ls.critical_flow_velocity().U_cr > e.U_cr + 0.02
     assert ls.growth_rate(e.U_cr * (1.0 - 1e-6)) < 0.0 < ls.growth_rate(e.U_cr + 0.01)
     assert np.all([ls.growth_rate(u) < 0.0 for u in np.linspace(0.5, e.U_cr - 1e-3, 200)])
+
+
+@pytest.mark.slow
+def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences():
+    """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 6) as
+    functions of (c, phi0, P): the linearized shooting system's gradient (the coefficients'
+    and phi0's material derivatives, P's direction through the kernel's arguments) against
+    fourth-order differences of the figure (step 2e-3: their truncation ~1e-11, the orbit's
+    noise / h ~5e-8; 0.1 in P), to 1e-6 relative; both figures on one cycle (the tip's
+    started from the stress's), each kind of variable checked in one of them."""
+    space = Space(Bernstein(3), ("phi0", "P"))
+    x = np.array([0.95, 0.9, 0.8, 0.6, 0.2, 40.0])
+    num = Numerics(modes=6, basis="legendre")
+    stress = CycleFigure(Pipe(), Field(), num, space, 14.0, "sigma_max")
+    tip = CycleFigure(Pipe(), Field(), num, space, 14.0, "theta_tip_max_deg")
+    for cf, parts in ((stress, ((0, 2e-3), (4, 2e-3), (5, 0.1))), (tip, ((3, 2e-3),))):
+        if cf is tip:
+            tip.start = stress.start
+        e = cf(x)
+        assert e.stable and e.value > 0
+        scale = np.max(np.abs(e.gradient[:4]))
+        for k, h in parts:
+            fd = _fd4(lambda y, cf=cf: cf(y, gradient=False).value, x, k, h)
+            assert abs(e.gradient[k] - fd) <= 1e-6 * max(abs(fd), scale), (cf.figure, k, fd)
+
+
+@pytest.mark.slow
+def test_a_stress_design_is_feasible_better_than_uniform_and_seen_by_a_settled_simulation():
+    """The least stress of the cycle at U = 14 (P = 40, N = 6, 4 coefficients) at a U_cr of
+    at least uniform's: feasible, KKT, below uniform's, and the settled simulation of
+    hmspipe.steady (no shooting) finds the same stress maximum to its settling tolerance."""
+    from hmspipe.steady import simulate
+
+    num = Numerics(modes=6, basis="legendre")
+    field = Field(P=40.0)
+    u0 = LinearStability(Pipe(), field, Pattern(), num).critical_flow_velocity().U_cr
+    d = optimize(Pipe(), field, num, 4, objective="sigma_max", U=14.0,
+                 bounds=[Bound("U_cr", u0, upper=False)], starts=2)  # fmt: skip
+    ((b, ucr),) = d.constraints
+    assert ucr >= u0 - 1e-6 * u0 and d.certificate < 1e-5
+    assert d.value < d.baselines["uniform"]["value"]
+    settled = simulate(Pipe(), field, d.pattern, num, U=14.0)
+    assert settled.status == "periodic"
+    assert settled.values["sigma_max"] == pytest.approx(d.value, rel=1e-5)
