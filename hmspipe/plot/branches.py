@@ -34,7 +34,16 @@ import numpy as np
 from ..errors import StoreError
 from ..orbits.base import HOPF
 from ..orbits.kinds import KINDS
-from .cases import as_number, combos, fixed_params, inputs_of, label_of, labels_of, params_of
+from .cases import (
+    as_number,
+    combos,
+    fixed_params,
+    inputs_of,
+    label_of,
+    labels_of,
+    params_of,
+    same_value,
+)
 from .errors import OverlayError
 from .frame import add_legend, legend_row_count, new_frame, proxy
 from .quantities import axis_label
@@ -588,12 +597,7 @@ def as_overlay(overlay):
 
 
 def _same(a, b) -> bool:
-    x, y = as_number(a), as_number(b)
-    if math.isnan(x) or math.isnan(y):
-        return str(a).strip().lower() == str(b).strip().lower()
-    if math.isinf(x) or math.isinf(y):
-        return x == y
-    return abs(x - y) <= 1e-9 + 1e-6 * abs(y)
+    return same_value(a, b, rel=1e-6)
 
 
 def _described(params: dict, inputs: dict, keys) -> dict:

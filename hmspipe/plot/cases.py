@@ -319,3 +319,14 @@ def case_labels(cases: list[DrawnCase], ds) -> list[str]:
         lab + (" (not settled)" if c.status == "not_settled" else "")
         for lab, c in zip(labels, cases, strict=True)
     ]
+
+
+def same_value(a, b, rel: float = 1e-6) -> bool:
+    """Two values of a parameter alike: numbers within 1e-9 + rel |b|, infinities equal,
+    labels ('uniform') equal whatever their case."""
+    x, y = as_number(a), as_number(b)
+    if math.isnan(x) or math.isnan(y):
+        return str(a).strip().lower() == str(b).strip().lower()
+    if math.isinf(x) or math.isinf(y):
+        return x == y
+    return abs(x - y) <= 1e-9 + rel * abs(y)

@@ -22,6 +22,7 @@ from .cases import (
     inputs_of,
     labels_of,
     params_of,
+    same_value,
 )
 from .frame import add_legend, legend_row_count, new_frame, proxy
 from .style import LABELS, MARK_GREY, UCR_DASH, style_of
@@ -122,12 +123,7 @@ PHYSICAL = ("beta", "gamma", "alpha", "phi0", "density_ratio", "P", "n")  # a ca
 
 
 def _same(a, b) -> bool:
-    x, y = as_number(a), as_number(b)
-    if math.isnan(x) or math.isnan(y):
-        return str(a).strip().lower() == str(b).strip().lower()
-    if math.isinf(x) or math.isinf(y):
-        return x == y
-    return abs(x - y) <= 1e-9 + 1e-9 * abs(y)
+    return same_value(a, b, rel=1e-9)
 
 
 def _boundary_overlay(ds, overlay, x: str, panels) -> list:
