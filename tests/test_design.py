@@ -404,7 +404,7 @@ def test_a_window_between_two_points_of_the_touch_scan_is_found_by_the_finer_sca
 
 @pytest.mark.slow
 def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences():
-    """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 6) as
+    """The stress maximum and the tip rotation of the cycle at U = 14, P = 40 (N = 4) as
     functions of (c, phi0, P): the linearized shooting system's gradient (the coefficients'
     and phi0's material derivatives, P's direction through the kernel's arguments) against
     fourth-order differences of the figure (step 2e-3: their truncation ~1e-11, the orbit's
@@ -412,7 +412,7 @@ def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences():
     started from the stress's), each kind of variable checked in one of them."""
     space = Space(Bernstein(3), ("phi0", "P"))
     x = np.array([0.95, 0.9, 0.8, 0.6, 0.2, 40.0])
-    num = Numerics(modes=6, basis="legendre")
+    num = Numerics(modes=4, basis="legendre")
     stress = CycleFigure(Pipe(), Field(), num, space, 14.0, "sigma_max")
     tip = CycleFigure(Pipe(), Field(), num, space, 14.0, "theta_tip_max_deg")
     for cf, parts in ((stress, ((0, 2e-3), (4, 2e-3), (5, 0.1))), (tip, ((3, 2e-3),))):
@@ -428,12 +428,12 @@ def test_the_exact_gradient_of_a_cycle_figure_against_finite_differences():
 
 @pytest.mark.slow
 def test_a_stress_design_is_feasible_better_than_uniform_and_seen_by_a_settled_simulation():
-    """The least stress of the cycle at U = 14 (P = 40, N = 6, 4 coefficients) at a U_cr of
+    """The least stress of the cycle at U = 14 (P = 40, N = 4, 4 coefficients) at a U_cr of
     at least uniform's: feasible, KKT, below uniform's, and the settled simulation of
     hmspipe.steady (no shooting) finds the same stress maximum to its settling tolerance."""
     from hmspipe.steady import simulate
 
-    num = Numerics(modes=6, basis="legendre")
+    num = Numerics(modes=4, basis="legendre")
     field = Field(P=40.0)
     u0 = LinearStability(Pipe(), field, Pattern(), num).critical_flow_velocity().U_cr
     d = optimize(Pipe(), field, num, 4, objective="sigma_max", U=14.0,
