@@ -42,6 +42,7 @@ from .galerkin import PipeModel
 from .params import Field, Numerics, Pattern, Pipe
 
 HOPF_CURVE, FOLD_CURVE = "flutter", "divergence"  # a Hopf curve, a fold curve
+CYCLE_FOLD_CURVE = "cycle_fold"  # folds of cycles: the edge of the band of hard flutter
 FOLD_IN_Q, CROSSING, HOPF_HOPF, ZERO_HOPF = "fold_q", "crossing", "hopf_hopf", "zero_hopf"
 BOGDANOV_TAKENS, BAUTIN = "bogdanov_takens", "generalized_hopf"
 TOL = 1e-11  # Newton's tolerance on g (relative to the size of Q)
@@ -202,19 +203,24 @@ class CurvePoint:
     l1: float = math.nan
     U_error: float = math.nan  # its change at N + 2 (labelled points)
     growth_slope: float = math.nan  # dRe(Omega)/dU of the critical eigenvalue: > 0 a loss
+    amplitude: float = math.nan  # a fold of cycles: its cycle's tip rotation maximum (deg)
 
     @property
     def direction(self) -> str:
-        """Along U at fixed q: 'loss' where the critical eigenvalue enters Re > 0."""
+        """Along U at fixed q: 'loss' where the critical eigenvalue enters Re > 0 ('' on a
+        curve of folds of cycles, where the hanging state does not change)."""
+        if not math.isfinite(self.growth_slope):
+            return ""
         return "loss" if self.growth_slope > 0 else "regain"
 
 
 @dataclass
 class Curve:
-    kind: str  # hopf or fold
+    kind: str  # HOPF_CURVE, FOLD_CURVE or CYCLE_FOLD_CURVE
     points: list
     special: list = field(default_factory=list)  # dicts kind, U, q, omega (, l1)
     stop: str = ""
+    folds: list = field(default_factory=list, repr=False)  # a cycle fold curve's CycleFolds
 
     def at_q(self, q: float) -> list:
         """The curve's points labelled as crossings at q (every one: S-shapes give several)."""
@@ -548,6 +554,90 @@ def lyapunov_of(pencil: Pencil):
     return l1
 
 
+def _hard_stretch(points: list, i: int):
+    """The points of a Hopf curve from its generalized Hopf point points[i] into the side
+    where l1 > 0, while q moves one way, l1 stays positive and the curve bounds the stable
+    state; and the q where the folds of cycles are started: the stretch's end, or midway to
+    the next generalized Hopf point. None where there is no such side."""
+    for step in (1, -1):
+        j = i + step
+        if not (0 <= j < len(points)) or not points[j].l1 > 0 or points[j].q == points[i].q:
+            continue
+        sense = math.copysign(1.0, points[j].q - points[i].q)
+        out, next_gh = [points[i]], None
+        while 0 <= j < len(points):
+            p = points[j]
+            if (p.q - out[-1].q) * sense <= 0.0 or p.unstable != 0:
+                break
+            if not p.l1 > 0:
+                next_gh = p
+                break
+            out.append(p)
+            j += step
+        if len(out) < 2:
+            return None
+        q_end = out[-1].q if next_gh is None else 0.5 * (points[i].q + next_gh.q)
+        return out, q_end
+    return None
+
+
+def cycle_fold_curves(pencil: Pencil, curves: list, q_range, q_at=(), options=None) -> list:
+    """From each generalized Hopf point of a Hopf curve where it bounds the stable state,
+    the curve of folds of cycles into the side where the onset is hard
+    (orbits.cycle_folds.cycle_fold_curve, started at the far end of that side's stretch of
+    the Hopf curve within q_range, or midway to the next generalized Hopf point): the edge
+    of the bistable band between it and the Hopf curve. Its last point is the generalized
+    Hopf point, whose special record gets the second Lyapunov coefficient l2 (and
+    l2_error), or the reason why no fold was found (`cycle_folds`)."""
+    from .orbits import pipe_system
+    from .orbits.base import OrbitError
+    from .orbits.cycle_folds import cycle_fold_curve
+
+    def system_at(q):
+        return pipe_system(*pencil.objects(q), pencil.numerics, linear=False)
+
+    def same(a, b):
+        return abs(a - b) <= 1e-12 * max(1.0, abs(b))
+
+    out = []
+    for c in curves:
+        if c.kind != HOPF_CURVE:
+            continue
+        for i, gh in enumerate(c.points):
+            if gh.label != BAUTIN or gh.unstable != 0:
+                continue
+            sp = next((x for x in c.special if x["kind"] == BAUTIN and same(x["q"], gh.q)), {})
+            found = _hard_stretch(c.points, i)
+            if found is None:
+                sp["cycle_folds"] = "no stretch of hard onset that bounds the stable state"
+                continue
+            pts, q_start = found
+            q_start = min(max(q_start, min(q_range)), max(q_range))
+            order = np.argsort([p.q for p in pts])
+            qs = np.array([pts[k].q for k in order])
+            Us = np.array([pts[k].U for k in order])
+            try:
+                cur = cycle_fold_curve(system_at, q_start,
+                                       {"U": gh.U, "q": gh.q, "omega": gh.omega},
+                                       lambda q, qs=qs, Us=Us: float(np.interp(q, qs, Us)),
+                                       q_at=q_at, options=options)  # fmt: skip
+            except OrbitError as exc:
+                sp["cycle_folds"] = str(exc)
+                continue
+            sp["l2"], sp["l2_error"] = cur.l2, cur.l2_error
+            points = [CurvePoint(U=f.U, q=f.q, omega=2.0 * math.pi / f.period, tangent=None,
+                                 unstable=0, others=math.nan,
+                                 label=CROSSING if any(same(f.q, x) for x in q_at) else "",
+                                 amplitude=f.figures.get("theta_tip_max_deg", math.nan))
+                      for f in cur.folds]  # fmt: skip
+            points.append(CurvePoint(U=gh.U, q=gh.q, omega=gh.omega, tangent=None, unstable=0,
+                                     others=math.nan, label=BAUTIN, amplitude=0.0))  # fmt: skip
+            out.append(Curve(CYCLE_FOLD_CURVE, points, stop=(
+                f"{pencil.q} = {q_start:.6g}: started on the branch of cycles from the Hopf "
+                f"point; {pencil.q} = {cur.stop}"), folds=cur.folds))  # fmt: skip
+    return out
+
+
 @dataclass
 class Boundaries:
     """Every boundary curve found over q_range (Hopf and fold curves), and the inputs."""
@@ -613,14 +703,15 @@ def default_seeds(lo: float, hi: float, q_at=()) -> list:
 
 def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, q: str,
                q_range, U_range=(0.0, 30.0), q_at=(), seeds=None, lyapunov: bool = True,
-               options: CurveOptions | None = None, starts=None, regions: bool = False
-               ) -> Boundaries:  # fmt: skip
+               options: CurveOptions | None = None, starts=None, regions: bool = False,
+               cycle_folds: bool = False) -> Boundaries:  # fmt: skip
     """The Hopf and fold curves of the hanging state in (U, q) over q_range: each started
     from the crossings (stability.every_crossing) at the seed values of q (default:
     default_seeds; starts: {seed: crossings} found already, at this N or near
     it), a crossing already on a traced curve skipped; the curves' points at q_at and at the
     seeds labelled as crossings; regions: also the grid of stability_regions (for a
-    figure's shading)."""
+    figure's shading); cycle_folds (with lyapunov): also the curves of folds of cycles from
+    the generalized Hopf points (cycle_fold_curves), their points at q_at labelled."""
     import time
 
     from .stability import LinearStability
@@ -653,6 +744,8 @@ def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, 
                                      l1 if kind == HOPF_CURVE else None))  # fmt: skip
             except BoundaryError:
                 continue
+    if cycle_folds and l1 is not None:
+        curves += cycle_fold_curves(pencil, curves, (lo, hi), q_at)
     from .params import as_dict
 
     regions = stability_regions(pencil, (lo, hi), U_range) if regions else None
@@ -674,11 +767,14 @@ def converged_boundaries(
 ) -> Boundaries:
     """boundaries() with their truncation error: with a target, on the Legendre basis at the
     largest N at which U_cr meets the target at the seeds (stability's ladder); then every
-    crossing of every curve re-solved at N + 2 (q held) and its U's change stored as
-    `U_error` on the point (inf where it is not found there)."""
+    crossing of every curve, and every fold of cycles, re-solved at N + 2 (q held) and its
+    U's change stored as `U_error` on the point (inf where it is not found there)."""
+    import time
+
     from .convergence import target_numerics
     from .stability import LinearStability
 
+    t0 = time.perf_counter()
     lo, hi = float(min(q_range)), float(max(q_range))
     seeds = kw.get("seeds") or default_seeds(lo, hi, kw.get("q_at", ()))
     kw["seeds"] = seeds
@@ -695,6 +791,9 @@ def converged_boundaries(
     finer = replace(numerics, modes=numerics.modes + 2, quadrature=None)
     fine = Pencil(pipe, field_, pattern, finer, q, (lo, hi))
     for c in out.curves:
+        if c.kind == CYCLE_FOLD_CURVE:
+            _cycle_fold_errors(c, fine, numerics.modes)
+            continue
         dfn = _Defining(fine, c.kind)
         for p in c.points:
             if p.label != CROSSING:
@@ -704,4 +803,16 @@ def converged_boundaries(
             z = _newton(dfn, z0, None)
             p.U_error = abs(z[0] - p.U) if z is not None else math.inf
     out.inputs |= {"modes": numerics.modes, "basis": numerics.basis, "target": target}
+    out.wall_s = time.perf_counter() - t0
     return out
+
+
+def _cycle_fold_errors(c: Curve, fine: Pencil, modes: int) -> None:
+    """Each fold of cycles of c re-located at N + 2 at its q (orbits.cycle_folds.fold_error),
+    its U's change stored as U_error (inf where it is not found there)."""
+    from .orbits import pipe_system
+    from .orbits.cycle_folds import fold_error
+
+    for p, f in zip(c.points, c.folds, strict=False):
+        system = pipe_system(*fine.objects(f.q), fine.numerics, linear=False)
+        p.U_error = fold_error(f, system, modes, fine.numerics.modes)

@@ -328,14 +328,22 @@ def sweep(scene, output, workers, scheduler, resume, force, overrides, paper, qu
     default=True,
     help="the first Lyapunov coefficient along the Hopf curves (soft or hard onset)",
 )
+@click.option(
+    "--cycle-folds/--no-cycle-folds",
+    default=True,
+    help="from each generalized Hopf point the curve of folds of cycles (the edge of hard "
+    "flutter) and the second Lyapunov coefficient (needs --lyapunov)",
+)
 @click.option("--json", "as_json", is_flag=True, help="print one JSON object")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="write a boundaries store")
 @FORCE
 @PAPER
-def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, paper, **kwargs):
+def boundary(q_name, q_range, q_at, U_max, lyapunov, cycle_folds, as_json, output, force, paper,
+             **kwargs):  # fmt: skip
     """The boundaries of the stable hanging state in (U, q) by continuation: Hopf (flutter)
     and fold (divergence) curves, their folds in q, every crossing at --at, Hopf-Hopf,
-    zero-Hopf, Bogdanov-Takens and generalized Hopf points (where the onset turns hard)."""
+    zero-Hopf, Bogdanov-Takens and generalized Hopf points (where the onset turns hard), and
+    from these the folds of cycles (the edge of the band of hard flutter)."""
     from .boundary import converged_boundaries
     from .config import case_objects, range_parts
 
@@ -363,7 +371,8 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, as_json, output, force, pap
     pipe, field_, pattern, numerics, _ = case_objects(scene.config, {})
     b = converged_boundaries(pipe, field_, pattern, numerics, q_name, (lo, hi),
                              target=scene.config["numerics"]["target"], U_range=(0.0, u_max),
-                             q_at=at, lyapunov=lyapunov, regions=output is not None)  # fmt: skip
+                             q_at=at, lyapunov=lyapunov, regions=output is not None,
+                             cycle_folds=cycle_folds)  # fmt: skip
     head = texts.describe(scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"])
 
     def dataset():

@@ -150,21 +150,48 @@ def loci_text(ds) -> str:
     return "\n".join(lines)
 
 
+CURVE_NAMES = {
+    "flutter": "Hopf (flutter)",
+    "divergence": "fold (divergence)",
+    "cycle_fold": "folds of cycles (the edge of hard flutter)",
+}
+
+
 def describe_boundaries(b, at) -> str:
-    from .boundary import HOPF_CURVE
+    from .boundary import CYCLE_FOLD_CURVE, HOPF_CURVE
 
     lines = [f"{len(b.curves)} boundary curves in (U, {b.q}) over {b.q} = {b.q_range[0]:g} to "
              f"{b.q_range[1]:g}, {b.wall_s:.2f} s"]  # fmt: skip
     for k, c in enumerate(b.curves):
-        name = "Hopf (flutter)" if c.kind == HOPF_CURVE else "fold (divergence)"
-        lines.append(f"curve {k}: {name}, {len(c.points)} points; ends: {c.stop}")
+        lines.append(f"curve {k}: {CURVE_NAMES[c.kind]}, {len(c.points)} points; ends: {c.stop}")
+        if c.kind == CYCLE_FOLD_CURVE:
+            lost = [p for p in c.points if p.U_error == math.inf]
+            if lost:
+                lines.append(
+                    f"  at {b.q} = {min(p.q for p in lost):.6g} to "
+                    f"{max(p.q for p in lost):.6g} the fold is not found at N + 2: "
+                    "not converged there (raise --modes, or let the target set N)"
+                )
         for sp in c.special:
             l1 = f", l1 = {sp['l1']:.2g}" if math.isfinite(sp.get("l1", math.nan)) else ""
+            if math.isfinite(sp.get("l2", math.nan)):
+                l1 += f", l2 = {sp['l2']:.4g} +- {sp['l2_error']:.1g}"
             lines.append(f"  {sp['kind']:>18s} at U = {sp['U']:.6f}, {b.q} = {sp['q']:.6g}, "
                          f"frequency {sp['omega']:.5g}{l1}")  # fmt: skip
+            if sp.get("cycle_folds"):
+                lines.append(f"  {'':>18s} no folds of cycles: {sp['cycle_folds']}")
     for qk in at:
         found = []
         for c in b.curves:
+            if c.kind == CYCLE_FOLD_CURVE:
+                for p in c.at_q(qk):
+                    err = f" +- {p.U_error:.1e}" if math.isfinite(p.U_error) else (
+                        " (not found at N + 2)" if p.U_error == math.inf else "")  # fmt: skip
+                    found.append((p.U, f"  U = {p.U:.7f}{err}: fold of cycles, the edge of "
+                                       "hard flutter: from here to the Hopf point a stable "
+                                       "cycle coexists with the stable hanging state (tip "
+                                       f"rotation {p.amplitude:.4g} deg at the fold)"))  # fmt: skip
+                continue
             for p in c.at_q(qk):
                 side = "bounds the stable state" if p.unstable == 0 else (
                     f"{p.unstable} other eigenvalues unstable")  # fmt: skip
@@ -174,6 +201,8 @@ def describe_boundaries(b, at) -> str:
                 err = f" +- {p.U_error:.1e}" if math.isfinite(p.U_error) else ""
                 found.append((p.U, f"  U = {p.U:.7f}{err}: {p.direction}, {c.kind}, frequency "
                                    f"{p.omega:.5g}{onset}; {side}"))  # fmt: skip
-        lines.append(f"{b.q} = {qk:g}: {len(found)} crossings")
+        folds = sum(c.kind == CYCLE_FOLD_CURVE and bool(c.at_q(qk)) for c in b.curves)
+        lines.append(f"{b.q} = {qk:g}: {len(found) - folds} crossings"
+                     + (f", {folds} fold of cycles" if folds else ""))  # fmt: skip
         lines += [t for _, t in sorted(found)]
     return "\n".join(lines)

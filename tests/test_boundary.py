@@ -146,7 +146,9 @@ def test_the_boundary_command(capsys):
 def test_a_boundaries_store_is_ragged_curves_that_plot_and_read(tmp_path, capsys):
     """-o writes the curves as CF contiguous ragged arrays (curve_size sums to the points),
     hmspipe info verifies it, and the boundary figure draws every curve, soft and hard
-    stretches apart, with the special points named in the legend."""
+    stretches apart, with the special points named in the legend; by default the folds of
+    cycles from the generalized Hopf point are a curve of their own (dash-dotted), each fold
+    with its change at N + 2, which is small (converged at P = 80)."""
     from hmspipe import plot
     from hmspipe.store import open_store
 
@@ -164,9 +166,13 @@ def test_a_boundaries_store_is_ragged_curves_that_plot_and_read(tmp_path, capsys
     fig = plot.figure(ds, "boundary")
     styles = {ln.get_linestyle() for ax in fig.axes for ln in ax.lines
               if (ln.get_gid() or "").startswith("curve:")}  # fmt: skip
-    assert styles == {"-", "--"}
+    assert styles == {"-", "--", "-."}
     texts = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
     assert any("generalized Hopf" in t for t in texts) and any("hard" in t for t in texts)
+    assert list(ds.curve_kind.values) == ["flutter", "cycle_fold"]
+    folds = ds.point_curve.values == 1
+    at80 = folds & (ds.label.values == "crossing")
+    assert np.all(ds.U_error.values[at80] < 1e-3) and np.isfinite(ds.special_l2.values[0])
 
 
 def test_a_scene_with_method_boundary_writes_the_curves_and_resumes_finished(tmp_path, capsys):

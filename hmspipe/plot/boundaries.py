@@ -3,7 +3,9 @@ each flutter curve solid where the onset is soft (l1 < 0) and dashed where it is
 (l1 > 0), each divergence curve in its own colour, the parts of a curve that do not bound
 the stable hanging state (other eigenvalues unstable there) thin, and the special points
 marked, one marker per kind, named in the legend; under them, where the store has its grid,
-the regions shaded: stable (white), flutter, divergence."""
+the regions shaded: stable (white), flutter, divergence. A curve of folds of cycles is drawn
+dash-dotted with the band of hard flutter between it and its Hopf curve hatched, and the
+band's width U_H - U_fold in a second panel."""
 
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import numpy as np
 from .frame import add_legend, legend_row_count, new_frame, proxy
 from .style import LABELS, MARK_GREY
 
-FLUTTER_COLOUR, DIVERGENCE_COLOUR = "#2166ac", "#b2182b"
+FLUTTER_COLOUR, DIVERGENCE_COLOUR, CYCLE_FOLD_COLOUR = "#2166ac", "#b2182b", "#762a83"
 REGION_COLOURS = ("#ffffff", "#d1e5f0", "#fddbc7")  # stable, flutter, divergence (light)
 SPECIAL_MARKS = {
     "fold_q": ("fold of the boundary in q", "s"),
@@ -31,11 +33,15 @@ def has_boundaries(ds) -> bool:
 
 
 def boundaries(ds):
+    from ..boundary import CYCLE_FOLD_CURVE
+
     q = ds.attrs.get("boundary_q", "q")
     U = np.asarray(ds["U"].values, dtype=float)
     special = np.asarray(ds["special_kind"].values).astype(str)
-    fig, axes = new_frame(1, row_height=3.2,
-                          legend_rows=legend_row_count(4 + len(set(special)), 2))  # fmt: skip
+    folds = bool(np.any(np.asarray(ds["curve_kind"].values).astype(str) == CYCLE_FOLD_CURVE))
+    ncols = 3 if folds else 2
+    fig, axes = new_frame(2 if folds else 1, row_height=3.2, legend_rows=legend_row_count(
+        4 + len(set(special)) + 3 * folds, ncols))  # fmt: skip
     ax = axes[0]
     handles = _shade(ax, ds) if "region" in ds else []
     handles += draw_curves(ax, ds)
@@ -49,15 +55,49 @@ def boundaries(ds):
         ax.set_ylim(float(ds["region_U"].min()), float(ds["region_U"].max()))
     elif lo:
         ax.set_ylim(bottom=max(0.0, lo[0] - 0.5))
-    add_legend(fig, handles, ncols=2)
+    if folds:
+        _band_width(axes[1], ds)
+        if q_range:
+            axes[1].set_xlim(*q_range)
+    add_legend(fig, handles, ncols=ncols)
     return fig
+
+
+def _band_width(ax, ds) -> None:
+    """The width U_H - U_fold of each band of hard flutter against q (the Hopf curve's U
+    interpolated at the folds' q), with the folds' change at N + 2 as error bars; 0 at the
+    generalized Hopf point."""
+    from ..boundary import BAUTIN, CYCLE_FOLD_CURVE, HOPF_CURVE
+
+    q = ds.attrs.get("boundary_q", "q")
+    Q = np.asarray(ds[q].values, dtype=float)
+    U = np.asarray(ds["U"].values, dtype=float)
+    err = np.asarray(ds["U_error"].values, dtype=float)
+    sizes = np.asarray(ds["curve_size"].values, dtype=int)
+    kinds = np.asarray(ds["curve_kind"].values).astype(str)
+    start = 0
+    for size, kind in zip(sizes, kinds, strict=True):
+        sl = slice(start, start + size)
+        start += size
+        if kind != CYCLE_FOLD_CURVE:
+            continue
+        hq, hU = _hard_hopf_of(ds, Q[sl][-1], HOPF_CURVE, BAUTIN)
+        if hq.size < 2:
+            continue
+        x, width = Q[sl], np.interp(Q[sl], hq, hU) - U[sl]
+        e = np.where(np.isfinite(err[sl]), err[sl], np.nan)
+        ax.errorbar(x, width, yerr=e, color=CYCLE_FOLD_COLOUR, marker="o", ms=3, lw=1.0,
+                    capsize=2, gid="band_width")  # fmt: skip
+    ax.axhline(0.0, color=MARK_GREY, lw=0.6)
+    ax.set_xlabel(LABELS.get(q, q))
+    ax.set_ylabel(r"$U_H - U_\mathrm{fold}$ (hard flutter band)")
 
 
 def draw_curves(ax, ds, colour=None, overlay: bool = False) -> list:
     """The curves and special points of a boundaries store on ax (module); overlay: all in
     one colour, thinner, over another figure (one legend entry for the curves). Returns the
     legend handles."""
-    from ..boundary import HOPF_CURVE
+    from ..boundary import CYCLE_FOLD_CURVE, HOPF_CURVE
 
     q = ds.attrs.get("boundary_q", "q")
     Q = np.asarray(ds[q].values, dtype=float)
@@ -72,6 +112,9 @@ def draw_curves(ax, ds, colour=None, overlay: bool = False) -> list:
     for size, kind in zip(sizes, kinds, strict=True):
         sl = slice(start, start + size)
         start += size
+        if kind == CYCLE_FOLD_CURVE:
+            handles += _cycle_folds(ax, ds, sl, colour, overlay, seen)
+            continue
         c = colour or (FLUTTER_COLOUR if kind == HOPF_CURVE else DIVERGENCE_COLOUR)
         x, y, hard, bound = Q[sl], U[sl], l1[sl] > 0, bounding[sl]
         for i0, i1, ls, lw in _runs(kind == HOPF_CURVE, hard, bound):
@@ -104,6 +147,69 @@ def draw_curves(ax, ds, colour=None, overlay: bool = False) -> list:
         handles.append(proxy(label, ls="none", marker=marker, color="k", ms=5,
                              mfc="white" if kind == "fold_q" else "k"))  # fmt: skip
     return handles
+
+
+def _cycle_folds(ax, ds, sl: slice, colour, overlay: bool, seen: set) -> list:
+    """A curve of folds of cycles (dash-dotted) and the band of hard flutter between it and
+    the Hopf curve it ends on (hatched: the stable hanging state and a stable cycle
+    coexist); its points not found at N + 2 open circles. Returns the legend handles."""
+    from matplotlib.patches import Patch
+
+    from ..boundary import BAUTIN, HOPF_CURVE
+
+    q = ds.attrs.get("boundary_q", "q")
+    Q = np.asarray(ds[q].values, dtype=float)
+    U = np.asarray(ds["U"].values, dtype=float)
+    c = colour or CYCLE_FOLD_COLOUR
+    x, y = Q[sl], U[sl]
+    ax.plot(x, y, color=c, ls="-.", lw=1.0 if overlay else 1.4, zorder=3,
+            gid=f"{'overlay' if overlay else 'curve'}:cycle_fold")  # fmt: skip
+    if overlay:
+        return []
+    out = []
+    lost = np.asarray(ds["U_error"].values, dtype=float)[sl] == math.inf
+    if np.any(lost):
+        ax.plot(x[lost], y[lost], ls="none", marker="o", mfc="white", color=c, ms=3.5, zorder=4,
+                gid="cycle_fold:not_found_at_N+2")  # fmt: skip
+        out.append(proxy("fold not found at N + 2", ls="none", marker="o",
+                         mfc="white", color=c, ms=3.5))  # fmt: skip
+    hopf_q, hopf_U = _hard_hopf_of(ds, x[-1], HOPF_CURVE, BAUTIN)
+    if hopf_q.size >= 2:
+        order = np.argsort(x)
+        top = np.interp(x[order], hopf_q, hopf_U)
+        ax.fill_between(x[order], y[order], top, facecolor="none", edgecolor=c, hatch="////",
+                        lw=0.0, zorder=2, gid="band:hard_flutter")  # fmt: skip
+        if "band" not in seen:
+            seen.add("band")
+            out.append(Patch(facecolor="none", edgecolor=c, hatch="////", lw=0.0,
+                             label="hard flutter (bistable) band"))  # fmt: skip
+    if "cycle_fold" not in seen:
+        seen.add("cycle_fold")
+        out.insert(0, proxy("fold of cycles", color=c, ls="-.", lw=1.4))
+    return out
+
+
+def _hard_hopf_of(ds, q_gh: float, hopf_kind: str, bautin: str) -> tuple:
+    """The points (q sorted) of the Hopf curve through the generalized Hopf point at q_gh
+    where its onset is hard (l1 > 0), the point itself included; empty where none."""
+    q = ds.attrs.get("boundary_q", "q")
+    Q = np.asarray(ds[q].values, dtype=float)
+    U = np.asarray(ds["U"].values, dtype=float)
+    l1 = np.asarray(ds["l1"].values, dtype=float)
+    labels = np.asarray(ds["label"].values).astype(str)
+    sizes = np.asarray(ds["curve_size"].values, dtype=int)
+    kinds = np.asarray(ds["curve_kind"].values).astype(str)
+    start = 0
+    for size, kind in zip(sizes, kinds, strict=True):
+        sl = slice(start, start + size)
+        start += size
+        gh = (labels[sl] == bautin) & np.isclose(Q[sl], q_gh, rtol=1e-12, atol=0.0)
+        if kind != hopf_kind or not np.any(gh):
+            continue
+        pick = (l1[sl] > 0) | gh
+        order = np.argsort(Q[sl][pick])
+        return Q[sl][pick][order], U[sl][pick][order]
+    return np.empty(0), np.empty(0)
 
 
 def _shade(ax, ds) -> list:

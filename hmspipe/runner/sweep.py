@@ -155,7 +155,8 @@ def run_boundary(scene: Scene, store: Path, resume: bool = False, force: bool = 
     """A scene with `method: boundary`: the stability boundaries of the hanging state in
     (U, q) by continuation (hmspipe.boundary, converged to the scene's target), over the U
     axis's range and the range of its one other axis q, every crossing listed at q's values,
-    into one `boundaries` store with the resolved scene, written whole at the end."""
+    and the folds of cycles from the generalized Hopf points, into one `boundaries` store
+    with the resolved scene, written whole at the end."""
     from ..boundary import converged_boundaries
     from ..config import case_objects
     from ..store import boundaries_dataset
@@ -171,7 +172,8 @@ def run_boundary(scene: Scene, store: Path, resume: bool = False, force: bool = 
     with StoreLock(store):
         b = converged_boundaries(pipe, field_, pattern, numerics, q, (min(at), max(at)),
                                  target=scene.config["numerics"]["target"],
-                                 U_range=(min(U), max(U)), q_at=at, regions=True)  # fmt: skip
+                                 U_range=(min(U), max(U)), q_at=at, regions=True,
+                                 cycle_folds=True)  # fmt: skip
         ds = boundaries_dataset(b)
         ds.attrs.update(Layout(scene).attrs())
         write_dataset(ds, store)

@@ -14,17 +14,25 @@ import xarray as xr
 
 from .files import labelled
 
-POINT = ("U", "frequency", "l1", "unstable_others", "U_error", "growth_slope")
+POINT = ("U", "frequency", "l1", "unstable_others", "U_error", "growth_slope", "amplitude")
 ATTRS = {
     "U": ("1", "dimensionless flow velocity U of the boundary point"),
-    "frequency": ("1", "frequency omega of the critical pair (0 on a divergence curve)"),
+    "frequency": (
+        "1",
+        "frequency omega of the critical pair (0 on a divergence curve; on a "
+        "curve of folds of cycles 2 pi / the cycle's period)",
+    ),
     "l1": ("1", "first Lyapunov coefficient (Hopf curves: < 0 soft, > 0 hard onset)"),
     "unstable_others": (
         "1",
         "eigenvalues with Re > 0 besides the critical ones (0: the curve "
         "bounds the stable hanging state)",
     ),
-    "U_error": ("1", "change of U at N + 2 (the crossings)"),
+    "U_error": (
+        "1",
+        "change of U at N + 2 (the crossings; every fold of cycles; inf: not found at N + 2)",
+    ),
+    "amplitude": ("degree", "tip rotation maximum of the cycle at a fold of cycles"),
     "growth_slope": ("1", "dRe(Omega)/dU of the critical eigenvalue (> 0: a loss along U)"),
     "label": (
         "",
@@ -32,13 +40,23 @@ ATTRS = {
         "generalized_hopf, or '' for a plain point",
     ),
     "point_curve": ("1", "index of the curve a point lies on"),
-    "curve_kind": ("", "flutter (a Hopf curve) or divergence (a fold curve)"),
+    "curve_kind": (
+        "",
+        "flutter (a Hopf curve), divergence (a fold curve) or cycle_fold (the "
+        "folds of cycles from a generalized Hopf point: the edge of hard flutter)",
+    ),
     "curve_size": ("1", "points of each curve"),
     "curve_stop": ("", "why the curve ends on either side"),
     "special_kind": ("", "fold_q, hopf_hopf, zero_hopf, generalized_hopf, bogdanov_takens"),
     "special_U": ("1", "U of a special point"),
     "special_frequency": ("1", "frequency at a special point"),
     "special_l1": ("1", "first Lyapunov coefficient at a special point"),
+    "special_l2": (
+        "1",
+        "second Lyapunov coefficient at a generalized Hopf point (from its "
+        "curve of folds of cycles)",
+    ),
+    "special_l2_error": ("1", "error bound of special_l2"),
     "special_curve": ("1", "the curve a special point lies on"),
 }
 
@@ -57,9 +75,10 @@ def boundaries_dataset(b) -> xr.Dataset:
     data["curve_size"] = ("curve", np.array([len(c.points) for c in b.curves], dtype=float))
     data["curve_stop"] = ("curve", np.array([c.stop for c in b.curves], dtype=str))
     data["special_kind"] = ("special", np.array([s["kind"] for _, s in sp], dtype=str))
-    for key in ("U", "q", "omega", "l1"):
+    for key in ("U", "q", "omega", "l1", "l2", "l2_error"):
         name = {"omega": "special_frequency"}.get(key, f"special_{key}")
-        data[name] = ("special", np.array([float(s[key]) for _, s in sp], dtype=float))
+        data[name] = ("special", np.array([float(s.get(key, math.nan)) for _, s in sp],
+                                          dtype=float))  # fmt: skip
     data["special_curve"] = ("special", np.array([k for k, _ in sp], dtype=float))
     coords = {}
     if b.regions is not None:
@@ -97,8 +116,8 @@ def boundaries_json(b) -> dict:
 
     def point(p):
         return {"U": p.U, "q": p.q, "frequency": p.omega, "l1": p.l1, "label": p.label,
-                "unstable_others": p.unstable, "U_error": p.U_error,
-                "direction": p.direction if p.label else None}  # fmt: skip
+                "unstable_others": p.unstable, "U_error": p.U_error, "amplitude": p.amplitude,
+                "direction": (p.direction or None) if p.label else None}  # fmt: skip
 
     return {
         "q": b.q, "q_range": list(b.q_range), "U_range": list(b.U_range), "seeds": b.seeds,
