@@ -412,11 +412,12 @@ def _march(dfn, kind, z0, t, S, q_range, U_range, opts):
                 break
             dfn.refresh_borders(z)
             continue
-        z, t = znew, tn
-        out.append((z.copy(), t.copy()))
-        if kind == HOPF_CURVE and z[2] <= 1e-9:
+        if kind == HOPF_CURVE and znew[2] <= 1e-9:  # omega through 0: the curve ends
+            out.append(_omega_zero(dfn, z, znew, S, t))
             stop = "omega -> 0 (Bogdanov-Takens)"
             break
+        z, t = znew, tn
+        out.append((z.copy(), t.copy()))
         if not (qlo <= z[1] <= qhi):
             stop = "the end of the q range"
             break
@@ -427,6 +428,58 @@ def _march(dfn, kind, z0, t, S, q_range, U_range, opts):
         if len(out) % 8 == 0:
             dfn.refresh_borders(z)
     return out, stop
+
+
+def bogdanov_takens(pencil: Pencil, U: float, q: float, it_max: int = 30):
+    """(U, q) of the Bogdanov-Takens point near (U, q), or None: the pencil singular at
+    Omega = 0 (g = 0, the fold curve) with a double zero, the Jordan chain's condition
+    h = w^H Q_Omega(0) v = w^H (U G1 + D) v = 0 (v, w the right and left null vectors of
+    the bordered system; h scaled by |v| |w| |U G1 + D|). Newton in (U, q) with central
+    differences. The Hopf system cannot locate the point itself: at omega = 0 its Im part
+    vanishes identically, so the fold curve is a solution set of it too, and the Hopf
+    curve meets it at the Bogdanov-Takens point, a singular point of that system."""
+    br = Borders.at(pencil.Q(0.0, U, q))
+
+    def F(z):
+        g, v, w = bordered(pencil.Q(0.0, z[0], z[1]), br)
+        M, G, D, _, _ = pencil.matrices(z[1])
+        A = z[0] * G + D
+        h = (w.conj() @ A @ v) / (np.linalg.norm(w) * np.linalg.norm(v) * np.linalg.norm(A))
+        return np.array([g.real, h.real])
+
+    z = np.array([U, q], dtype=float)
+    steps = 1e-7 * np.maximum(1.0, np.abs(z))
+    for _ in range(it_max):
+        f0 = F(z)
+        J = np.empty((2, 2))
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = steps[j]
+            J[:, j] = (F(z + e) - F(z - e)) / (2.0 * steps[j])
+        try:
+            dz = np.linalg.solve(J, -f0)
+        except np.linalg.LinAlgError:
+            return None
+        z = z + dz
+        if np.all(np.abs(dz) <= 1e-12 * np.maximum(1.0, np.abs(z))):
+            return float(z[0]), float(z[1])
+    return None
+
+
+def _omega_zero(dfn, za, zb, S, t_a):
+    """(z, tangent) of the Bogdanov-Takens point where the Hopf curve's omega reaches 0
+    between its points za and zb (omega(zb) <= 0 < omega(za); past the point the Hopf system
+    goes on as its mirror image, omega -> -omega, turning back in (U, q)): from the chord's
+    zero of omega, refined by bogdanov_takens (the chord's point where that fails), with
+    za's tangent t_a (the mirror image's turn is no fold in q of the curve)."""
+    f = float(za[2]) / (float(za[2]) - float(zb[2])) if za[2] != zb[2] else 1.0
+    guess = za + f * (zb - za)
+    bt = bogdanov_takens(dfn.p, float(guess[0]), float(guess[1]))
+    z = guess.copy()
+    if bt is not None and np.all(np.abs((np.array(bt) - guess[:2]) / S[:2]) <= 1.0):
+        z[:2] = bt
+    z[2] = 0.0
+    return z, t_a.copy()
 
 
 def _secant(fn, a: float, b: float, fa: float, fb: float, tol=1e-13, it_max=60) -> float:
@@ -448,10 +501,15 @@ def _secant(fn, a: float, b: float, fa: float, fb: float, tol=1e-13, it_max=60) 
 
 
 def _other_is_real(pencil: Pencil, kind: str, z) -> bool:
-    """Whether the other eigenvalue nearest the imaginary axis at z is real."""
+    """Whether the other eigenvalue nearest the imaginary axis at z is real: its imaginary
+    part round-off, or the eigenvalue itself near 0 (at a Bogdanov-Takens point on a fold
+    curve the second zero makes a Jordan block, whose computed eigenvalues split by about
+    sqrt(round-off, or of the distance to the point where it is located) into a pair with
+    a small imaginary part)."""
     ev = other_eigenvalues(pencil, kind, z)
     near = ev[int(np.argmin(np.abs(ev.real)))]
-    return abs(near.imag) <= 1e-6 * (1.0 + abs(near))
+    scale = 1.0 + float(np.max(np.abs(ev)))
+    return abs(near.imag) <= 1e-6 * (1.0 + abs(near)) or abs(near) <= 1e-4 * math.sqrt(scale)
 
 
 def _locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> None:
@@ -514,6 +572,9 @@ def _locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> Non
                     else HOPF_HOPF  # fmt: skip
                 if kind == FOLD_CURVE and label == HOPF_HOPF:
                     label = BOGDANOV_TAKENS  # two real eigenvalues at 0 on a fold curve
+                    bt = bogdanov_takens(pencil, float(z[0]), float(z[1]))
+                    if bt is not None:
+                        z = np.array(bt)
             p = CurvePoint(U=z[0], q=z[1], omega=z[2] if kind == HOPF_CURVE else 0.0,
                            tangent=t, unstable=n_un, others=top, label=label)  # fmt: skip
             if lyapunov is not None and kind == HOPF_CURVE:

@@ -12,10 +12,13 @@ from test_crossings import wform_crossings
 
 from hmspipe.boundary import (
     BAUTIN,
+    BOGDANOV_TAKENS,
     FOLD_CURVE,
     FOLD_IN_Q,
     HOPF_CURVE,
+    HOPF_HOPF,
     ZERO_HOPF,
+    Pencil,
     boundaries,
 )
 from hmspipe.cli import main
@@ -60,6 +63,63 @@ def test_the_s_curve_of_the_classical_pipe_against_the_wform():
         grid = LinearStability(Pipe(beta=beta, gamma=0.0, alpha=0.0), Field(), Pattern(),
                                LEGENDRE).critical_flow_velocity(U_max=10.0)  # fmt: skip
         assert len(grid.crossings) == count, beta
+
+
+def test_the_s_curve_of_a_magnetized_pipe_against_the_wform():
+    """Uniform magnetization in an antiparallel field (P = -2, gamma = alpha = 0) keeps the S:
+    two folds in beta, and midway between them three crossings (loss, regain, loss) where
+    the w-form finds them, to 1e-6."""
+    pipe, field = Pipe(beta=0.3, gamma=0.0, alpha=0.0), Field(P=-2.0)
+    b = boundaries(pipe, field, Pattern(), LEGENDRE, "beta", (0.1, 0.5), U_range=(0.0, 12.0),
+                   lyapunov=False)  # fmt: skip
+    (curve,) = b.curves
+    folds = sorted(sp["q"] for sp in curve.special if sp["kind"] == FOLD_IN_Q)
+    assert len(folds) == 2
+    mid = round(0.5 * sum(folds), 4)
+    b = boundaries(pipe, field, Pattern(), LEGENDRE, "beta", (0.1, 0.5), U_range=(0.0, 12.0),
+                   q_at=(mid,), lyapunov=False)  # fmt: skip
+    hits = sorted(b.curves[0].at_q(mid), key=lambda p: p.U)
+    ref = wform_crossings(mid, 0.0, 0.0, -2.0, U_max=10.0)
+    assert [p.direction for p in hits] == [d for _, d, _ in ref] == ["loss", "regain", "loss"]
+    for p, (u, _, f) in zip(hits, ref, strict=True):
+        assert abs(p.U - u) < 1e-6 and p.omega == pytest.approx(f, rel=1e-5)
+
+
+def test_a_hopf_curve_ends_on_the_fold_curve_at_a_bogdanov_takens_point():
+    """lam = s (no magnet at the clamp) over P: the flutter curve's frequency falls to 0 where
+    it meets the divergence curve. Both curves give the same Bogdanov-Takens point (the
+    Hopf curve's end refined from omega -> 0, the fold curve's from its second real
+    eigenvalue through 0) to 1e-8, and there the pencil has a double zero: two eigenvalues
+    within 1e-4 of 0 (a Jordan block splits by about sqrt(round-off)), the next far off."""
+    num = Numerics(modes=8, basis="legendre")
+    pattern = Pattern(lam="s")
+    b = boundaries(Pipe(), Field(), pattern, num, "P", (40.0, 120.0), U_range=(0.0, 30.0),
+                   lyapunov=False)  # fmt: skip
+    bt = {c.kind: [sp for sp in c.special if sp["kind"] == BOGDANOV_TAKENS] for c in b.curves}
+    ((h,), (f,)) = bt[HOPF_CURVE], bt[FOLD_CURVE]
+    assert abs(h["U"] - f["U"]) < 1e-8 and abs(h["q"] - f["q"]) < 1e-8 * f["q"]
+    ev = Pencil(Pipe(), Field(), pattern, num, "P").eigenvalues(f["U"], f["q"])
+    near = np.sort(np.abs(ev))
+    assert near[1] < 1e-4 < 1.0 < near[2]
+    assert not any(sp["kind"] == FOLD_IN_Q for sp in b.curves[0].special if
+                   abs(sp["q"] - f["q"]) < 1e-6)  # fmt: skip
+
+
+def test_two_flutter_curves_cross_at_a_hopf_hopf_point_with_both_pairs_critical():
+    """gamma = 30, alpha = 0, P = 30, lam = s over beta: two flutter curves cross near
+    beta = 0.93; each locates the Hopf-Hopf point (the same one, to 1e-9), and there two
+    distinct pairs are on the imaginary axis, both growth rates within 1e-8."""
+    pipe, field, pattern = Pipe(gamma=30.0, alpha=0.0), Field(P=30.0), Pattern(lam="s")
+    num = Numerics(modes=8, basis="legendre")
+    b = boundaries(pipe, field, pattern, num, "beta", (0.85, 0.95), U_range=(15.0, 30.0),
+                   lyapunov=False)  # fmt: skip
+    hh = [sp for c in b.curves for sp in c.special if sp["kind"] == HOPF_HOPF]
+    assert len(hh) == 2 and {round(sp["omega"]) for sp in hh} == {100, 138}
+    assert abs(hh[0]["U"] - hh[1]["U"]) < 1e-9 and abs(hh[0]["q"] - hh[1]["q"]) < 1e-9
+    ev = Pencil(pipe, field, pattern, num, "beta").eigenvalues(hh[0]["U"], hh[0]["q"])
+    upper = ev[ev.imag > 0]
+    (a, b2) = upper[np.argsort(np.abs(upper.real))[:2]]
+    assert max(abs(a.real), abs(b2.real)) < 1e-8 and abs(a.imag - b2.imag) > 10.0
 
 
 def test_a_narrow_range_across_the_s_is_one_curve_that_never_jumps_to_its_other_side():
