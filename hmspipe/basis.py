@@ -100,9 +100,13 @@ class LegendreBasis:
         x = 2.0 * s - 1.0
         N = self.modes
         V = legendre.legvander(x, N + 1).T  # P_0 .. P_{N+1} at x
-        eye = np.eye(N + 2)
-        dP = np.array([legendre.legval(x, legendre.legder(eye[k])) for k in range(N + 1)])
-        d2P = np.array([legendre.legval(x, legendre.legder(eye[k], 2)) for k in range(N + 1)])
+        # P'_(k+1) = P'_(k-1) + (2k + 1) P_k, and the same one order up
+        dP, d2P = np.zeros((N + 1, x.size)), np.zeros((N + 1, x.size))
+        if N >= 1:
+            dP[1] = 1.0
+        for k in range(1, N):
+            dP[k + 1] = dP[k - 1] + (2 * k + 1) * V[k]
+            d2P[k + 1] = d2P[k - 1] + (2 * k + 1) * dP[k]
         n = np.arange(1, N + 1)
         phi = V[n] + V[n - 1]
         dphi = 2.0 * (dP[n] + dP[n - 1])

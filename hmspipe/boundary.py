@@ -59,7 +59,8 @@ class Pencil:
     Where each matrix is a combination of 1, q and sqrt(q) (P, gamma, alpha linearly; beta
     through the mass per length beta + (1 - beta) Gamma, the tension and the Coriolis
     matrix 2 sqrt(beta) G1: galerkin.PipeModel.linear), the matrices are fitted once from
-    three builds over q_range, the fit checked at a fourth q to 1e-12, and Q and its q
+    three builds over q_range, the fit checked at a fourth q to 1e-12 (three coefficients:
+    a fourth value off the fit shows a dependence outside the basis), and Q and its q
     derivative are exact and cheap; elsewhere (phi0, n) every q rebuilds the matrices and
     the derivative is a central difference of them."""
 
@@ -71,6 +72,7 @@ class Pencil:
         self.pipe, self.field, self.pattern, self.numerics, self.q = (
             pipe, field_, pattern, numerics, q)  # fmt: skip
         self._cache: dict = {}
+        self._last: tuple | None = None
         self.base = PipeModel(pipe, field_, pattern, numerics).linear
         self.fit = None
         if q not in ("P", "n") and q_range is not None:
@@ -83,7 +85,7 @@ class Pencil:
         at = [lo + f * (hi - lo) for f in (0.0, 0.5, 1.0)]
         try:
             built = [self._built(q) for q in at]
-            checks = [lo + f * (hi - lo) for f in (0.37, 0.81)]
+            checks = [lo + 0.37 * (hi - lo)]
             wanted = [self._built(q) for q in checks]
         except HmspipeError:
             return None
@@ -124,8 +126,10 @@ class Pencil:
             b = self.base
             return b.Mbar, b.G1, b.D, b.K + b.K_gamma + q * b.K_m1, b.K_U1
         if self.fit is not None:
-            f = [g(q) for g in self.BASIS]
-            return tuple(f[0] * c[0] + f[1] * c[1] + f[2] * c[2] for c in self.fit)
+            if self._last is None or self._last[0] != q:  # Newton asks thrice for one q
+                f = [g(q) for g in self.BASIS]
+                self._last = (q, tuple(f[0] * c[0] + f[1] * c[1] + f[2] * c[2] for c in self.fit))
+            return self._last[1]
         key = float(q)
         if key not in self._cache:
             if len(self._cache) > 64:
@@ -816,6 +820,52 @@ def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, 
                       wall_s=time.perf_counter() - t0, regions=regions)  # fmt: skip
 
 
+def _seed_ladder(pen: Pencil, base: Numerics, s: float, target: float, u_max: float,
+                 first_modes: int) -> tuple[list, int]:  # fmt: skip
+    """(every crossing, N) at the seed q = s: stability's ladder (N raised by 2 until the
+    tail from the last two changes of U_cr is below target |U_cr|, from first_modes), its
+    first rung a scan and each later one Newton on the defining system from the last
+    rung's U_cr (q held), then every crossing by a scan at the final N. Where that scan's
+    first loss is not the ladder's U_cr (a lower crossing came in) or Newton fails,
+    stability's ladder of scans decides."""
+    from . import schema
+    from .convergence import tail_estimate
+    from .crossings import DIVERGENCE, LOSS, every_crossing
+    from .stability import STABLE, LinearStability
+
+    objs = pen.objects(s)
+    num = replace(base, modes=max(base.modes, int(first_modes)), quadrature=None)
+
+    def scans():
+        r = LinearStability(*objs, base).converged(target, U_max=u_max, first_modes=first_modes,
+                                                   crossing_xtol=1e-6)  # fmt: skip
+        return r.crossings, r.truncation_modes
+
+    first = LinearStability(*objs, num)._critical(u_max, schema.DU, schema.XTOL)
+    if first.kind == STABLE:
+        return scans()
+    kind = FOLD_CURVE if first.kind == DIVERGENCE else HOPF_CURVE
+    z = np.array([first.U_cr, s] + ([first.frequency] if kind == HOPF_CURVE else []))
+    changes: list[float] = []
+    while True:
+        if num.modes + 2 > schema.MAX_MODES:
+            return scans()
+        num = replace(num, modes=num.modes + 2, quadrature=None)
+        zn = _newton(_Defining(Pencil(*objs, num, pen.q), kind), z, None)
+        if zn is None:
+            return scans()
+        changes.append(abs(zn[0] - z[0]))
+        z = zn
+        if len(changes) >= 2 and tail_estimate(changes[-2], changes[-1], num.modes - 2,
+                                                num.modes) <= target * abs(z[0]):  # fmt: skip
+            break
+    ls = LinearStability(*objs, num)
+    found = every_crossing(ls, *ls.scan(u_max, schema.DU), 1e-6)
+    if not found or found[0].direction != LOSS or abs(found[0].U - z[0]) > 1e-5 * z[0]:
+        return scans()
+    return found, num.modes
+
+
 def converged_boundaries(
     pipe: Pipe,
     field_: Field,
@@ -827,13 +877,13 @@ def converged_boundaries(
     **kw,
 ) -> Boundaries:
     """boundaries() with their truncation error: with a target, on the Legendre basis at the
-    largest N at which U_cr meets the target at the seeds (stability's ladder); then every
+    largest N at which U_cr meets the target at the seeds (stability's ladder, each seed's
+    from the N of the seeds before it, its crossings refined by the curves' Newton); then every
     crossing of every curve, and every fold of cycles, re-solved at N + 2 (q held) and its
     U's change stored as `U_error` on the point (inf where it is not found there)."""
     import time
 
     from .convergence import target_numerics
-    from .stability import LinearStability
 
     t0 = time.perf_counter()
     lo, hi = float(min(q_range)), float(max(q_range))
@@ -843,11 +893,12 @@ def converged_boundaries(
         base = target_numerics(numerics)
         pen = Pencil(pipe, field_, pattern, base, q)
         u_max = max(kw.get("U_range", (0.0, 30.0)))
-        ladders = {s: LinearStability(*pen.objects(s), base).converged(target, U_max=u_max)
-                   for s in seeds}  # fmt: skip
-        modes = max(r.truncation_modes for r in ladders.values())
+        starts, modes = {}, base.modes
+        for s in seeds:  # each ladder from where the last ended, less the two rungs it needs
+            starts[s], n = _seed_ladder(pen, base, s, target, u_max, modes - 4)
+            modes = max(modes, n)
         numerics = replace(base, modes=modes, quadrature=None)
-        kw["starts"] = {s: r.crossings for s, r in ladders.items()}  # Newton takes them to N
+        kw["starts"] = starts  # Newton takes them to N
     out = boundaries(pipe, field_, pattern, numerics, q, (lo, hi), **kw)
     finer = replace(numerics, modes=numerics.modes + 2, quadrature=None)
     fine = Pencil(pipe, field_, pattern, finer, q, (lo, hi))

@@ -128,11 +128,13 @@ class _UcrSearch:
         om = np.concatenate([self.eigenvalues(U[i : i + 64]) for i in range(0, U.size, 64)])
         return U, om
 
-    def _critical(self, U_max, dU, xtol, om=None) -> StabilityResult:
+    def _critical(self, U_max, dU, xtol, om=None, rows=None) -> StabilityResult:
         """Scan U in blocks of 64 up to the first bracket of a crossing (om: the scan's
-        eigenvalues, if computed already), refine it by brentq and classify it."""
+        eigenvalues, if computed already), refine it by brentq and classify it; rows (a
+        list): gets the blocks of eigenvalues computed."""
         U = scan_grid(U_max, dU)
-        rows, g = [], np.empty(0)
+        rows = [] if rows is None else rows
+        g = np.empty(0)
         lo = hi = None
         for start in range(0, U.size, 64):
             part = U[start : start + 64]
@@ -206,19 +208,28 @@ class _TruncationLadder:
         U_max: float = schema.U_MAX,
         dU: float = schema.DU,
         xtol: float = schema.XTOL,
+        crossings: bool = True,
+        first_modes: int | None = None,
+        crossing_xtol: float | None = None,
     ) -> StabilityResult:
-        """U_cr to a relative target: N raised by 2 from this N, on the Legendre basis
+        """U_cr to a relative target: N raised by 2 from this N (or from first_modes, where
+        a neighbour's ladder says where to start), on the Legendre basis
         (convergence.target_numerics), until the tail estimated from the last two changes
         (convergence.tail_estimate) is below target |U_cr|; result.truncation is that
-        estimate (absolute) and result.inputs the basis and N of the result."""
+        estimate (absolute) and result.inputs the basis and N of the result. crossings: also
+        every crossing at that N (result.crossings, refined to crossing_xtol, default xtol;
+        the scan's blocks below U_cr reused), False: U_cr alone."""
         from .convergence import tail_estimate, target_numerics
 
         num = target_numerics(self.model.numerics)
+        if first_modes is not None and first_modes > num.modes:
+            num = replace(num, modes=int(first_modes), quadrature=None)
         seq: list[StabilityResult] = []
         changes: list[float] = []
         while True:
             ls = LinearStability(self.model.pipe, self.model.field, self.model.pattern, num)
-            r = ls._critical(U_max, dU, xtol)
+            rows: list = []
+            r = ls._critical(U_max, dU, xtol, rows=rows)
             if seq:
                 same = r.kind == seq[-1].kind
                 changes.append(abs(r.U_cr - seq[-1].U_cr) if same and r.kind != STABLE
@@ -235,7 +246,12 @@ class _TruncationLadder:
         r.truncation = tail
         r.truncation_modes = num.modes
         r.converged = True
-        r.crossings = every_crossing(ls, *ls.scan(U_max, dU), xtol)
+        if crossings:
+            U = scan_grid(U_max, dU)
+            done = sum(b.shape[0] for b in rows)
+            rest = [ls.eigenvalues(U[i : i + 64]) for i in range(done, U.size, 64)]
+            om = np.concatenate(rows + rest)
+            r.crossings = every_crossing(ls, U, om, crossing_xtol or xtol)
         return r
 
     def truncation_estimate(
