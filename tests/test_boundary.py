@@ -128,7 +128,7 @@ def test_a_narrow_range_across_the_s_is_one_curve_that_never_jumps_to_its_other_
     S, and a second curve traced it again). One curve, each step within the predictor's
     reach (ds_max with the corrector's allowance), and at beta = 0.295 the three crossings
     the grid search finds (loss, regain, loss), to 1e-7."""
-    from hmspipe.boundary import CurveOptions, _scales
+    from hmspipe.boundary.curves import CurveOptions, scales
 
     pipe = Pipe(gamma=0.0, alpha=0.0)
     num = Numerics(modes=10, basis="legendre")
@@ -139,7 +139,7 @@ def test_a_narrow_range_across_the_s_is_one_curve_that_never_jumps_to_its_other_
     z = [np.array([p.U, p.q, p.omega]) for p in curve.points if not p.label]
     reach = opts.ds_max * (1.0 + opts.max_correction)
     for a, c in zip(z[:-1], z[1:], strict=True):
-        assert np.linalg.norm((c - a) / _scales(a, (0.25, 0.33))) <= 1.05 * reach
+        assert np.linalg.norm((c - a) / scales(a, (0.25, 0.33))) <= 1.05 * reach
     hits = sorted(curve.at_q(0.295), key=lambda p: p.U)
     grid = LinearStability(Pipe(beta=0.295, gamma=0.0, alpha=0.0), Field(), Pattern(),
                            num).critical_flow_velocity(U_max=15.0).crossings  # fmt: skip

@@ -48,11 +48,12 @@ options, the error), system (a kernel as a vector field, and a System with its f
 equilibria, hopf_point (the Hopf point and its normal form), continuer (the extended system,
 predictor, corrector, step, locator), kinds (the one table of bifurcation kinds: test
 functions, locators, switching, labels), starts (the first point of each kind of branch),
-run (a run's branches, step control and detection) and branches (what a continuation found,
-and the entry points). Nothing here writes files or builds xarray objects: results are
-plain dataclasses, dicts and numpy arrays. The package imports its parts when they are
-first used, so that reading the kinds table (as the store and the plots do) loads no
-numerical kernel.
+run (a run's branches, step control and detection), branches (what a continuation found,
+and the entry points) and cycle_folds (the folds of cycles followed in a second parameter
+from a generalized Hopf point, and the second Lyapunov coefficient there). Nothing here
+writes files or builds xarray objects: results are plain dataclasses, dicts and numpy
+arrays. The package imports its parts when they are first used, so that reading the kinds
+table (as the store and the plots do) loads no numerical kernel.
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ _PARTS = {
     "run": ("Bifurcation", "Branch"),
     "branches": ("Branches", "continuation", "continue_branch", "continue_converged"),
     "truncation": ("annotate",),
+    "cycle_folds": ("CycleFold", "CycleFoldCurve", "cycle_fold_curve"),
 }  # fmt: skip
 _WHERE = {name: part for part, names in _PARTS.items() for name in names}
 __all__ = sorted(_WHERE)

@@ -39,11 +39,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .base import CYCLE, FOLD, ContinuationOptions, OrbitError, OrbitOptions, default_options
+from .base import FOLD, ContinuationOptions, OrbitError, OrbitOptions, default_options
 from .continuer import Continuer, Point
 from .equilibria import equilibrium
 from .hopf_point import hopf
-from .shooting import Cycles, auto_segments
+from .shooting import Cycles
 
 STEPS = 8  # steps in rho from q_start to rho_min
 RHO_MIN = 0.2  # the march ends at |q - q_GH| = RHO_MIN^2 |q_start - q_GH|
@@ -303,7 +303,3 @@ def fold_error(fold: CycleFold, system_fine, n_from: int, n_to: int,
     a = cont.analyse(zc, R, DF, info, it, tau)
     found = _fold_on_branch(cont, a, 1e-3 if a.tangent[-1] > 0 else -1e-3)
     return math.inf if found is None else abs(float(found[0].z[-1]) - fold.U)
-
-
-__all__ = ["CYCLE", "CycleFold", "CycleFoldCurve", "cycle_fold_curve", "fold_at_start",
-           "fold_error", "pad_state", "auto_segments"]  # fmt: skip
