@@ -133,7 +133,7 @@ def _boundary_overlay(ds, overlay, x: str, panels) -> list:
     agreeing with it too; OverlayError naming the parameter otherwise. Returns the legend
     handles."""
     from .boundaries import draw_curves
-    from .registry import OverlayError
+    from .errors import OverlayError
 
     q = overlay.attrs.get("boundary_q")
     if q != x:
@@ -183,7 +183,7 @@ def stability_map(ds, overlay=None):
         ok = np.isfinite(Z)
         contour = ok.sum() >= 4 and np.nanmax(Z) > np.nanmin(Z)
     if contour and overlay is not None:
-        from .registry import OverlayError
+        from .errors import OverlayError
 
         raise OverlayError("boundary curves are drawn over a map along one axis: --select "
                            "the other (P=40, say)")  # fmt: skip
