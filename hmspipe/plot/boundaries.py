@@ -28,6 +28,14 @@ SPECIAL_MARKS = {
 }
 
 
+def curve_slices(ds):
+    """(slice of `point`, kind) of each curve of a boundaries store (its ragged layout)."""
+    sizes = np.asarray(ds["curve_size"].values, dtype=int)
+    kinds = np.asarray(ds["curve_kind"].values).astype(str)
+    ends = np.cumsum(sizes)
+    return [(slice(int(e - n), int(e)), k) for n, e, k in zip(sizes, ends, kinds, strict=True)]
+
+
 def has_boundaries(ds) -> bool:
     return ds.attrs.get("hmspipe_kind") == "boundaries" and "curve_size" in ds
 
@@ -73,12 +81,7 @@ def _band_width(ax, ds) -> None:
     Q = np.asarray(ds[q].values, dtype=float)
     U = np.asarray(ds["U"].values, dtype=float)
     err = np.asarray(ds["U_error"].values, dtype=float)
-    sizes = np.asarray(ds["curve_size"].values, dtype=int)
-    kinds = np.asarray(ds["curve_kind"].values).astype(str)
-    start = 0
-    for size, kind in zip(sizes, kinds, strict=True):
-        sl = slice(start, start + size)
-        start += size
+    for sl, kind in curve_slices(ds):
         if kind != CYCLE_FOLD_CURVE:
             continue
         hq, hU = _hard_hopf_of(ds, Q[sl][-1], HOPF_CURVE, BAUTIN)
@@ -104,14 +107,9 @@ def draw_curves(ax, ds, colour=None, overlay: bool = False) -> list:
     U = np.asarray(ds["U"].values, dtype=float)
     l1 = np.asarray(ds["l1"].values, dtype=float)
     bounding = np.asarray(ds["unstable_others"].values, dtype=float) == 0
-    sizes = np.asarray(ds["curve_size"].values, dtype=int)
-    kinds = np.asarray(ds["curve_kind"].values).astype(str)
     special = np.asarray(ds["special_kind"].values).astype(str)
     handles, seen = [], set()
-    start = 0
-    for size, kind in zip(sizes, kinds, strict=True):
-        sl = slice(start, start + size)
-        start += size
+    for sl, kind in curve_slices(ds):
         if kind == CYCLE_FOLD_CURVE:
             handles += _cycle_folds(ax, ds, sl, colour, overlay, seen)
             continue
@@ -197,12 +195,7 @@ def _hard_hopf_of(ds, q_gh: float, hopf_kind: str, bautin: str) -> tuple:
     U = np.asarray(ds["U"].values, dtype=float)
     l1 = np.asarray(ds["l1"].values, dtype=float)
     labels = np.asarray(ds["label"].values).astype(str)
-    sizes = np.asarray(ds["curve_size"].values, dtype=int)
-    kinds = np.asarray(ds["curve_kind"].values).astype(str)
-    start = 0
-    for size, kind in zip(sizes, kinds, strict=True):
-        sl = slice(start, start + size)
-        start += size
+    for sl, kind in curve_slices(ds):
         gh = (labels[sl] == bautin) & np.isclose(Q[sl], q_gh, rtol=1e-12, atol=0.0)
         if kind != hopf_kind or not np.any(gh):
             continue
