@@ -373,7 +373,9 @@ def boundary(q_name, q_range, q_at, U_max, lyapunov, cycle_folds, as_json, outpu
                              target=scene.config["numerics"]["target"], U_range=(0.0, u_max),
                              q_at=at, lyapunov=lyapunov, regions=output is not None,
                              cycle_folds=cycle_folds)  # fmt: skip
-    head = texts.describe(scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"])
+    head = texts.describe(
+        scene.config, modes=b.inputs["modes"], basis=b.inputs["basis"], varying=q_name
+    )
 
     def dataset():
         from .store import boundaries_dataset

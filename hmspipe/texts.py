@@ -105,19 +105,23 @@ def describe_steady(res, target: float | None = None) -> str:
     return "\n".join(lines)
 
 
-def describe(config: dict, modes: int | None = None, basis: str | None = None) -> str:
-
+def describe(
+    config: dict, modes: int | None = None, basis: str | None = None, varying: str | None = None
+) -> str:
+    """One line of a scene's pipe, field, pattern and discretization; `varying` names the
+    parameter a command runs over (a boundary's q), whose scene value would mislead."""
     num = config["numerics"]
-    lam = case_objects(config, {})[2].label
-    return (f"{describe_pipe(config)}, lam = {lam}, N = {modes or num['modes']} "
+    lam = "1 - s^n" if varying == "n" else case_objects(config, {})[2].label
+    return (f"{describe_pipe(config, varying)}, lam = {lam}, N = {modes or num['modes']} "
             f"({basis or num['basis']}, {num['roots']} roots)")  # fmt: skip
 
 
-def describe_pipe(config: dict) -> str:
-    """The pipe and the field of a scene, without its pattern and discretization."""
+def describe_pipe(config: dict, varying: str | None = None) -> str:
+    """The pipe and the field of a scene, without its pattern and discretization (and
+    without the parameter named `varying`)."""
     p, f = config["pipe"], config["field"]
-    return (f"beta {p['beta']:g}, gamma {p['gamma']:g}, alpha {p['alpha']:g}, phi0 "
-            f"{p['phi0']:g}, P {f['P']:g}")  # fmt: skip
+    values = [(k, p[k]) for k in ("beta", "gamma", "alpha", "phi0")] + [("P", f["P"])]
+    return ", ".join(f"{k} {v:g}" for k, v in values if k != varying)
 
 
 def map_text(ds) -> str:

@@ -196,6 +196,11 @@ def test_the_boundary_command(capsys):
     (curve,) = doc["curves"]
     (hit,) = [p for p in curve["points"] if p["label"] == "crossing" and p["q"] == 20.0]
     assert hit["direction"] == "loss" and math.isfinite(hit["U_error"])
+    # the text's header names the pipe without the scene's value of q, which the curve varies
+    assert main(["boundary", "--q", "P", "--range", "0:40", "--modes", "6", "--basis",
+                 "legendre", "--no-lyapunov"]) == 0  # fmt: skip
+    head = capsys.readouterr().out.splitlines()[0]
+    assert "beta 0.142" in head and " P " not in head
     for bad, flag in ((["--range", "5"], "--range"), (["--range", "4:1"], "--range"),
                       (["--range", "0:1", "--at", "x"], "--at")):  # fmt: skip
         assert main(["boundary", "--q", "P", *bad]) == 2
