@@ -27,24 +27,24 @@ class Defining:
         om = 1j * z[2] if self.kind == HOPF_CURVE else 0.0
         return U, q, om
 
-    def residual_and_jacobian(self, z):
+    def residual_and_jacobian(self, z, dq: bool = True):
+        """F (g's real and imaginary parts, or its real part), its Jacobian in z (dq False:
+        its q column may be zero, for Newton at fixed q), and the size of Q (Newton's
+        scale). Each derivative g_p = -w^H Q_p v is a combination of the ten bilinear forms
+        w^H X v of Pencil.stacked, taken in one product."""
         U, q, om = self._parts(z)
-        Qm = self.p.Q(om, U, q)
+        X = self.p.stacked(q, dq)
+        Qm = np.tensordot(np.array([om * om, om * U, om, 1.0, U * U]), X[:5], axes=(0, 0))
         if self.borders is None:
             self.borders = Borders.at(Qm)
         g, v, w = bordered(Qm, self.borders)
-        M, G, D, K0, KU = self.p.matrices(q)
-        dM, dG, dD, dK0, dKU = self.p.d_dq(q)
-        dQ_dU = om * G + 2.0 * U * KU
-        dQ_dq = om * om * dM + om * (U * dG + dD) + dK0 + U * U * dKU
-
-        def dg(Qp):
-            return -(w.conj() @ Qp @ v)
-
-        cols = [dg(dQ_dU), dg(dQ_dq)]
+        aM, aG, aD, _, aKU, bM, bG, bD, bK0, bKU = (X @ v) @ w.conj()
+        cols = [
+            -(om * aG + 2.0 * U * aKU),
+            -(om * om * bM + om * (U * bG + bD) + bK0 + U * U * bKU),
+        ]
         if self.kind == HOPF_CURVE:
-            dQ_dw = 1j * (2.0 * om * M + (U * G + D))
-            cols.append(dg(dQ_dw))
+            cols.append(-1j * (2.0 * om * aM + U * aG + aD))
             F = np.array([g.real, g.imag])
             J = np.array([[c.real for c in cols], [c.imag for c in cols]])
         else:
@@ -70,8 +70,9 @@ def newton(dfn: Defining, z0: np.ndarray, t: np.ndarray | None, ref=None, S=None
     fixed (t None). Returns z or None."""
     z = z0.astype(float).copy()
     S = np.ones(z.size) if S is None else S
+    dq = t is not None
     for _ in range(it_max):
-        F, J, scale = dfn.residual_and_jacobian(z)
+        F, J, scale = dfn.residual_and_jacobian(z, dq)
         if t is None:  # q fixed
             A = np.vstack([J, np.eye(z.size)[1]])
             rhs = np.concatenate([F, [0.0]])
@@ -86,9 +87,9 @@ def newton(dfn: Defining, z0: np.ndarray, t: np.ndarray | None, ref=None, S=None
             return None
         z = z + dz
         if np.linalg.norm(dz / S) <= 1e-12 * (1.0 + np.linalg.norm(z / S)):
-            F, _, scale = dfn.residual_and_jacobian(z)
+            F, _, scale = dfn.residual_and_jacobian(z, dq)
             return z if np.max(np.abs(F)) <= 1e3 * TOL * scale else None
-    F, _, scale = dfn.residual_and_jacobian(z)
+    F, _, scale = dfn.residual_and_jacobian(z, dq)
     return z if np.max(np.abs(F)) <= 1e3 * TOL * scale else None
 
 

@@ -35,6 +35,7 @@ class Pencil:
             pipe, field_, pattern, numerics, q)  # fmt: skip
         self._cache: dict = {}
         self._last: tuple | None = None
+        self._stack: tuple | None = None
         self.base = PipeModel(pipe, field_, pattern, numerics).linear
         self.fit = None
         if q not in ("P", "n") and q_range is not None:
@@ -110,6 +111,30 @@ class Pencil:
         h = Q_STEP * max(abs(q), 1.0)
         a, b = self.matrices(q + h), self.matrices(q - h)
         return tuple((x - y) / (2.0 * h) for x, y in zip(a, b, strict=True))
+
+    def stacked(self, q: float, dq: bool = True) -> np.ndarray:
+        """matrices(q) and then d_dq(q) as one (10, N, N) array: the defining systems' every
+        derivative of g is a combination of the bilinear forms w^H X v of these ten. dq False:
+        the derivatives may be zeros (Newton at fixed q never reads them; where they are
+        central differences, two builds saved)."""
+        if self._stack is None or self._stack[0] != q or (dq and not self._stack[1]):
+            if self.fit is not None:
+                w = np.array([[g(q) for g in self.BASIS], [g(q) for g in self.D_BASIS]])
+                X = np.einsum("ab,kbij->akij", w, self._fit_array).reshape(
+                    (10,) + self._fit_array.shape[2:]
+                )
+            else:
+                mats = self.matrices(q)
+                der = self.d_dq(q) if dq or self.q == "P" else tuple(np.zeros_like(m) for m in mats)
+                X = np.stack(mats + der)
+            self._stack = (q, dq or self.fit is not None or self.q == "P", X)
+        return self._stack[2]
+
+    @property
+    def _fit_array(self) -> np.ndarray:
+        if not hasattr(self, "_fit_stack"):
+            self._fit_stack = np.stack([np.asarray(c) for c in self.fit])  # (5, 3, N, N)
+        return self._fit_stack
 
     def Q(self, om: complex, U: float, q: float) -> np.ndarray:
         M, G, D, K0, KU = self.matrices(q)

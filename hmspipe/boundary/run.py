@@ -26,6 +26,7 @@ from .hard_flutter import cycle_fold_curves, cycle_fold_errors
 from .pencil import Pencil
 from .regions import stability_regions
 
+SEED_XTOL = 1e-2  # a seed's crossings: only starts for Newton on the defining system
 SEEDS = 5  # q values, evenly over the range, where every crossing starts a curve
 
 
@@ -63,18 +64,27 @@ def boundaries(pipe: Pipe, field_: Field, pattern: Pattern, numerics: Numerics, 
     pencil = Pencil(pipe, field_, pattern, numerics, q, (lo, hi))
     l1 = lyapunov_of(pencil) if lyapunov else None
     curves: list[Curve] = []
+
+    def at_seed(qs) -> list:
+        """Each crossing at the seed qs on its defining system at this N: from `starts`
+        (crossings at or near this N), or from a scan at this N where there are none or
+        Newton fails from one of them."""
+        given = starts.get(qs) if starts is not None else None
+        for found in ([given] if given is not None else []) + [None]:
+            if found is None:
+                ls = LinearStability(*pencil.objects(qs), numerics)
+                found = ls.critical_flow_velocity(U_max=max(U_range)).crossings
+            out = []
+            for cr in found:
+                kind = FOLD_CURVE if cr.kind == "divergence" else HOPF_CURVE
+                guess = (cr.U, qs, cr.frequency) if kind == HOPF_CURVE else (cr.U, qs)
+                out.append((kind, newton(Defining(pencil, kind), np.asarray(guess, float), None)))
+            if all(z is not None for _, z in out):
+                break
+        return [(kind, z) for kind, z in out if z is not None]
+
     for qs in seeds:
-        if starts is not None and qs in starts:
-            found = starts[qs]
-        else:
-            ls = LinearStability(*pencil.objects(qs), numerics)
-            found = ls.critical_flow_velocity(U_max=max(U_range)).crossings
-        for cr in found:
-            kind = FOLD_CURVE if cr.kind == "divergence" else HOPF_CURVE
-            guess = (cr.U, qs, cr.frequency) if kind == HOPF_CURVE else (cr.U, qs)
-            start = newton(Defining(pencil, kind), np.asarray(guess, float), None)
-            if start is None:
-                continue
+        for kind, start in at_seed(qs):
             known = any(c.kind == kind and any(abs(p.U - start[0]) <= 1e-6 * max(1.0, p.U)
                                                for p in c.at_q(qs)) for c in curves)  # fmt: skip
             if known or not (min(U_range) <= start[0] <= max(U_range)):
@@ -100,9 +110,12 @@ def _seed_ladder(pen: Pencil, base: Numerics, s: float, target: float, u_max: fl
     """(every crossing, N) at the seed q = s: stability's ladder (N raised by 2 until the
     tail from the last two changes of U_cr is below target |U_cr|, from first_modes), its
     first rung a scan and each later one Newton on the defining system from the last
-    rung's U_cr (q held), then every crossing by a scan at the final N. Where that scan's
-    first loss is not the ladder's U_cr (a lower crossing came in) or Newton fails,
-    stability's ladder of scans decides."""
+    rung's U_cr (q held); then every crossing by a scan at the last rung but one, N - 2
+    (where U_cr is already within target of N's: convergence.tail_estimate is never below
+    the last change), each only to SEED_XTOL, for it is a start of Newton at N in
+    boundaries() (which scans at N where Newton fails from one). Where that scan's first
+    loss is not the ladder's U_cr (a lower crossing came in) or Newton fails, stability's
+    ladder of scans decides."""
     from .. import schema
     from ..convergence import tail_estimate
     from ..crossings import DIVERGENCE, LOSS, every_crossing
@@ -125,6 +138,7 @@ def _seed_ladder(pen: Pencil, base: Numerics, s: float, target: float, u_max: fl
     while True:
         if num.modes + 2 > schema.MAX_MODES:
             return scans()
+        below, z_below = num, z
         num = replace(num, modes=num.modes + 2, quadrature=None)
         zn = newton(Defining(Pencil(*objs, num, pen.q), kind), z, None)
         if zn is None:
@@ -134,9 +148,10 @@ def _seed_ladder(pen: Pencil, base: Numerics, s: float, target: float, u_max: fl
         if len(changes) >= 2 and tail_estimate(changes[-2], changes[-1], num.modes - 2,
                                                 num.modes) <= target * abs(z[0]):  # fmt: skip
             break
-    ls = LinearStability(*objs, num)
-    found = every_crossing(ls, *ls.scan(u_max, schema.DU), 1e-6)
-    if not found or found[0].direction != LOSS or abs(found[0].U - z[0]) > 1e-5 * z[0]:
+    ls = LinearStability(*objs, below)
+    found = every_crossing(ls, *ls.scan(u_max, schema.DU), SEED_XTOL)
+    if not found or found[0].direction != LOSS or \
+            abs(found[0].U - z_below[0]) > 5.0 * SEED_XTOL:  # fmt: skip
         return scans()
     return found, num.modes
 
