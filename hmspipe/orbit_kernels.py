@@ -12,7 +12,8 @@ with
 
 so that with V(0) = [s I, 0] the blocks are s times the columns of the fundamental matrix
 Phi(t) and of psi(t) = d y(t) / dU (df/dU is scaled by `scale` = s in the control vector).
-J(y) V_j is applied by central differences of the kernel along V_j,
+For the pipe J(y) V_j is the product with its own Jacobian (rhs.pipe_jacobian, exact;
+_pipe_variational_exact); for any other kernel it is applied by central differences along V_j,
 (f(y + h V_j) - f(y - h V_j)) / 2h with h |w V_j|_inf = fd_step (1 + |w y|_inf) in the
 natural units 1 / w of the components (w = System.weights: for the pipe 1 for p and
 1 / omega for p', whose sizes differ by the frequency), and df/dU by
@@ -96,6 +97,42 @@ def _variational(rhs, t, Y, vargs, dY):
             if not rhs(t, y, args_p, fp):
                 return False
             if not rhs(t, y, args_m, fm):
+                return False
+            inv = 0.5 * scale / dpar
+            for i in range(n):
+                dY[o + i] += (fp[i] - fm[i]) * inv
+    return True
+
+
+@njit(cache=True)
+def _pipe_variational_exact(t, Y, vargs, dY):
+    """dY of the variational system of the pipe with its own Jacobian (rhs.pipe_jacobian:
+    J V_j exact, one kernel call for f and J instead of 2 per column); df/dU by central
+    differences as in _variational. False if the kernel fails."""
+    args, args_p, args_m, ctl, w, y, f0, fp, fm, yp, ym = vargs
+    n = y.size
+    dpar = ctl[C_DPAR]
+    npar = int(ctl[C_NPAR])
+    scale = ctl[C_SCALE]
+    for i in range(n):
+        y[i] = Y[i]
+    J = np.empty((n, n))
+    if not pipe_jacobian(t, y, args, f0, J):
+        return False
+    for i in range(n):
+        dY[i] = f0[i]
+    ncol = (Y.size - n) // n
+    for k in range(ncol):
+        o = n + k * n
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += J[i, j] * Y[o + j]
+            dY[o + i] = acc
+        if k >= ncol - npar:
+            if not pipe_rhs(t, y, args_p, fp):
+                return False
+            if not pipe_rhs(t, y, args_m, fm):
                 return False
             inv = 0.5 * scale / dpar
             for i in range(n):
@@ -284,7 +321,7 @@ def _bind(fingerprint: int) -> Kernels:
     @njit(cache=True)
     def _pipe_variational(t, Y, vargs, dY):
         _ = fingerprint
-        return _variational(pipe_rhs, t, Y, vargs, dY)
+        return _pipe_variational_exact(t, Y, vargs, dY)
 
     @njit(cache=True)
     def jacobian(t, y, args, half, step, w, J):
