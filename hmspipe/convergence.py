@@ -14,7 +14,8 @@ import math
 SAFETY = 3.0  # Roache's factor of safety for an estimate from few grids (his GCI, Fs = 3)
 
 
-def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> float:
+def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,
+                  floor: float = 0.0) -> float:  # fmt: skip
     """What the changes still to come add up to, from the last two changes of the figures
     (d_prev from n_prev - 2 to n_prev modes, d_last from n_last - 2 to n_last), under both
     models of convergence and taking the larger: geometric (d_last rho / (1 - rho), rho =
@@ -22,13 +23,16 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int) -> flo
     d_last n_last / (2 (p - 1))); times SAFETY, and never below the last change itself (the
     figures of a Galerkin series do not converge monotonically, and two changes can
     undersell the next: checked against converged references in
-    scripts/converged_accuracy.py). inf when the changes do not shrink."""
+    scripts/converged_accuracy.py). inf when the changes do not shrink, unless the last is
+    at or below `floor`, the precision of the values themselves (their solvers' noise:
+    converged in N, the changes stop shrinking there), where it is that precision (or
+    SAFETY times the last change, if larger)."""
     if not (math.isfinite(d_prev) and math.isfinite(d_last)):
         return math.inf
     if d_last == 0.0:
         return 0.0
     if d_prev <= d_last:
-        return math.inf
+        return max(SAFETY * d_last, floor) if d_last <= floor else math.inf
     rho = d_last / d_prev
     geometric = d_last * rho / (1.0 - rho)
     p = math.log(d_prev / d_last) / math.log(n_last / n_prev)

@@ -145,3 +145,24 @@ def test_a_ladder_started_from_its_neighbour_gives_the_converged_answer_of_a_col
                    U=14.0, initial=start)  # fmt: skip
     assert ref.status == "periodic"
     assert figure_change(warm, ref) <= warm.error_estimate < TARGET
+
+
+def test_a_hopf_point_converged_to_round_off_has_a_finite_estimate_that_covers_the_wform():
+    """A ladder started past the point where the Hopf point's U stops changing (Legendre
+    N = 14, 16, 18 at P = 40: changes of about 1e-10, the solvers' noise, which need not
+    shrink) is converged, not unconfirmed: its estimate is finite and not below its true
+    error against the w-form's U_cr (independent: Chebyshev collocation of the linear
+    equation); and above the noise floor changes that do not shrink are still inf."""
+    from hmspipe import orbits
+    from hmspipe.convergence import tail_estimate
+    from hmspipe.orbits.truncation import U_NOISE, estimate
+
+    modes = [14, 16, 18]
+    us = [orbits.hopf(orbits.pipe_system(Pipe(), Field(P=40.0), Pattern(),
+                                         Numerics(modes=n, basis="legendre"))).U
+          for n in modes]  # fmt: skip
+    e = estimate(us, modes, fixed=False)
+    ref = wform_reference.critical_flow_velocity(0.142, P=40.0)[0]
+    assert np.isfinite(e.error) and e.error <= U_NOISE * max(us)
+    assert e.error >= abs(us[-1] - ref)
+    assert tail_estimate(2e-3, 3e-3, 10, 12, floor=U_NOISE * ref) == np.inf

@@ -137,6 +137,10 @@ def first_lyapunov(system: System, y_e, U, A, omega, q, p, scale: float = 1.0) -
     return float(val.real / (2.0 * omega))
 
 
+ROUND_OFF = 1e-14  # of an eigenvalue, relative to |J|: where a large N's stiff Jacobian
+# leaves Re(lambda) no better, the secant in U jitters below xtol's reach
+
+
 def critical_pair(J, near=None):
     lam = np.linalg.eigvals(J)
     cplx = lam[lam.imag > 1e-8 * (1.0 + np.abs(lam))]
@@ -172,10 +176,11 @@ def hopf(
 
     def growth(u):
         eq = equilibrium(system, u, state["y"], options=opts, figures=False)
-        lam = critical_pair(system.jacobian4(eq.y, u), state["lam"])
+        J = system.jacobian4(eq.y, u)
+        lam = critical_pair(J, state["lam"])
         if lam is None:
             raise OrbitError(f"no complex pair of eigenvalues at U = {u}")
-        state["y"], state["lam"] = eq.y, lam
+        state["y"], state["lam"], state["size"] = eq.y, lam, float(np.linalg.norm(J, 1))
         return float(lam.real)
 
     u0, g0 = float(U), growth(float(U))
@@ -187,8 +192,8 @@ def hopf(
         u2 = u1 - g1 * (u1 - u0) / (g1 - g0)
         u0, g0 = u1, g1
         u1, g1 = u2, growth(u2)
-        if abs(u1 - u0) <= xtol * (1.0 + abs(u1)) or g1 == 0.0:
-            break
+        if abs(u1 - u0) <= xtol * (1.0 + abs(u1)) or abs(g1) <= ROUND_OFF * state["size"]:
+            break  # U to xtol, or Re(lambda) zero to the eigenvalues' round-off
     else:
         raise OrbitError("the Hopf point's secant iteration did not converge")
     Uc = u1

@@ -28,6 +28,13 @@ from ..convergence import tail_estimate
 from .base import CYCLE
 
 LOCATED, VANISHING = "located", "vanishing"
+# The precision of the values a ladder compares (relative; convergence.tail_estimate's
+# floor): changes below it need not shrink, for they are the solvers' noise, not truncation.
+# A located U (the Hopf point, a bifurcation) is reproducible to about 1e-9 up to N = 24
+# (the secant's Re(lambda) is no better on the stiff Jacobian), a shot cycle's figures near
+# its Hopf point to about 2e-6.
+U_NOISE = 1e-8
+FIGURES_NOISE = 1e-5
 
 
 @dataclass
@@ -46,7 +53,8 @@ def estimate(values: list, modes: list, fixed: bool) -> Estimate:
     if any(v is None or not math.isfinite(v) for v in values) or len(values) < 3:
         return Estimate(values, math.inf)
     changes = [abs(b - a) for a, b in zip(values, values[1:], strict=False)]
-    tail = tail_estimate(changes[-2], changes[-1], modes[-2], modes[-1])
+    floor = U_NOISE * max(abs(v) for v in values)
+    tail = tail_estimate(changes[-2], changes[-1], modes[-2], modes[-1], floor)
     return Estimate(values, (sum(changes) + tail) if fixed else tail, changes)
 
 
@@ -199,5 +207,5 @@ def _figures_error(seen: list, modes: list, fixed: bool, scales: dict) -> float:
         changes.append(worst)
     if len(changes) < 2:
         return math.inf
-    tail = tail_estimate(changes[-2], changes[-1], modes[-2], modes[-1])
+    tail = tail_estimate(changes[-2], changes[-1], modes[-2], modes[-1], FIGURES_NOISE)
     return (sum(changes) + tail) if fixed else tail
