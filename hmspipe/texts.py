@@ -42,7 +42,8 @@ def describe_branches(br) -> str:
                      f"{tr['estimate']:.2e}")  # fmt: skip
         if tr.get("target") is not None and not tr["met"]:
             lines.append(f"NOT CONVERGED: the target {tr['target']:g} was not met up to "
-                         f"N = {br.modes}")  # fmt: skip
+                         f"N = {br.modes}" + (f" ({tr['stopped']})" if tr.get("stopped")
+                                              else ""))  # fmt: skip
         elif (words := schema.not_converged(tr["estimate"], br.modes)) is not None:
             lines.append(words)
     return "\n".join(lines)

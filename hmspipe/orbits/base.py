@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import HmspipeError
+
 EPS = float(np.finfo(float).eps)
 FD_STEP = EPS ** (1.0 / 3.0)  # central differences of first derivatives: ~6e-6
 
@@ -21,8 +23,9 @@ FOLD, BRANCH_POINT, PERIOD_DOUBLING, TORUS, HOPF = (
 SUPERCRITICAL, SUBCRITICAL, DEGENERATE = "supercritical", "subcritical", "degenerate"
 
 
-class OrbitError(RuntimeError):
-    """A computation of this module that did not converge (the message says which)."""
+class OrbitError(HmspipeError, RuntimeError):
+    """A computation of this module that did not converge (the message says which): for the
+    CLI one line and exit 1, not a traceback."""
 
 
 @dataclass(frozen=True)

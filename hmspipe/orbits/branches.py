@@ -319,7 +319,12 @@ def continue_converged(
         if target is None or summary["estimate"] <= target or runs[-1].modes + 2 > \
                 schema.MAX_MODES:  # fmt: skip
             break
-        runs.append(run(_replace(nums[-1], modes=runs[-1].modes + 2, quadrature=None)))
+        finer = _replace(nums[-1], modes=runs[-1].modes + 2, quadrature=None)
+        try:
+            runs.append(run(finer))
+        except OrbitError as exc:  # the ladder ends here, its target not met: say why
+            summary["stopped"] = f"the run at N = {finer.modes} failed: {exc}"
+            break
     rep = runs[0] if target is None else runs[-1]
     summary["target"] = target
     summary["met"] = target is None or summary["estimate"] <= target
