@@ -93,14 +93,21 @@ def _variational(rhs, t, Y, vargs, dY):
                 dY[o + i] = (fp[i] - fm[i]) * inv
             for i in range(half):
                 dY[o + i] = Y[o + half + i]
-        if k >= ncol - npar:
-            if not rhs(t, y, args_p, fp):
-                return False
-            if not rhs(t, y, args_m, fm):
-                return False
-            inv = 0.5 * scale / dpar
-            for i in range(n):
-                dY[o + i] += (fp[i] - fm[i]) * inv
+        if k >= ncol - npar and not _add_sensitivity(rhs, t, y, args_p, args_m, scale / dpar,
+                                                         fp, fm, dY, o):  # fmt: skip
+            return False
+    return True
+
+
+@njit(inline="always")  # takes a kernel argument (see integrate.base)
+def _add_sensitivity(rhs, t, y, args_p, args_m, scale, fp, fm, dY, o):
+    """dY[o:o + n] += scale (f(U + dU) - f(U - dU)) / 2 (scale = s / dU): the parameter
+    column's df/dU by central differences between the argument tuples. False if the kernel
+    fails."""
+    if not rhs(t, y, args_p, fp) or not rhs(t, y, args_m, fm):
+        return False
+    for i in range(y.size):
+        dY[o + i] += 0.5 * scale * (fp[i] - fm[i])
     return True
 
 
@@ -129,14 +136,9 @@ def _pipe_variational_exact(t, Y, vargs, dY):
             for j in range(n):
                 acc += J[i, j] * Y[o + j]
             dY[o + i] = acc
-        if k >= ncol - npar:
-            if not pipe_rhs(t, y, args_p, fp):
-                return False
-            if not pipe_rhs(t, y, args_m, fm):
-                return False
-            inv = 0.5 * scale / dpar
-            for i in range(n):
-                dY[o + i] += (fp[i] - fm[i]) * inv
+        if k >= ncol - npar and not _add_sensitivity(pipe_rhs, t, y, args_p, args_m,
+                                                         scale / dpar, fp, fm, dY, o):  # fmt: skip
+            return False
     return True
 
 
