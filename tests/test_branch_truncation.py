@@ -109,3 +109,38 @@ def test_the_n4_torus_at_p40_vanishes_and_the_hopf_estimate_covers_the_w_form():
     ref = wform_reference.critical_flow_velocity(0.142, P=40.0)[0]
     assert br.hopf["U_error"] >= abs(br.hopf["U"] - ref) > 1e-2
     assert not br.truncation["estimate"] <= 1e-2  # N = 4 is not converged here
+
+
+def test_a_ladder_whose_finer_run_fails_ends_there_with_its_target_not_met_and_why(
+    monkeypatch,
+):
+    """A finer run of a target's ladder that raises (at P = 40 the N = 22 Hopf secant once
+    did) ends the ladder: the finest run that worked is reported, its summary says the target
+    was not met and why, and nothing raises. The runs and their estimate are stand-ins (what
+    is checked is the ladder's control, not a number): an estimate that never meets the
+    target, and runs that fail past the first three."""
+    from types import SimpleNamespace
+
+    import hmspipe.orbits.branches as branches
+    import hmspipe.orbits.truncation as truncation
+    from hmspipe import Field, Numerics, Pattern, Pipe
+    from hmspipe.orbits import OrbitError
+
+    made: list = []
+
+    def run_at(pipe, field, pattern, num, *args):
+        if len(made) == 3:
+            raise OrbitError("the Hopf point's secant iteration did not converge")
+        made.append(num.modes)
+        return SimpleNamespace(modes=num.modes, wall_s=0.0, truncation=None)
+
+    def annotate(runs, modes, fixed, scales, cycle_at=None):
+        return {"modes": list(modes), "fixed": fixed, "vanished": [], "estimate": 1.0}
+
+    monkeypatch.setattr(branches, "run_at", run_at)
+    monkeypatch.setattr(truncation, "annotate", annotate)
+    br = branches.continue_converged(Pipe(), Field(), Pattern(), Numerics(), (6.3, 6.5),
+                                     target=1e-3)  # fmt: skip
+    assert br.modes == made[-1] and len(made) == 3
+    assert br.truncation["met"] is False
+    assert f"N = {made[-1] + 2} failed" in br.truncation["stopped"]
