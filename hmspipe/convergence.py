@@ -12,6 +12,11 @@ from __future__ import annotations
 import math
 
 SAFETY = 3.0  # Roache's factor of safety for an estimate from few grids (his GCI, Fs = 3)
+# The relative precision of a located U (U_cr by brentq on the growth rate, a Hopf point by
+# the secant, a curve's crossing by Newton): reproducible to about 1e-10 up to N = 30 on the
+# Legendre basis (the stiff Jacobian's Re(lambda) is no better); tail_estimate's floor for
+# a ladder of such U, whose changes stop shrinking once N has converged them
+U_NOISE = 1e-8
 
 
 def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,

@@ -219,7 +219,7 @@ class _TruncationLadder:
         estimate (absolute) and result.inputs the basis and N of the result. crossings: also
         every crossing at that N (result.crossings, refined to crossing_xtol, default xtol;
         the scan's blocks below U_cr reused), False: U_cr alone."""
-        from .convergence import tail_estimate, target_numerics
+        from .convergence import U_NOISE, tail_estimate, target_numerics
 
         num = target_numerics(self.model.numerics)
         if first_modes is not None and first_modes > num.modes:
@@ -236,7 +236,8 @@ class _TruncationLadder:
                                else (0.0 if same else float("inf")))  # fmt: skip
             seq.append(r)
             if len(changes) >= 2:
-                tail = tail_estimate(changes[-2], changes[-1], num.modes - 2, num.modes)
+                tail = tail_estimate(changes[-2], changes[-1], num.modes - 2, num.modes,
+                                     U_NOISE * abs(r.U_cr))  # fmt: skip
                 if r.kind == STABLE or tail <= target * abs(r.U_cr):
                     break
             if num.modes + 2 > schema.MAX_MODES:

@@ -166,3 +166,16 @@ def test_a_hopf_point_converged_to_round_off_has_a_finite_estimate_that_covers_t
     assert np.isfinite(e.error) and e.error <= U_NOISE * max(us)
     assert e.error >= abs(us[-1] - ref)
     assert tail_estimate(2e-3, 3e-3, 10, 12, floor=U_NOISE * ref) == np.inf
+
+
+def test_a_ucr_ladder_started_where_u_cr_is_converged_stops_after_its_two_changes():
+    """A neighbour's start can put the U_cr ladder past the N where U_cr stops changing
+    (P = 40 from N = 16: changes of about 1e-10, which need not shrink). It ends after the
+    two changes its estimate needs, at N + 4, instead of climbing to the largest N, with an
+    estimate not below its true error against the w-form."""
+    r = LinearStability(Pipe(), Field(P=40.0), Pattern(), Numerics()).converged(
+        TARGET, first_modes=16
+    )
+    ref = wform_reference.critical_flow_velocity(0.142, P=40.0)[0]
+    assert r.truncation_modes == 20
+    assert abs(r.U_cr - ref) <= r.truncation <= TARGET * ref

@@ -117,7 +117,7 @@ def _seed_ladder(pen: Pencil, base: Numerics, s: float, target: float, u_max: fl
     loss is not the ladder's U_cr (a lower crossing came in) or Newton fails, stability's
     ladder of scans decides."""
     from .. import schema
-    from ..convergence import tail_estimate
+    from ..convergence import U_NOISE, tail_estimate
     from ..crossings import DIVERGENCE, LOSS, every_crossing
     from ..stability import STABLE, LinearStability
 
@@ -146,7 +146,8 @@ def _seed_ladder(pen: Pencil, base: Numerics, s: float, target: float, u_max: fl
         changes.append(abs(zn[0] - z[0]))
         z = zn
         if len(changes) >= 2 and tail_estimate(changes[-2], changes[-1], num.modes - 2,
-                                                num.modes) <= target * abs(z[0]):  # fmt: skip
+                                                num.modes, U_NOISE * abs(z[0])) \
+                <= target * abs(z[0]):  # fmt: skip
             break
     ls = LinearStability(*objs, below)
     found = every_crossing(ls, *ls.scan(u_max, schema.DU), SEED_XTOL)

@@ -24,16 +24,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..convergence import tail_estimate
+from ..convergence import U_NOISE, tail_estimate
 from .base import CYCLE
 
 LOCATED, VANISHING = "located", "vanishing"
 # The precision of the values a ladder compares (relative; convergence.tail_estimate's
 # floor): changes below it need not shrink, for they are the solvers' noise, not truncation.
-# A located U (the Hopf point, a bifurcation) is reproducible to about 1e-9 up to N = 24
-# (the secant's Re(lambda) is no better on the stiff Jacobian), a shot cycle's figures near
-# its Hopf point to about 2e-6.
-U_NOISE = 1e-8
+# A located U: convergence.U_NOISE; a shot cycle's figures near its Hopf point are
+# reproducible to about 2e-6.
 FIGURES_NOISE = 1e-5
 
 
