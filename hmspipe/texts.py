@@ -52,10 +52,9 @@ def describe_branches(br) -> str:
 def sweep_summary(summary: dict) -> str:
     counts = ", ".join(f"{v} {k}" for k, v in sorted(summary["counts"].items())) or "none"
     state = "complete" if summary["complete"] else "incomplete (--resume to finish)"
-    text = (
-        f"{summary['cases']} cases ({summary['computed']} computed in this run): {counts}; "
-        f"{summary['wall_s']:.1f} s; store {summary['store']} {state}"
-    )
+    what = (f"{summary['cases']} cases ({summary['computed']} computed in this run): "
+            f"{counts}" if summary.get("unit", "cases") == "cases" else counts)  # fmt: skip
+    text = f"{what}; {summary['wall_s']:.1f} s; store {summary['store']} {state}"
     if summary.get("lost"):
         from .runner import MAX_ATTEMPTS
 

@@ -254,7 +254,8 @@ def test_a_scene_with_method_boundary_writes_the_curves_and_resumes_finished(tmp
                      "sweep:\n  U: 0:12:2\n  beta: [0.27, 0.295, 0.32]\n")  # fmt: skip
     store = tmp_path / "b.h5"
     assert main(["sweep", str(scene), "-o", str(store)]) == 0
-    assert "boundary curves" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "boundary curves" in out and "cases" not in out  # curves are not called cases
     ds = open_store(store, kind="boundaries")
     assert json.loads(ds.attrs["config"])["method"] == "boundary"
     num = Numerics(modes=8, basis="legendre")

@@ -179,7 +179,8 @@ def run_boundary(scene: Scene, store: Path, resume: bool = False, force: bool = 
         write_dataset(ds, store)
     special = sum(len(c.special) for c in b.curves)
     return {"store": str(store), "cases": len(b.curves), "computed": len(b.curves),
-            "counts": {"boundary curves": len(b.curves), "special points": special},
+            "unit": "curves", "counts": {"boundary curves": len(b.curves),
+                                          "special points": special},
             "complete": True, "wall_s": time.perf_counter() - t0,
             "interrupted": False}  # fmt: skip
 
