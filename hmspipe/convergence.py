@@ -28,16 +28,18 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,
     d_last n_last / (2 (p - 1))); times SAFETY, and never below the last change itself (the
     figures of a Galerkin series do not converge monotonically, and two changes can
     undersell the next: checked against converged references in
-    scripts/converged_accuracy.py). inf when the changes do not shrink, unless the last is
-    at or below `floor`, the precision of the values themselves (their solvers' noise:
-    converged in N, the changes stop shrinking there), where it is that precision (or
-    SAFETY times the last change, if larger)."""
+    scripts/converged_accuracy.py). inf when the changes do not shrink. Where both changes
+    are at or below `floor`, the precision of the values themselves, they are their solvers'
+    noise (converged in N, the changes need not shrink, nor shrink like a series): the tail
+    is that precision (or SAFETY times the last change, if larger)."""
     if not (math.isfinite(d_prev) and math.isfinite(d_last)):
         return math.inf
     if d_last == 0.0:
         return 0.0
+    if d_prev <= floor and d_last <= floor:
+        return max(SAFETY * d_last, floor)
     if d_prev <= d_last:
-        return max(SAFETY * d_last, floor) if d_last <= floor else math.inf
+        return math.inf
     rho = d_last / d_prev
     geometric = d_last * rho / (1.0 - rho)
     p = math.log(d_prev / d_last) / math.log(n_last / n_prev)

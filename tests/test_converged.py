@@ -166,6 +166,9 @@ def test_a_hopf_point_converged_to_round_off_has_a_finite_estimate_that_covers_t
     assert np.isfinite(e.error) and e.error <= U_NOISE * max(us)
     assert e.error >= abs(us[-1] - ref)
     assert tail_estimate(2e-3, 3e-3, 10, 12, floor=U_NOISE * ref) == np.inf
+    # noise that happens to shrink a little (p < 1: the algebraic model's tail is inf) is
+    # noise all the same
+    assert tail_estimate(4e-11, 3.9e-11, 16, 18, floor=U_NOISE * ref) == U_NOISE * ref
 
 
 def test_a_ucr_ladder_started_where_u_cr_is_converged_stops_after_its_two_changes():
