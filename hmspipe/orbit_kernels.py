@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from . import sources
-from .integrate import dop853, radau5
+from .integrate import dop853, lu, radau5
 from .integrate.base import MAX_STEPS, NONFINITE, OK, RHS_FAILED, initial_step
 from .kernels import RADAU_STEP
 from .rhs import pipe_jacobian, pipe_rhs
@@ -245,7 +245,7 @@ def make_radau_variational(step, jacobian, exact: bool):
                             M[bi * n + r, bj * n + c] = -a * Js[bj, r, c]
                         if bi == bj:
                             M[bi * n + r, bj * n + r] += 1.0
-            if not radau5.lu_real(M, ip):
+            if not lu.lu_real(M, ip):
                 status = NONFINITE
                 break
             for k in range(S.shape[1]):
@@ -256,7 +256,7 @@ def make_radau_variational(step, jacobian, exact: bool):
                             for bj in range(3):
                                 acc += h_used * radau5.A[bi, bj] * fu[bj, r]
                         b[bi * n + r] = acc
-                radau5.solve_real(M, ip, b)
+                lu.solve_real(M, ip, b)
                 for r in range(n):
                     S[r, k] = b[2 * n + r]
             t += h_used
