@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -36,10 +37,15 @@ class Pencil:
         self._cache: dict = {}
         self._last: tuple | None = None
         self._stack: tuple | None = None
-        self.base = PipeModel(pipe, field_, pattern, numerics).linear
         self.fit = None
         if q not in ("P", "n") and q_range is not None:
             self.fit = self._fitted(q_range)
+
+    @cached_property
+    def base(self):
+        """The linear matrices at the pencil's own q (read where q = P, which enters
+        linearly: Q's K0 is K + K_gamma + P K_m1)."""
+        return PipeModel(self.pipe, self.field, self.pattern, self.numerics).linear
 
     def _fitted(self, q_range):
         lo, hi = min(q_range), max(q_range)

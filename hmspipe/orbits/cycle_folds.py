@@ -138,11 +138,12 @@ def _problem(system, m: int, oo: OrbitOptions, co: ContinuationOptions, T: float
 
 
 def _record(system, problem: Cycles, pt: Point, q: float, U_hopf_guess: float,
-            oo: OrbitOptions) -> CycleFold:  # fmt: skip
-    """A located fold with its cycle's figures, the Hopf point at q and the growth rate."""
+            oo: OrbitOptions, h=None) -> CycleFold:  # fmt: skip
+    """A located fold with its cycle's figures, the Hopf point at q (h, where it is known
+    already) and the growth rate."""
     seg, T = problem.split(pt.z[:-1])
     U = float(pt.z[-1])
-    h = hopf(system, U_hopf_guess, options=oo)
+    h = h if h is not None else hopf(system, U_hopf_guess, options=oo)
     eq = equilibrium(system, U, h.y, options=oo, figures=False)
     lam = np.linalg.eigvals(system.jacobian4(eq.y, U))
     crit = lam[int(np.argmin(np.abs(lam - 1j * h.frequency)))]
@@ -215,8 +216,8 @@ def cycle_fold_curve(
     system = system_at(q_start)
     oo = options or default_options(system)
     co = continuation_options or ContinuationOptions()
-    problem, cont, pt, kappa, _ = fold_at_start(system, hopf_at(q_start), oo, co)
-    folds = [_record(system, problem, pt, q_start, hopf_at(q_start), oo)]
+    problem, cont, pt, kappa, h = fold_at_start(system, hopf_at(q_start), oo, co)
+    folds = [_record(system, problem, pt, q_start, hopf_at(q_start), oo, h)]
     rhos = [1.0]
     marks = sorted(((math.sqrt((x - q_b) / d0), float(x)) for x in q_at
                     if 0.0 < (x - q_b) / d0 < 1.0 and math.sqrt((x - q_b) / d0) > rho_min),
