@@ -555,19 +555,24 @@ def main(argv: list[str] | None = None) -> int:
     signals.install()
     code = _run(argv)
     signals.finish_on_signal()
-    _leave_if_hdf5_is_broken(code)
+    hdf = sys.modules.get("hmspipe.store.hdf")  # not imported now: nothing can be broken
+    if hdf is not None and hdf.BROKEN["file"] is not None and "pytest" not in sys.modules:
+        # after an in-place write failed (a full disk), HDF5 still holds the file's unwritten
+        # metadata and would crash writing it as the interpreter exits; all is kept already
+        _leave(code)
+    if argv is None and code in signals.EXIT.values():
+        # run as `python -m`, CPython ends the process by SIGINT (status -2) whatever the
+        # program returns once a KeyboardInterrupt has left a string run by exec() (numba's
+        # and the dataclasses' generated code), handled or not: the code is the one it says
+        _leave(code)
     return code
 
 
-def _leave_if_hdf5_is_broken(code: int) -> None:
-    """After an in-place write failed (a full disk), HDF5 still holds the file's unwritten
-    metadata and would try (and crash) to write it as the interpreter exits: everything is
-    kept already (the journal is closed), so the process ends here, with its code."""
-    hdf = sys.modules.get("hmspipe.store.hdf")  # not imported now: nothing can be broken
-    if hdf is not None and hdf.BROKEN["file"] is not None and "pytest" not in sys.modules:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+def _leave(code: int) -> None:
+    """End the process now, with `code`: every result is written and closed already."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _run(argv) -> int:

@@ -508,6 +508,27 @@ def test_a_signal_after_the_results_are_written_is_its_exit_code():
     assert res.returncode == 130 and res.stderr.strip() == "Interrupted."
 
 
+def test_an_interrupt_that_passed_through_generated_code_is_still_130(tmp_path):
+    """Run as `python -m`, CPython ends a process by SIGINT (status -2) once a
+    KeyboardInterrupt has left code run by exec() (numba's and the dataclasses' generated
+    functions), even when the program handled it and returns 130: main() keeps its word
+    (issue: a sweep interrupted at 2.3 s said "Interrupted." and ended -2)."""
+    (tmp_path / "interrupted_in_exec.py").write_text(
+        "import sys\n"
+        "from hmspipe import cli\n"
+        "def run(argv):\n"
+        "    try:\n"
+        "        exec('raise KeyboardInterrupt')\n"
+        "    except KeyboardInterrupt:\n"
+        "        return 130\n"
+        "cli._run = run\n"
+        "sys.exit(cli.main())\n"
+    )
+    res = subprocess.run([sys.executable, "-m", "interrupted_in_exec"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert res.returncode == 130, res.stderr
+
+
 # ------------------------------------------------------------- words and what is missing
 
 
