@@ -161,6 +161,21 @@ CURVE_NAMES = {
 }
 
 
+def _special_errors(sp: dict) -> tuple[str, str, str]:
+    """A special point's truncation error as text: its changes of U and of q at N + 2, or a
+    note that it is not there (a truncation artefact, or moved far); '' where none."""
+    dU, dq = sp.get("U_error", math.nan), sp.get("q_error", math.nan)
+    if dU == math.inf:
+        return (
+            "",
+            "",
+            "; not found at N + 2: not converged (raise --modes, or let the target set N)",
+        )
+    if not math.isfinite(dU):
+        return "", "", ""
+    return f" +- {dU:.1e}", f" +- {dq:.1e}", ""
+
+
 def describe_boundaries(b, at) -> str:
     from .boundary import CYCLE_FOLD_CURVE, HOPF_CURVE
 
@@ -180,8 +195,9 @@ def describe_boundaries(b, at) -> str:
             l1 = f", l1 = {sp['l1']:.2g}" if math.isfinite(sp.get("l1", math.nan)) else ""
             if math.isfinite(sp.get("l2", math.nan)):
                 l1 += f", l2 = {sp['l2']:.4g} +- {sp['l2_error']:.1g}"
-            lines.append(f"  {sp['kind']:>18s} at U = {sp['U']:.6f}, {b.q} = {sp['q']:.6g}, "
-                         f"frequency {sp['omega']:.5g}{l1}")  # fmt: skip
+            eU, eq, note = _special_errors(sp)
+            lines.append(f"  {sp['kind']:>18s} at U = {sp['U']:.6f}{eU}, {b.q} = {sp['q']:.6g}"
+                         f"{eq}, frequency {sp['omega']:.5g}{l1}{note}")  # fmt: skip
             if sp.get("cycle_folds"):
                 lines.append(f"  {'':>18s} no folds of cycles: {sp['cycle_folds']}")
     for qk in at:

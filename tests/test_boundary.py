@@ -322,3 +322,73 @@ def test_boundaries_drawn_over_the_grid_map_of_their_pipe_only(tmp_path, capsys)
     capsys.readouterr()
     assert main(["plot", str(grid), "--overlay", str(over_p), "-o", str(png)]) == 2
     assert "over P" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", ["generalized_hopf", "fold_q", "bogdanov_takens"])
+def test_a_special_point_s_change_at_n_plus_2_is_its_true_error(case):
+    """converged_boundaries locates every special point again at N + 2; its changes of U and
+    q are its error, checked against the true error (a much finer N, found by a run that
+    does not use them): within 0.9 to 1.5 of it where N converges the point spectrally."""
+    from hmspipe.boundary import converged_boundaries
+
+    pipe, field, pattern, q, rng, kw, n = {
+        "generalized_hopf": (Pipe(), Field(), Pattern(), "P", (30.0, 90.0), {}, 6),
+        "fold_q": (Pipe(gamma=0.0, alpha=0.0), Field(), Pattern(), "beta", (0.2, 0.4),
+                   {"lyapunov": False}, 8),
+        "bogdanov_takens": (Pipe(), Field(), Pattern(lam="s"), "P", (40.0, 120.0),
+                            {"lyapunov": False}, 8),
+    }[case]  # fmt: skip
+
+    def specials(b):
+        return sorted((sp for c in b.curves for sp in c.special if sp["kind"] == case),
+                      key=lambda sp: sp["U"])  # fmt: skip
+
+    coarse = specials(
+        converged_boundaries(
+            pipe, field, pattern, Numerics(modes=n, basis="legendre"), q, rng, **kw
+        )
+    )
+    truth = specials(boundaries(pipe, field, pattern, Numerics(modes=n + 8, basis="legendre"),
+                                q, rng, **kw))  # fmt: skip
+    assert coarse and len(coarse) == len(truth)
+    for sp, ref in zip(coarse, truth, strict=True):
+        for key in ("U", "q"):
+            true_error = abs(sp[key] - ref[key])
+            assert 0.9 * true_error <= sp[f"{key}_error"] <= 1.5 * true_error, (key, sp, ref)
+
+
+def test_a_special_point_the_finer_discretization_does_not_have_says_so(tmp_path, capsys):
+    """gamma = 30, alpha = 0, P = 30, lam = s: at N = 8 two flutter curves of high modes cross
+    near beta = 0.93 (U about 22.7), and from N = 10 on no flutter curve is in U 15 to 30 at
+    all (the grid search finds nothing there): the Hopf-Hopf point is a truncation artefact,
+    and the text, the store and the figure say so."""
+    from hmspipe import plot
+    from hmspipe.store import open_store
+
+    field, pattern = Field(P=30.0), Pattern(lam="s")
+    for beta in (0.9, 0.93):
+        ls = LinearStability(Pipe(beta=beta, gamma=30.0, alpha=0.0), field, pattern,
+                             Numerics(modes=10, basis="legendre"))  # fmt: skip
+        assert all(not (15.0 <= c.U <= 30.0) for c in ls.critical_flow_velocity().crossings)
+    store = tmp_path / "hh.h5"
+    args = ["boundary", "--q", "beta", "--range", "0.85:0.95", "--gamma", "30", "--alpha", "0",
+            "--P", "30", "--pattern", "s", "--modes", "8", "--basis", "legendre",
+            "--no-lyapunov"]  # fmt: skip
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    hh = [ln for ln in out.splitlines() if "hopf_hopf" in ln]
+    assert len(hh) == 2 and all("not found at N + 2: not converged" in ln for ln in hh)
+    assert main(args + ["--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    hh = [sp for c in doc["curves"] for sp in c["special"] if sp["kind"] == "hopf_hopf"]
+    assert len(hh) == 2 and not any(sp["found_at_finer_N"] for sp in hh)
+    assert main(args + ["-o", str(store)]) == 0
+    capsys.readouterr()
+    ds = open_store(store, kind="boundaries")
+    hh = ds.special_kind.values == "hopf_hopf"
+    assert np.all(np.isinf(ds.special_U_error.values[hh]))
+    fig = plot.figure(ds, "boundary")
+    gids = {ln.get_gid() for ax in fig.axes for ln in ax.lines}
+    assert "special_not_found_at_N+2:hopf_hopf" in gids and "special:hopf_hopf" not in gids
+    texts = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    assert any("not found at N + 2" in t for t in texts)

@@ -24,19 +24,10 @@ from .defining import bogdanov_takens, newton, other_is_real, others_at, secant,
 from .pencil import Pencil
 
 
-def locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> None:
-    """Between each two points: folds in q, crossings at q_at, Hopf-Hopf or zero-Hopf, and
-    sign changes of l1, each located on the segment (the curve re-solved across the chord
-    at the Illinois method's fraction); the located points join the curve with their label."""
-    kind = curve.kind
-    pts = curve.points
-    if lyapunov is not None and kind == HOPF_CURVE:
-        for p in pts:
-            p.l1 = lyapunov(np.array([p.U, p.q, p.omega]))
-
-    def vec(p):
-        return np.array([p.U, p.q] + ([p.omega] if kind == HOPF_CURVE else []))
-
+def event_tests(kind: str, pencil: Pencil, q_at=(), lyapunov=None) -> list:
+    """(label, test) of every event a curve of `kind` is searched for; test(z, t, p) is the
+    test function at z with tangent t, read from the point p where it is given (its stored
+    others and l1) and computed at z where p is None."""
     tests = [(FOLD_IN_Q, lambda z, t, p: t[1])]
     tests += [(CROSSING, lambda z, t, p, qk=qk: z[1] - qk) for qk in q_at]
     tests.append(
@@ -47,17 +38,47 @@ def locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> None
     )
     if lyapunov is not None and kind == HOPF_CURVE:
         tests.append((BAUTIN, lambda z, t, p: p.l1 if p is not None else lyapunov(z)))
+    return tests
+
+
+def point_vector(kind: str, p: CurvePoint) -> np.ndarray:
+    """The unknowns of the defining system at p: (U, q, omega) on a Hopf curve, (U, q) on a
+    fold curve."""
+    return np.array([p.U, p.q] + ([p.omega] if kind == HOPF_CURVE else []))
+
+
+def locate_between(dfn, za, ta, zb, S, test, fa: float, fb: float):
+    """(z, tangent) of the zero of `test` between the curve's points za (tangent ta) and zb,
+    where it changes sign (fa, fb): the Illinois method on the fraction of the chord, the
+    curve re-solved across the chord at each; (None, None) where the corrector fails."""
+    chord = (zb - za) / S
+    n = chord / np.linalg.norm(chord)
+
+    def on(s):
+        ref = za + s * (zb - za)
+        z = newton(dfn, ref, n, ref, S)
+        return (None, None) if z is None else (z, tangent(dfn, z, S, ta))
+
+    def f(s):
+        z, t = on(s)
+        return math.nan if z is None else test(z, t, None)
+
+    return on(secant(f, 0.0, 1.0, fa, fb))
+
+
+def locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> None:
+    """Between each two points: folds in q, crossings at q_at, Hopf-Hopf or zero-Hopf, and
+    sign changes of l1, each located on the segment (the curve re-solved across the chord
+    at the Illinois method's fraction); the located points join the curve with their label."""
+    kind = curve.kind
+    pts = curve.points
+    if lyapunov is not None and kind == HOPF_CURVE:
+        for p in pts:
+            p.l1 = lyapunov(np.array([p.U, p.q, p.omega]))
+    tests = event_tests(kind, pencil, q_at, lyapunov)
     extra = []
     for a, b in zip(pts, pts[1:], strict=False):
-        za, zb = vec(a), vec(b)
-        chord = (zb - za) / S
-        n = chord / np.linalg.norm(chord)
-
-        def on(s, za=za, zb=zb, n=n, ta=a.tangent):
-            ref = za + s * (zb - za)
-            z = newton(dfn, ref, n, ref, S)
-            return (None, None) if z is None else (z, tangent(dfn, z, S, ta))
-
+        za, zb = point_vector(kind, a), point_vector(kind, b)
         for label, test in tests:
             fa, fb = test(za, a.tangent, a), test(zb, b.tangent, b)
             if not (np.isfinite(fa) and np.isfinite(fb) and fa * fb < 0):
@@ -68,12 +89,7 @@ def locate_events(curve: Curve, dfn, pencil, S, q_at, lyapunov, U_range) -> None
                 z = newton(dfn, z0, None)
                 t = None if z is None else tangent(dfn, z, S, a.tangent)
             else:
-
-                def f(s, test=test):
-                    z, t = on(s)
-                    return math.nan if z is None else test(z, t, None)
-
-                z, t = on(secant(f, 0.0, 1.0, fa, fb))
+                z, t = locate_between(dfn, za, a.tangent, zb, S, test, fa, fb)
             if z is None:
                 continue
             if not (min(U_range) <= z[0] <= max(U_range)):

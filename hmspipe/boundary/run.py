@@ -1,6 +1,6 @@
 """The entry points: every boundary curve over a q range from the crossings at seed values
-of q (boundaries), and the same converged, with the change of every crossing at N + 2
-(converged_boundaries)."""
+of q (boundaries), and the same converged, with the change of every crossing and every
+special point at N + 2 (converged_boundaries)."""
 
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ from .events import lyapunov_of
 from .hard_flutter import cycle_fold_curves, cycle_fold_errors
 from .pencil import Pencil
 from .regions import stability_regions
+from .truncation import special_errors
 
 SEED_XTOL = 1e-2  # a seed's crossings: only starts for Newton on the defining system
 SEEDS = 5  # q values, evenly over the range, where every crossing starts a curve
@@ -171,7 +172,9 @@ def converged_boundaries(
     largest N at which U_cr meets the target at the seeds (stability's ladder, each seed's
     from the N of the seeds before it, its crossings refined by the curves' Newton); then every
     crossing of every curve, and every fold of cycles, re-solved at N + 2 (q held) and its
-    U's change stored as `U_error` on the point (inf where it is not found there)."""
+    U's change stored as `U_error` on the point (inf where it is not found there); every
+    special point located again at N + 2, its changes of U and q stored as `U_error` and
+    `q_error` on its record (truncation.special_errors)."""
     import time
 
     from ..convergence import target_numerics
@@ -193,6 +196,7 @@ def converged_boundaries(
     out = boundaries(pipe, field_, pattern, numerics, q, (lo, hi), **kw)
     finer = replace(numerics, modes=numerics.modes + 2, quadrature=None)
     fine = Pencil(pipe, field_, pattern, finer, q, (lo, hi))
+    fine_l1 = lyapunov_of(fine) if kw.get("lyapunov", True) else None
     for c in out.curves:
         if c.kind == CYCLE_FOLD_CURVE:
             cycle_fold_errors(c, fine, numerics.modes)
@@ -205,6 +209,7 @@ def converged_boundaries(
             dfn.borders = None
             z = newton(dfn, z0, None)
             p.U_error = abs(z[0] - p.U) if z is not None else math.inf
+        special_errors(c, fine, (lo, hi), fine_l1)
     out.inputs |= {"modes": numerics.modes, "basis": numerics.basis, "target": target}
     out.wall_s = time.perf_counter() - t0
     return out

@@ -137,13 +137,24 @@ def draw_curves(ax, ds, colour=None, overlay: bool = False) -> list:
         handles.append(proxy("not bounding the stable state", color=MARK_GREY, lw=0.6))
     sq = np.asarray(ds["special_q"].values, dtype=float)
     su = np.asarray(ds["special_U"].values, dtype=float)
+    lost = (np.asarray(ds["special_U_error"].values, dtype=float) == math.inf
+            if "special_U_error" in ds else np.zeros(special.size, dtype=bool))  # fmt: skip
     for kind in dict.fromkeys(special):
         label, marker = SPECIAL_MARKS.get(kind, (kind, "o"))
-        pick = special == kind
-        ax.plot(sq[pick], su[pick], ls="none", marker=marker, color="k", ms=5, zorder=4,
-                mfc="white" if kind == "fold_q" else "k", gid=f"special:{kind}")  # fmt: skip
-        handles.append(proxy(label, ls="none", marker=marker, color="k", ms=5,
-                             mfc="white" if kind == "fold_q" else "k"))  # fmt: skip
+        pick = (special == kind) & ~lost
+        mfc = "white" if kind == "fold_q" else "k"
+        if np.any(pick):
+            ax.plot(sq[pick], su[pick], ls="none", marker=marker, color="k", ms=5, zorder=4,
+                    mfc=mfc, gid=f"special:{kind}")  # fmt: skip
+            handles.append(proxy(label, ls="none", marker=marker, color="k", ms=5, mfc=mfc))
+    if np.any(lost):  # drawn apart and named: a truncation artefact, or not converged
+        for kind in dict.fromkeys(special[lost]):
+            marker = SPECIAL_MARKS.get(kind, (kind, "o"))[1]
+            pick = (special == kind) & lost
+            ax.plot(sq[pick], su[pick], ls="none", marker=marker, color=MARK_GREY, ms=5,
+                    mfc="none", zorder=4, gid=f"special_not_found_at_N+2:{kind}")  # fmt: skip
+        handles.append(proxy("special point not found at N + 2 (not converged)", ls="none",
+                             marker="o", color=MARK_GREY, ms=5, mfc="none"))  # fmt: skip
     return handles
 
 

@@ -57,6 +57,12 @@ ATTRS = {
         "curve of folds of cycles)",
     ),
     "special_l2_error": ("1", "error bound of special_l2"),
+    "special_U_error": (
+        "1",
+        "truncation error of special_U: its change at N + 2 (inf: not found there, "
+        "nan: not computed)",
+    ),
+    "special_q_error": ("1", "truncation error of special_q: its change at N + 2"),
     "special_curve": ("1", "the curve a special point lies on"),
 }
 
@@ -75,7 +81,7 @@ def boundaries_dataset(b) -> xr.Dataset:
     data["curve_size"] = ("curve", np.array([len(c.points) for c in b.curves], dtype=float))
     data["curve_stop"] = ("curve", np.array([c.stop for c in b.curves], dtype=str))
     data["special_kind"] = ("special", np.array([s["kind"] for _, s in sp], dtype=str))
-    for key in ("U", "q", "omega", "l1", "l2", "l2_error"):
+    for key in ("U", "q", "omega", "l1", "l2", "l2_error", "U_error", "q_error"):
         name = {"omega": "special_frequency"}.get(key, f"special_{key}")
         data[name] = ("special", np.array([float(s.get(key, math.nan)) for _, s in sp],
                                           dtype=float))  # fmt: skip
