@@ -25,15 +25,26 @@ SINGLE_PANEL_MAX = 64
 FULL_CUMULATIVE_MAX = 128
 
 
-def default_quadrature(modes: int) -> int:
-    """Grid points along s for N modes: 3N + 12 (to a multiple of 4) on one panel, or, above
-    SINGLE_PANEL_MAX, whole 16-point panels with at least 4N + 16 points.
+def default_quadrature(modes: int, basis: str = "cantilever") -> int:
+    """Grid points along s for N modes of `basis`, to a multiple of 4 on one panel: 3N + 12
+    for the cantilever functions, 3N / 2 + 16 for Legendre's; above SINGLE_PANEL_MAX, whole
+    16-point panels with at least 4N + 16 points.
 
-    The cantilever functions oscillate like sin(l_N s), l_N ~ (N - 1/2) pi; at this density
-    M(p) and f(p) reach round-off (1e-13 relative) for post-flutter shapes up to 120 deg of
-    tip rotation, for both bases and N <= 16 (tests/test_dynamics.py checks it against a grid
-    8 times finer; scripts/quadrature_accuracy.py prints the table).
+    The cantilever functions oscillate like sin(l_N s), l_N ~ (N - 1/2) pi: at 3N + 12 M(p)
+    and f(p) reach round-off (1e-13 relative) for post-flutter shapes up to 120 deg of tip
+    rotation and N <= 16. The Legendre polynomials of degree < N are resolved by about
+    half as many Gauss points (the integrands are polynomials times cos and sin of theta):
+    at 3N / 2 + 16 smooth shapes reach round-off and rough ones (240 deg of tip rotation,
+    coefficients decaying like 0.9^k) 2e-11, up to N = 32, where the cantilever rule's
+    panels from N = 18 on stop at 1e-9; each point less is a cheaper kernel (the
+    cumulative integrals cost Q^2), and a converged run climbs N on this basis
+    (tests/test_dynamics.py checks both rules against a grid 8 times finer;
+    scripts/quadrature_accuracy.py prints the table).
     """
+    if basis == "legendre":
+        single = 4 * -(-(3 * modes // 2 + 16) // 4)
+        if single <= SINGLE_PANEL_MAX:
+            return single
     single = 4 * -(-(3 * modes + 12) // 4)
     if single <= SINGLE_PANEL_MAX:
         return single
@@ -116,7 +127,7 @@ class PipeModel(_NumpyForms):
     def __init__(self, pipe: Pipe, field: Field, pattern: Pattern, numerics: Numerics):
         self.pipe, self.field, self.pattern, self.numerics = pipe, field, pattern, numerics
         self.basis = make_basis(numerics.basis, numerics.modes, numerics.roots)
-        q = numerics.quadrature or default_quadrature(numerics.modes)
+        q = numerics.quadrature or default_quadrature(numerics.modes, numerics.basis)
         self.grid = QuadratureGrid.make(q, panel_order(q))
         self.values = self.basis(self.grid.s)
         self.tip = self.basis(np.array([1.0]))

@@ -5,7 +5,8 @@
 For both bases, N = 2..16 and post-flutter-like shapes with 30 to 120 deg of tip rotation
 (uniform and graded n = 5 magnetization, P = 40, U = 12), prints the worst relative error of
 the mass matrix and the force vector for single-panel grids of Q points and for the default
-rule (galerkin.default_quadrature). The table is what the default rule was chosen from.
+rule of each basis (galerkin.default_quadrature: about 3N + 12 points for the cantilever
+functions, 3N / 2 + 16 for Legendre's). The table is what the default rules were chosen from.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ def main() -> None:
     for basis in ("cantilever", "legendre"):
         for modes in (2, 4, 6, 8, 10, 12, 16):
             cells = [f"{worst_error(basis, modes, q):.0e}" for q in POINTS]
-            q0 = default_quadrature(modes)
+            q0 = default_quadrature(modes, basis)
             print(f"| {basis} | {modes} | " + " | ".join(cells)
                   + f" | {q0} | {worst_error(basis, modes, None):.0e} |")  # fmt: skip
 

@@ -40,6 +40,31 @@ def test_mass_matrix_and_force_converge_to_round_off(modes, pattern):
         assert np.max(np.abs(f - ff)) <= 1e-10 * np.max(np.abs(ff))
 
 
+@pytest.mark.parametrize("modes", [8, 16, 24, 32])
+def test_the_legendre_grid_resolves_rough_shapes_and_smooth_ones_to_round_off(modes):
+    """The Legendre basis's own grid (galerkin.default_quadrature, about 3N / 2 + 16 points)
+    against one 8 times finer: M(p) and f(p) to 1e-12 for smooth shapes up to 120 deg and
+    to 2e-10 for rough ones (coefficients decaying like 0.9^k, 240 deg of tip rotation),
+    uniform, graded and exponential magnetization."""
+    pipe, field = Pipe(), Field(P=40.0)
+    for pattern in (Pattern(None), Pattern(5.0), Pattern(lam="exp(-3*s)")):
+        default = PipeModel(pipe, field, pattern, Numerics(modes=modes, basis="legendre"))
+        fine = PipeModel(
+            pipe,
+            field,
+            pattern,
+            Numerics(modes=modes, basis="legendre", quadrature=8 * default.grid.size),
+        )
+        assert default.grid.size <= 64  # one panel: spectral in s
+        for deg, decay, bound in ((30.0, 0.4, 1e-12), (120.0, 0.4, 1e-12), (240.0, 0.9, 2e-10)):
+            p = (-decay) ** np.arange(modes) / np.arange(1, modes + 1)
+            p *= np.deg2rad(deg) / (p @ default.tip.phi[:, 0])
+            M, Mf = default.mass_matrix(p), fine.mass_matrix(p)
+            f, ff = default.force(p, 12.0), fine.force(p, 12.0)
+            assert np.max(np.abs(M - Mf)) <= bound * np.max(np.abs(Mf)), (deg, decay)
+            assert np.max(np.abs(f - ff)) <= bound * np.max(np.abs(ff)), (deg, decay)
+
+
 @pytest.mark.parametrize("points", [None, 160])
 def test_kernel_matches_the_numpy_forms(points):
     """The numba kernel's acceleration equals M^-1 (-(q + g + D p' + K p + f)) assembled in numpy
