@@ -19,6 +19,8 @@ to a sink (hmspipe.store writes them; see `Sink`). Every loop that computes case
 - sweep: a scene into its store, continuations, the library's maps and loci.
 """
 
+import importlib
+
 from .cases import LINEAR_BATCH, STEADY_BATCH, Case, case_at, cases, tasks
 from .pool import (
     CONNECT_TIMEOUT,
@@ -40,7 +42,10 @@ from .results import (
     steady_result,
 )
 from .run import MAX_ATTEMPTS, Progress, Sink, Terminated, run
-from .sweep import eigenvalue_loci, in_store_order, run_continuation, run_sweep, stability_map
+
+# sweep's names are imported when first used: it loads xarray and the store (0.3 s), which
+# `simulate` and `stability` without -o never need
+_SWEEP = ("eigenvalue_loci", "in_store_order", "run_continuation", "run_sweep", "stability_map")
 
 __all__ = [
     "CONNECT_TIMEOUT", "LINEAR_BATCH", "MAX_ATTEMPTS", "START_METHOD", "STEADY_BATCH", "Case",
@@ -50,3 +55,15 @@ __all__ = [
     "run_sweep", "run_task", "scheduler_address", "stability_map", "steady_record",
     "steady_result", "tasks",
 ]  # fmt: skip
+
+
+def __getattr__(name: str):
+    if name not in _SWEEP:
+        raise AttributeError(f"module 'hmspipe.runner' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.sweep"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__
