@@ -12,7 +12,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "hmspipe"
 
 LAYERS = {
-    "errors": 0, "schema": 0, "scipy_core": 0, "sources": 0, "signals": 0,
+    "errors": 0, "schema": 0, "scipy_core": 0, "sources": 0, "signals": 0, "lazy": 0,
     "params": 1, "pattern": 1,
     "basis": 2, "galerkin": 2,
     "rhs": 3, "integrate": 3, "kernels": 3,
@@ -130,6 +130,23 @@ def test_a_new_process_loads_every_entry_point_from_numba_s_cache():
                              check=True).stdout.split()  # fmt: skip
     misses, hits = int(out[0]), int(out[1])
     assert misses == 0 and hits >= 8, out
+
+
+def test_simulate_and_stability_without_a_store_do_not_load_the_store():
+    """What a command does not use it does not import: without -o, simulate and stability
+    write nothing, and xarray, pandas and h5py (0.3 to 0.4 s of a process's start) stay out;
+    stability needs no numba kernel either."""
+    import subprocess
+    import sys
+
+    for args, kernels in ((["stability", "--beta", "0.142", "--paper"], False),
+                          (["simulate", "--U", "12", "--paper", "--quiet"], True)):  # fmt: skip
+        code = (f"import sys; from hmspipe.cli import main; code = main({args!r}); "
+                "print(code, *(m in sys.modules for m in ('xarray', 'pandas', 'h5py', "
+                "'hmspipe.kernels')))")  # fmt: skip
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True).stdout.split()  # fmt: skip
+        assert out[-5:] == ["0", "False", "False", "False", str(kernels)], (args, out[-5:])
 
 
 def _hmspipe_imports(path: Path):

@@ -39,7 +39,7 @@ names (as the store and the plots do) loads no model.
 
 from __future__ import annotations
 
-import importlib
+from ..lazy import lazy_names
 
 _PARTS = {
     "base": ("HOPF_CURVE", "FOLD_CURVE", "CYCLE_FOLD_CURVE", "FOLD_IN_Q", "CROSSING", "HOPF_HOPF",
@@ -57,14 +57,4 @@ _WHERE = {name: part for part, names in _PARTS.items() for name in names}
 __all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str):
-    part = _WHERE.get(name)
-    if part is None:
-        raise AttributeError(f"module 'hmspipe.boundary' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{part}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_names(__name__, _WHERE, globals(), __all__)

@@ -19,8 +19,7 @@ to a sink (hmspipe.store writes them; see `Sink`). Every loop that computes case
 - sweep: a scene into its store, continuations, the library's maps and loci.
 """
 
-import importlib
-
+from ..lazy import lazy_names
 from .cases import LINEAR_BATCH, STEADY_BATCH, Case, case_at, cases, tasks
 from .pool import (
     CONNECT_TIMEOUT,
@@ -57,13 +56,4 @@ __all__ = [
 ]  # fmt: skip
 
 
-def __getattr__(name: str):
-    if name not in _SWEEP:
-        raise AttributeError(f"module 'hmspipe.runner' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.sweep"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__ = lazy_names(__name__, dict.fromkeys(_SWEEP, "sweep"), globals(), __all__)
