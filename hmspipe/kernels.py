@@ -97,27 +97,27 @@ def _bind(fingerprint: int):
     @njit(cache=True)
     def run_sections(
         args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
-        decay_amp, still_tol, y_sec, out, samples,
+        decay_amp, still_tol, y_sec, out, samples, rec, rec_t,
     ):  # fmt: skip
         """dopri5.run_sections for the pipe kernel."""
         _ = fingerprint
         coef = np.zeros(5)
         return dopri5.run_sections(
             pipe_rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
-            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
+            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples, rec, rec_t,
         )  # fmt: skip
 
     @njit(cache=True)
     def run_sections853(
         args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
-        decay_amp, still_tol, y_sec, out, samples,
+        decay_amp, still_tol, y_sec, out, samples, rec, rec_t,
     ):  # fmt: skip
         """dop853.run_sections for the pipe kernel."""
         _ = fingerprint
         coef = np.zeros(dop853.COEF_SIZE)
         return dop853.run_sections(
             pipe_rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
-            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
+            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples, rec, rec_t,
         )  # fmt: skip
 
     @njit(cache=True)
@@ -133,14 +133,14 @@ def _bind(fingerprint: int):
     @njit(cache=True)
     def run_sections_radau5(
         args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
-        decay_amp, still_tol, y_sec, out, samples,
+        decay_amp, still_tol, y_sec, out, samples, rec, rec_t,
     ):  # fmt: skip
         """radau5's run_sections for the pipe kernel and its Jacobian."""
         _ = fingerprint
         coef = np.zeros(radau5.COEF_SIZE)
         return RADAU_RUN_SECTIONS(
             pipe_rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
-            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
+            min_cycles, decay_amp, still_tol, y_sec, out, coef, samples, rec, rec_t,
         )  # fmt: skip
 
     return (
@@ -213,9 +213,16 @@ class SettleRun:
     stiff_switch: bool = False
     method: str = ""  # the METHODS entry that ended the run (sampling continues on it)
     problem: object = None  # scipy's implicit path (integrator 'scipy_radau'), for sampling
+    # radau5's record of its last steps (explicit.run_sections): their dense output, (t_old,
+    # h) and how many (more than the buffer holds: it overflowed)
+    rec: np.ndarray | None = None
+    rec_t: np.ndarray | None = None
+    rec_count: int = 0
 
 
 SAMPLE_BLOCK = 512  # uniform samples of the section functional handed to a watch at once
+RECORD_STEPS = 2048  # steps of a cycle radau5's run keeps the dense output of (last_cycle)
+_NO_RECORD = (np.zeros((0, 1, 1)), np.zeros((0, 2)))  # the explicit methods record nothing
 
 
 def _drive(m, args, y, ws, rc, ctrl, rs, c, run, t_max, rtol, atol, h_max, opts, deadline,
@@ -226,13 +233,14 @@ def _drive(m, args, y, ws, rc, ctrl, rs, c, run, t_max, rtol, atol, h_max, opts,
     of samples, and ends the run (sections.CLASSIFIED) when it has recognised the motion."""
     status = sections.RUNNING
     samples = np.zeros(SAMPLE_BLOCK)
+    record = (run.rec, run.rec_t) if m.implicit and run.rec is not None else _NO_RECORD
     chunk = opts.chunk if watch is None else min(opts.chunk, 2000)
     R = explicit
     while status == sections.RUNNING:
         status = m.run_sections(
             args, y, ws, rc, ctrl, rs, c, run.ev, t_max, rtol, atol, h_max, chunk,
             opts.tol, opts.min_cycles, opts.decay_amp, opts.still_tol, run.y_sec, run.out,
-            samples,
+            samples, *record,
         )  # fmt: skip
         if status == sections.RUNNING and watch is not None:
             if rs[R.R_SDT] == 0.0 and rs[R.R_T] >= watch.start:
@@ -261,6 +269,7 @@ def _drive(m, args, y, ws, rc, ctrl, rs, c, run, t_max, rtol, atol, h_max, opts,
     run.evaluations += int(ctrl[m.module.S_NEVAL])
     run.t = float(rs[m.module.R_T])
     run.nev = int(rs[m.module.R_NEV])
+    run.rec_count = int(rs[explicit.R_RCOUNT])
     run.method = m.name
     return status
 
@@ -296,6 +305,7 @@ def settle(args, y0, c, integrator, rtol, atol, t_max, opts, h_max=0.5, watch=No
     if integrator == "radau" or run.stiff_switch:
         m = METHODS[IMPLICIT]
         ws_i, rc_i, ctrl_i = m.workspace(n2)
+        run.rec, run.rec_t = np.empty((RECORD_STEPS,) + rc_i.shape), np.empty((RECORD_STEPS, 2))
         if run.stiff_switch:  # rs goes on as it is; f(t, y) is the explicit method's K1
             ws_i[m.module.K1] = ws[METHODS[name].module.K1]
         run.integrator = f"{name}+radau" if run.stiff_switch else "radau"
@@ -318,6 +328,20 @@ def settle(args, y0, c, integrator, rtol, atol, t_max, opts, h_max=0.5, watch=No
             run.y_sec = ye
     run.status, run.y = status, y
     return run
+
+
+def last_cycle(run: SettleRun, times) -> np.ndarray | None:
+    """States at `times` within the settled cycle that ended run (out[1] before its last
+    section to that section) from radau5's record of its steps, which costs no integration;
+    None where the run has no whole record of it (another method, the stiffness hand-over
+    within the cycle, a cycle of more than RECORD_STEPS steps)."""
+    k = run.rec_count
+    if run.rec is None or run.method != IMPLICIT or not 0 < k <= RECORD_STEPS:
+        return None
+    if run.rec_t[0, 0] > times[0] + 1e-12 * abs(times[0]):
+        return None
+    Y = np.zeros((times.size, run.y.size))
+    return Y if radau5.dense_at(run.rec, run.rec_t, k, times, Y) else None
 
 
 def sample(run: SettleRun, args, y0, times, integrator, rtol, atol):
@@ -350,5 +374,6 @@ def warm_up() -> None:
         m.run_sections(
             args, y.copy(), ws, rc, ctrl, m.module.driver_state(), np.zeros(2), np.zeros((8, 3)),
             1e-3, 1e-6, 1e-9, 0.1, 1, 1e-6, 6, 1e-4, 1e-10, np.zeros(2), np.zeros(5),
-            np.zeros(1),
+            np.zeros(1), np.zeros((1,) + rc.shape), np.zeros((1, 2)),
         )  # fmt: skip
+    radau5.dense_at(np.zeros((1, radau5.RC_ROWS, 2)), np.ones((1, 2)), 1, np.zeros(1), Y[:1])

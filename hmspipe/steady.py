@@ -399,7 +399,11 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
         y_sec = run.y_sec
     res.period = T
     phase = np.linspace(0.0, 1.0, opts.n_phase + 1)
-    Y = kernels.sample(run, args, y_sec, t_sec + T * phase, num.integrator, num.rtol, num.atol)
+    # the settled period itself where the run kept it (radau5), else the next one integrated
+    Y = kernels.last_cycle(run, t_sec - T + T * phase) if res.status != "not_settled" else None
+    if Y is None:
+        Y = kernels.sample(run, args, y_sec, t_sec + T * phase, num.integrator, num.rtol,
+                           num.atol)  # fmt: skip
     if Y is None:
         res.status, res.reason = "failed", "could not resolve the final period"
         return

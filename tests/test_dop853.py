@@ -63,7 +63,7 @@ def sections853(
 ):  # fmt: skip
     return dop853.run_sections(
         f, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
-        decay_amp, still_tol, y_sec, out, coef, np.zeros(1),
+        decay_amp, still_tol, y_sec, out, coef, np.zeros(1), np.zeros((0, 1, 1)), np.zeros((0, 2)),
     )  # fmt: skip
 
 

@@ -68,7 +68,7 @@ def sections_w(
 ):  # fmt: skip
     return radau5.run_sections(
         f, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol, min_cycles,
-        decay_amp, still_tol, y_sec, out, coef, np.zeros(1),
+        decay_amp, still_tol, y_sec, out, coef, np.zeros(1), np.zeros((0, 1, 1)), np.zeros((0, 2)),
     )  # fmt: skip
 
 
@@ -365,3 +365,32 @@ def test_pipe_stiff_case_agrees_with_dop853_and_scipy_radau():
         assert getattr(a, k) == pytest.approx(getattr(ref, k), rel=1e-6), k
         assert getattr(a, k) == pytest.approx(getattr(sp, k), rel=1e-6), k
     assert a.evaluations < 0.5 * sp.evaluations
+
+
+def test_the_settled_cycle_from_the_run_s_own_record_is_the_one_a_second_integration_gives():
+    """radau5 keeps the dense output of the steps since the last section, so the settled
+    period is sampled without integrating it again (kernels.last_cycle): its states at 64
+    phases against a separate integration of the next period from the section state
+    (kernels.sample, a fresh step sequence) agree to the settling tolerance, both ends are
+    the section state, and an explicit run (no record) falls back to None."""
+    from hmspipe import kernels, steady
+    from hmspipe.galerkin import PipeModel
+    from hmspipe.params import Field, Numerics, Pattern, Pipe, SettleOptions
+
+    model = PipeModel(Pipe(), Field(P=40.0), Pattern(), Numerics(modes=8, basis="legendre"))
+    n, args = model.modes, model.rhs_args(14.0)
+    c = np.concatenate([model.tip.phi[:, 0], np.zeros(n)])
+    opts = SettleOptions(tol=1e-7)
+    y0 = steady._first_mode_start(model, opts.perturbation_deg)
+    run = kernels.settle(args, y0, c, "radau", 1e-9, 1e-9, 2000.0, opts)
+    assert run.status == sections.PERIODIC and int(run.out[0]) == 1
+    T, t_sec = float(run.out[1]), float(run.out[4])
+    phase = np.linspace(0.0, 1.0, 65)
+    mine = kernels.last_cycle(run, t_sec - T + T * phase)
+    other = kernels.sample(run, args, run.y_sec, t_sec + T * phase, "radau", 1e-9, 1e-9)
+    scale = np.max(np.abs(other), axis=0)
+    assert np.max(np.abs(mine - other) / scale) < 1e-6
+    assert np.max(np.abs(mine[-1] - run.y_sec) / scale) < 1e-12
+    assert 0.0 < np.max(np.abs(mine[0] - mine[-1]) / scale) < 1e-5  # the cycle closes
+    explicit = kernels.settle(args, y0, c, "dopri5", 1e-9, 1e-9, 2000.0, opts)
+    assert kernels.last_cycle(explicit, t_sec - T + T * phase) is None

@@ -21,10 +21,13 @@ R_T, R_H, R_NEV, R_RUNMIN, R_DE0, R_STEPS, R_STARTED = range(7)
 # the uniform samples of e = c . y that run_sections takes while R_SDT > 0: their spacing,
 # the time of the next one and how many the buffer holds
 R_SDT, R_SNEXT, R_SCOUNT = 7, 8, 9
+# the steps run_sections records (their dense output) since the step that holds the last
+# section, where its record buffer has room (more than its size: it overflowed this cycle)
+R_RCOUNT = 10
 
 
 def driver_state() -> np.ndarray:
-    return np.zeros(10)
+    return np.zeros(11)
 
 
 def make_locate_extremum(functional_value):
@@ -132,7 +135,7 @@ def make_run_sections(step, prepare_dense, dense, dense_functional, functional_v
     @njit(inline="always")  # takes a kernel argument (see integrate.base)
     def run_sections(
         rhs, args, y, ws, rc, ctrl, rs, c, ev, t_max, rtol, atol, h_max, chunk, tol,
-        min_cycles, decay_amp, still_tol, y_sec, out, coef, samples,
+        min_cycles, decay_amp, still_tol, y_sec, out, coef, samples, rec, rec_t,
     ):  # fmt: skip
         """Integrate, recording the extrema of e = c . y in ev, until the settling rule of
         sections.check_events is met (PERIODIC, y_sec = state at the last maximum), the
@@ -142,7 +145,11 @@ def make_run_sections(step, prepare_dense, dense, dense_functional, functional_v
         only on the steps where de/dt = c . f changes sign, and, while rs[R_SDT] > 0, on the
         steps that hold a sample time: e is then sampled every rs[R_SDT] into `samples`, and
         the call returns RUNNING when that buffer is full (the caller empties it by setting
-        rs[R_SCOUNT] = 0). Sampling reads the dense output only: the steps are the same."""
+        rs[R_SCOUNT] = 0). Sampling reads the dense output only: the steps are the same.
+        Where rec has room (rec.shape[0] > 0), each step's dense output rc goes into rec and
+        (t_old, h) into rec_t, from the step that holds the last section on: at PERIODIC
+        they hold the settled cycle (one period for multiplicity 1), which need not be
+        integrated again to be sampled (dense_at); rs[R_RCOUNT] counts them."""
         n = y.size
         if rs[R_STARTED] == 0.0:
             if not rhs(rs[R_T], y, args, ws[K1]):
@@ -170,6 +177,16 @@ def make_run_sections(step, prepare_dense, dense, dense_functional, functional_v
                 rs[R_T], rs[R_H], rs[R_NEV] = t, h, nev
                 return st
             rs[R_STEPS] += 1.0
+            if rec.shape[0] > 0:
+                if not prepare_dense(rhs, args, t, hu, y, ws, rc, ctrl):  # radau5: nothing
+                    rs[R_T], rs[R_H], rs[R_NEV] = t + hu, hn, nev
+                    return RHS_FAILED
+                k_rec = int(rs[R_RCOUNT])
+                if k_rec < rec.shape[0]:
+                    rec[k_rec] = rc[: rec.shape[1]]
+                    rec_t[k_rec, 0] = t
+                    rec_t[k_rec, 1] = hu
+                rs[R_RCOUNT] = k_rec + 1.0
             de0 = rs[R_DE0]
             de1 = 0.0
             e1 = 0.0
@@ -208,6 +225,11 @@ def make_run_sections(step, prepare_dense, dense, dense_functional, functional_v
                 if status == sections.PERIODIC:
                     dense(rc, th, y_sec)
                     out[4] = t + th * hu
+                elif rec.shape[0] > 0:  # this step starts the record of the next cycle
+                    rec[0] = rc[: rec.shape[1]]
+                    rec_t[0, 0] = t
+                    rec_t[0, 1] = hu
+                    rs[R_RCOUNT] = 1.0
             rs[R_DE0] = de1
             if rs[R_SDT] > 0.0 and rs[R_SNEXT] <= t + hu:
                 # uniform samples of e from the dense output: the steps are not touched

@@ -637,6 +637,23 @@ def dense(rc, theta, out):
 
 
 @njit(cache=True)
+def dense_at(rec, rec_t, count, times, Y):
+    """States at the increasing `times` into Y from the collocation polynomials of `count`
+    recorded steps (rec, rec_t = (t_old, h) of each: run_sections' record); False where a
+    time lies outside them."""
+    j = 0
+    for m in range(times.size):
+        t = times[m]
+        while j < count - 1 and t > rec_t[j, 0] + rec_t[j, 1]:
+            j += 1
+        theta = (t - rec_t[j, 0]) / rec_t[j, 1]
+        if not (-1e-9 <= theta <= 1.0 + 1e-9):
+            return False
+        dense(rec[j], theta, Y[m])
+    return True
+
+
+@njit(cache=True)
 def dense_functional(rc, c, coef):
     """Coefficients E_k = c . rc[k] of a linear functional c . y along the step."""
     for k in range(COEF_SIZE):
