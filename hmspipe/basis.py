@@ -212,7 +212,10 @@ class QuadratureGrid:
         return (local + offsets[..., None]).reshape(f.shape)
 
 
-STIFF_LEGENDRE = 8  # from this N the Legendre space is stiff (damped outlier eigenvalues)
+# from this N the Legendre space is stiff (damped outlier eigenvalues): at N = 6 Radau IIA
+# already settles a cycle in fewer steps and no more time than DOPRI5 (which hands over
+# to it by itself in half the cases tried), and continues a branch 3x faster
+STIFF_LEGENDRE = 6
 STIFF_CANTILEVER = 6  # and from this N the cantilever one, for orbits (its high modes)
 
 

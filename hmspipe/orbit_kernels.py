@@ -186,7 +186,7 @@ def make_radau_variational(step, jacobian, exact: bool):
         (1 x dy + h (A x I) f_U(Y)), and the new state is the last stage (c_3 = 1). The stage
         Jacobians J_j come from `jacobian` (make_radau_variational), f_U from central
         differences between the argument tuples of U +- dU. The implicit counterpart of the
-        variational system for stiff spaces (the Legendre basis at N >= 8), where DOP853's step
+        variational system for stiff spaces (the Legendre basis at N >= 6), where DOP853's step
         is bound by stability; its cost is three Jacobians and one LU of size 3n per step.
         stats as dop853.solve's, with the Jacobians' kernel calls added."""
         args, args_p, args_m, ctl, w = vargs[0], vargs[1], vargs[2], vargs[3], vargs[4]

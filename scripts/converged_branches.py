@@ -9,7 +9,7 @@ continue_branch, period doublings followed) for the uniform pipe, P = 40, beta 0
   - the paper's discretization, cantilever N = 4 (orbit tolerances rtol 1e-10, the defaults);
   - the Legendre basis at the N of --modes (default 12 and 16: 16 is what `--target 1e-3`
     chooses for this pipe at U = 10.5 and 14, docs/converged_accuracy.md; 12 shows how far
-    the diagram still moves). Legendre N >= 8 is stiff, so the flow and its variational
+    the diagram still moves). Legendre N >= 6 is stiff, so the flow and its variational
     equations run on Radau IIA (basis.stiff_space), at --rtol (atol = rtol).
 Each diagram's stable cycles are read at a few U (Branches.cycles_at: shot at exactly that
 U) and compared with hmspipe.simulate at --target 1e-3 there (tip-rotation maximum and

@@ -366,7 +366,7 @@ def _conv_record(r, wall, **extra):
 def task_converged(kind, value, repeat):
     """Case D one way: 'target' (simulate with target=value at the default numerics), 'fixed'
     (value = (basis, N), no truncation estimate, default tolerances; the implicit path for
-    Legendre N >= 8 as a target takes it) or 'reference' (value = N, rtol CONV_REF[1]).
+    Legendre N >= 6 as a target takes it) or 'reference' (value = N, rtol CONV_REF[1]).
     Best of `repeat` wall times."""
     case = CONV
     if kind == "target":
