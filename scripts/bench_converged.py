@@ -11,8 +11,9 @@ one process, warm, each pair measured side by side:
   (DOP853; target: at most 3x); and the paper preset's own price, N = 4 with its estimate
   from the runs at N = 6 and 8.
 
-Prints the CPU model, each time (minimum of --repeat runs; the machine may be shared) and the
-ratios. The times are only read as ratios: both sides of a pair run in this same process.
+Prints the CPU model, each time (minimum of --repeat runs, the steady pair of at least 5
+taken alternately; the machine may be shared) and the ratios. The times are only read as
+ratios: both sides of a pair run in this same process.
 """
 
 from __future__ import annotations
@@ -45,6 +46,20 @@ def best(fn, repeat: int) -> tuple[float, object]:
     return min(times), out
 
 
+def best_pair(fa, fb, repeat: int) -> tuple[float, object, float, object]:
+    """best() of two functions measured alternately, so that a drift of the machine's speed
+    (a shared host) falls on both sides of the ratio alike."""
+    oa, ob = fa(), fb()
+    ta, tb = [], []
+    for _ in range(repeat):
+        for fn, times in ((fa, ta), (fb, tb)):
+            t = time.perf_counter()
+            out = fn()
+            times.append(time.perf_counter() - t)
+            oa, ob = (out, ob) if fn is fa else (oa, out)
+    return min(ta), oa, min(tb), ob
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -60,8 +75,7 @@ def main() -> None:
     def converged():
         return simulate(Pipe(), field, Pattern(), Numerics(), U=14.0, target=1e-3)
 
-    t4, s4 = best(paper, opts.repeat)
-    tc, sc = best(converged, opts.repeat)
+    t4, s4, tc, sc = best_pair(paper, converged, max(opts.repeat, 5))
     print(f"steady state, P = 40, U = 14: N = 4 {t4:.3f} s (theta max {s4.theta_tip_max_deg:.4f}"
           f" deg); converged {tc:.3f} s (N = {sc.modes_used}, {sc.basis_used}, theta max "
           f"{sc.theta_tip_max_deg:.4f} deg, estimate {sc.error_estimate:.1e})")  # fmt: skip
