@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .base import BOGDANOV_TAKENS, HOPF_HOPF, ZERO_HOPF, Curve
 from .curves import scales
 from .defining import Defining, bogdanov_takens, newton, tangent
@@ -34,20 +36,28 @@ def special_errors(curve: Curve, fine: Pencil, q_range, lyapunov=None) -> None:
     tests[ZERO_HOPF] = tests[HOPF_HOPF] = tests.get(HOPF_HOPF, tests.get(ZERO_HOPF))
     dfn = Defining(fine, kind)
     for sp in curve.special:
-        if sp["kind"] == BOGDANOV_TAKENS:
-            z = bogdanov_takens(fine, float(sp["U"]), float(sp["q"]))
-            if z is None:  # a fold curve's, found as a second real eigenvalue through 0
-                z = _relocate(curve, sp, dfn, tests[ZERO_HOPF], q_range)
-        elif sp["kind"] in tests:
-            z = _relocate(curve, sp, dfn, tests[sp["kind"]], q_range)
-        else:
+        if sp["kind"] != BOGDANOV_TAKENS and sp["kind"] not in tests:
             sp["U_error"] = sp["q_error"] = math.nan
             continue
+        try:
+            z = _relocate_special(curve, sp, dfn, fine, tests, q_range)
+        except (np.linalg.LinAlgError, ValueError, ZeroDivisionError):
+            z = None  # a finer system too singular to solve there: not found either
         sp["found_at_finer_N"] = z is not None  # JSON has no inf: said in words too
         if z is None:
             sp["U_error"] = sp["q_error"] = math.inf
         else:
             sp["U_error"], sp["q_error"] = abs(z[0] - sp["U"]), abs(z[1] - sp["q"])
+
+
+def _relocate_special(curve, sp, dfn, fine, tests, q_range):
+    """sp located at the finer pencil (z, or None where it is not found there)."""
+    if sp["kind"] == BOGDANOV_TAKENS:
+        z = bogdanov_takens(fine, float(sp["U"]), float(sp["q"]))
+        if z is None:  # a fold curve's, found as a second real eigenvalue through 0
+            z = _relocate(curve, sp, dfn, tests[ZERO_HOPF], q_range)
+        return z
+    return _relocate(curve, sp, dfn, tests[sp["kind"]], q_range)
 
 
 def _relocate(curve: Curve, sp: dict, dfn: Defining, test, q_range):
