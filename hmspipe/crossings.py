@@ -12,8 +12,11 @@ The eigenvalues are followed one by one over the U grid of the U_cr search (matc
 samples by optimal assignment), so that where two modes take turns (the S-curve: one mode
 restabilizes just before another destabilizes) the window between them is found even when it
 is narrower than the grid step; each eigenvalue's zero of Re(Omega) is refined by Brent's
-method on that eigenvalue. What is missed: one eigenvalue entering and leaving the right
-half-plane between two samples.
+method on that eigenvalue. One eigenvalue that enters the right half-plane and leaves it
+again between two samples (or leaves and comes back), as near the fold in q of an S-shaped
+boundary, shows as a sampled local extremum of its real part near zero and is resolved there
+by bounded optimization (_between_samples). What is still missed: such an excursion whose
+extremum the samples do not show (two or more extrema between two samples).
 """
 
 from __future__ import annotations
@@ -94,6 +97,7 @@ def every_crossing(stability, U, om, xtol: float) -> list[Crossing]:
             event = _refine(stability, U[k], U[k + 1], track[k, j], track[k + 1, j], xtol)
             refined[(k, track[k, j])] = event
             events.append(event)
+    events += _between_samples(stability, U, track, xtol)
     events.sort(key=lambda e: e[0])
     unstable = int(grows[0].sum())
     out = []
@@ -107,6 +111,55 @@ def every_crossing(stability, U, om, xtol: float) -> list[Crossing]:
         elif before > 0 and unstable == 0:
             out.append(_crossing(u, REGAIN, [omega]))
     return _merge_pairs(out, xtol)
+
+
+def _between_samples(stability, U, track, xtol) -> list:
+    """The events of an eigenvalue that crosses Re(Omega) = 0 and back between two samples
+    of its sign (near the fold of an S-shaped boundary the window is arbitrarily narrow):
+    where a followed eigenvalue has a sampled local maximum below zero (a minimum above it)
+    whose parabola through the three samples reaches within their spread of zero, its
+    extremum is found by bounded optimization on that eigenvalue, and where it lies beyond
+    zero the two crossings on either side are refined. One of a conjugate pair is searched,
+    and its events are given for both."""
+    e = _excess(track)
+    lo, mid, hi = e[:-2], e[1:-1], e[2:]
+    peak = (mid >= lo) & (mid >= hi) & (np.maximum(np.maximum(lo, mid), hi) <= 0.0)
+    dip = (mid <= lo) & (mid <= hi) & (np.minimum(np.minimum(lo, mid), hi) > 0.0)
+    sign = np.where(peak, 1.0, -1.0)
+    # the vertex of the parabola through the three samples (sign * e; the samples uniform)
+    a = sign * (lo - 2.0 * mid + hi)
+    vertex = np.where(a < 0.0, sign * mid - (sign * (hi - lo)) ** 2 / (8.0 * np.where(
+        a < 0.0, a, -1.0)), sign * mid)  # fmt: skip
+    spread = np.abs(lo - mid) + np.abs(hi - mid)
+    near = (peak | dip) & (vertex >= -spread) & (track[1:-1].imag >= 0.0)
+    out = []
+    for k1, j in zip(*np.nonzero(near), strict=True):
+        from scipy.optimize import minimize_scalar  # rare: an extremum near zero (0.4 s)
+
+        k = int(k1) + 1
+        om = track[k - 1 : k + 2, j]
+        sgn = float(sign[k1, j])
+
+        def pick(u, om=om, k=k):
+            guess = np.interp(u, U[k - 1 : k + 2], om.real) + 1j * np.interp(
+                u, U[k - 1 : k + 2], om.imag)  # fmt: skip
+            ev = stability.eigenvalues(u)[0]
+            return ev[int(np.argmin(np.abs(ev - guess)))]
+
+        res = minimize_scalar(lambda u, pick=pick, sgn=sgn: -sgn * _excess(
+                                  np.array([pick(u)]))[0],
+                              bounds=(U[k - 1], U[k + 1]), method="bounded",
+                              options={"xatol": 1e-10})  # fmt: skip
+        if -res.fun <= 0.0:
+            continue
+        um = float(res.x)
+        at = pick(um)
+        for a_, b_, om_a, om_b in ((U[k - 1], um, om[0], at), (um, U[k + 1], at, om[2])):
+            event = _refine(stability, a_, b_, om_a, om_b, xtol)
+            out.append(event)
+            if abs(event[2].imag) > 0.0:
+                out.append((event[0], event[1], np.conj(event[2])))
+    return out
 
 
 def _refine(stability, lo, hi, om_lo, om_hi, xtol):

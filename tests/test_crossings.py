@@ -133,3 +133,71 @@ def test_the_crossings_reach_text_json_and_the_map_store(tmp_path, capsys):
     assert all(math.isnan(u) for u in U[3:])
     assert list(ds.crossing_sign.sel(beta=0.295).values[:3]) == [1.0, -1.0, 1.0]
     assert ds.crossing_U.attrs["long_name"].startswith("U of each loss or regain")
+
+
+class Excursions:
+    """A spectrum with closed-form crossings that no sample sees: a pair A = 1e-4 - (U -
+    5.03)^2 +- 10i, unstable only on (5.02, 5.04), between the samples 5.0 and 5.1."""
+
+    def eigenvalues(self, U):
+        U = np.atleast_1d(np.asarray(U, dtype=float))
+        a = 1e-4 - (U - 5.03) ** 2
+        out = np.stack([a - 10j, a + 10j, -1.0 - U + 0j], 1)
+        return np.take_along_axis(out, np.argsort(out.imag, axis=-1), axis=-1)
+
+
+class Dip(Excursions):
+    """A pair B = (U - 7.05)^2 - 1e-4 +- 20i: unstable from U = 0 but on (7.04, 7.06),
+    between the samples 7.0 and 7.1."""
+
+    def eigenvalues(self, U):
+        U = np.atleast_1d(np.asarray(U, dtype=float))
+        b = (U - 7.05) ** 2 - 1e-4
+        out = np.stack([b - 20j, b + 20j, -1.0 - U + 0j], 1)
+        return np.take_along_axis(out, np.argsort(out.imag, axis=-1), axis=-1)
+
+
+@pytest.mark.parametrize(("spectrum", "expect"), [
+    (Excursions(), [(5.02, "loss"), (5.04, "regain")]),
+    (Dip(), [(0.0, "loss"), (7.04, "regain"), (7.06, "loss")]),
+], ids=["in-and-out", "out-and-in"])  # fmt: skip
+def test_one_eigenvalue_in_and_out_between_two_samples_is_seen(spectrum, expect):
+    """One eigenvalue that crosses Re = 0 and back between two samples (the grid step 0.1,
+    the window 0.02): its sampled extremum near zero is resolved, both crossings found
+    (before, neither was: the largest growth rate keeps its sign at every sample)."""
+    from hmspipe.crossings import every_crossing, scan_grid
+
+    U = scan_grid(10.0, 0.1)
+    found = every_crossing(spectrum, U, spectrum.eigenvalues(U), xtol=1e-12)
+    assert [c.direction for c in found] == [d for _, d in expect]
+    for c, (u, _) in zip(found, expect, strict=True):
+        # to the round-off allowance of Re(Omega), 1e-10 (1 + |Omega|) <= 2.1e-9, over the
+        # slope |dRe/dU| = 0.02 at these crossings: 1.1e-7
+        assert c.U == pytest.approx(u, abs=1.2e-7) and c.kind == "flutter"
+
+
+@pytest.mark.parametrize("beta", [0.29306, 0.29722])
+def test_the_narrow_windows_next_to_the_folds_of_the_s_curve_against_the_wform(beta):
+    """Next to the folds of the classical S-curve (beta 0.29306 and 0.29722, 1e-6 inside)
+    the window between two crossings is 0.015 and 0.011 wide, and no sample of the 0.05 grid
+    need fall in it: every crossing is found, each where the independent w-form's growth
+    rate changes sign (bisected from +-1e-3 around it) to 5e-6 (there Re(Omega) crosses zero
+    with a slope of about 1e-2, so the two discretizations' 1e-8 agreement in Re is 1e-6
+    in U), the first one U_cr."""
+    r = galerkin(beta, 0.0, 0.0, 0.0, U_max=9.0)
+    assert [c.direction for c in r.crossings] == ["loss", "regain", "loss"]
+    assert min(b.U - a.U for a, b in zip(r.crossings, r.crossings[1:], strict=False)) < 0.02
+    problem = _Problem(beta, 0.0, 0.0, 0.0, None, 0.2, 0.1287, 40)
+    for c in r.crossings:
+        lo, hi = c.U - 1e-3, c.U + 1e-3
+        rising = problem.growth(hi)[0] > 0.0
+        assert (problem.growth(lo)[0] > 0.0) != rising
+        assert rising == (c.direction == "loss")
+        while hi - lo > 1e-11:
+            mid = 0.5 * (lo + hi)
+            if (problem.growth(mid)[0] > 0.0) == rising:
+                hi = mid
+            else:
+                lo = mid
+        assert c.U == pytest.approx(0.5 * (lo + hi), abs=5e-6)
+    assert r.crossings[0].U == pytest.approx(r.U_cr, abs=1e-9)
