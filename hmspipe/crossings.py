@@ -113,6 +113,24 @@ def every_crossing(stability, U, om, xtol: float) -> list[Crossing]:
     return _merge_pairs(out, xtol)
 
 
+def peak_may_reach_zero(lo, mid, hi):
+    """Where mid is a sampled local maximum between lo and hi (equally spaced samples) whose
+    parabola through the three comes within their spread of zero: where the maximum between
+    the samples may lie above zero (the parabola's error is of the order of that spread), and
+    a bounded search of it is worth its evaluations. Elementwise on arrays."""
+    lo, mid, hi = np.asarray(lo, float), np.asarray(mid, float), np.asarray(hi, float)
+    curv = lo - 2.0 * mid + hi
+    bend = np.where(curv < 0.0, curv, -1.0)
+    vertex = np.where(curv < 0.0, mid - (hi - lo) ** 2 / (8.0 * bend), mid)
+    return (mid >= lo) & (mid >= hi) & (vertex >= -(np.abs(lo - mid) + np.abs(hi - mid)))
+
+
+def _nearest(stability, u: float, guess: complex) -> complex:
+    """The eigenvalue at u nearest `guess` (how one eigenvalue is followed off the samples)."""
+    om = stability.eigenvalues(u)[0]
+    return om[int(np.argmin(np.abs(om - guess)))]
+
+
 def _between_samples(stability, U, track, xtol) -> list:
     """The events of an eigenvalue that crosses Re(Omega) = 0 and back between two samples
     of its sign (near the fold of an S-shaped boundary the window is arbitrarily narrow):
@@ -123,15 +141,10 @@ def _between_samples(stability, U, track, xtol) -> list:
     and its events are given for both."""
     e = _excess(track)
     lo, mid, hi = e[:-2], e[1:-1], e[2:]
-    peak = (mid >= lo) & (mid >= hi) & (np.maximum(np.maximum(lo, mid), hi) <= 0.0)
-    dip = (mid <= lo) & (mid <= hi) & (np.minimum(np.minimum(lo, mid), hi) > 0.0)
+    peak = peak_may_reach_zero(lo, mid, hi) & (np.maximum(lo, hi) <= 0.0) & (mid <= 0.0)
+    dip = peak_may_reach_zero(-lo, -mid, -hi) & (np.minimum(lo, hi) > 0.0) & (mid > 0.0)
     sign = np.where(peak, 1.0, -1.0)
-    # the vertex of the parabola through the three samples (sign * e; the samples uniform)
-    a = sign * (lo - 2.0 * mid + hi)
-    vertex = np.where(a < 0.0, sign * mid - (sign * (hi - lo)) ** 2 / (8.0 * np.where(
-        a < 0.0, a, -1.0)), sign * mid)  # fmt: skip
-    spread = np.abs(lo - mid) + np.abs(hi - mid)
-    near = (peak | dip) & (vertex >= -spread) & (track[1:-1].imag >= 0.0)
+    near = (peak | dip) & (track[1:-1].imag >= 0.0)
     out = []
     for k1, j in zip(*np.nonzero(near), strict=True):
         from scipy.optimize import minimize_scalar  # rare: an extremum near zero (0.4 s)
@@ -143,8 +156,7 @@ def _between_samples(stability, U, track, xtol) -> list:
         def pick(u, om=om, k=k):
             guess = np.interp(u, U[k - 1 : k + 2], om.real) + 1j * np.interp(
                 u, U[k - 1 : k + 2], om.imag)  # fmt: skip
-            ev = stability.eigenvalues(u)[0]
-            return ev[int(np.argmin(np.abs(ev - guess)))]
+            return _nearest(stability, u, guess)
 
         res = minimize_scalar(lambda u, pick=pick, sgn=sgn: -sgn * _excess(
                                   np.array([pick(u)]))[0],
@@ -168,9 +180,7 @@ def _refine(stability, lo, hi, om_lo, om_hi, xtol):
     them."""
 
     def pick(u):
-        guess = om_lo + (om_hi - om_lo) * (u - lo) / (hi - lo)
-        om = stability.eigenvalues(u)[0]
-        return om[int(np.argmin(np.abs(om - guess)))]
+        return _nearest(stability, u, om_lo + (om_hi - om_lo) * (u - lo) / (hi - lo))
 
     def f(u):
         return float(_excess(np.array([pick(u)]))[0])

@@ -16,7 +16,14 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from . import schema
-from .crossings import DIVERGENCE, FLUTTER, NOISE, every_crossing, scan_grid
+from .crossings import (
+    DIVERGENCE,
+    FLUTTER,
+    NOISE,
+    every_crossing,
+    peak_may_reach_zero,
+    scan_grid,
+)
 from .errors import ParameterError
 from .galerkin import LinearMatrices, PipeModel
 from .params import Field, Numerics, Pattern, Pipe, as_dict
@@ -162,12 +169,12 @@ class _UcrSearch:
         """(lo, hi) around the first sampled local maximum of g before `last` whose peak
         reaches Re(Omega) > 0 between the samples (by bounded maximization), or None: an
         unstable window narrower than dU is not stepped over."""
-        for k in range(max(1, start - 1), last):
-            if not (g[k] >= g[k - 1] and g[k] >= g[k + 1]):
-                continue
-            vertex = _parabola_peak(U[k - 1 : k + 2], g[k - 1 : k + 2])
-            if vertex < -(abs(g[k - 1] - g[k]) + abs(g[k + 1] - g[k])):
-                continue
+        first = max(1, start - 1)
+        if last <= first:
+            return None
+        ks = first + np.nonzero(peak_may_reach_zero(g[first - 1 : last - 1], g[first:last],
+                                                    g[first + 1 : last + 1]))[0]  # fmt: skip
+        for k in ks:
             from scipy.optimize import minimize_scalar  # rare: a narrow window
 
             res = minimize_scalar(
@@ -361,13 +368,6 @@ def _branch_of(path: np.ndarray, final: np.ndarray, crit: complex) -> int:
         nxt[c] = row[r]
         cur = nxt
     return int(labels[np.argmin(np.abs(cur - crit))])
-
-
-def _parabola_peak(x, y) -> float:
-    a = np.polyfit(x, y, 2)
-    if a[0] >= 0:
-        return float(np.max(y))
-    return float(a[2] - a[1] ** 2 / (4 * a[0]))
 
 
 def critical_flow_velocity(
