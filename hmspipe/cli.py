@@ -201,14 +201,16 @@ def simulate(as_json, output, force, paper, quiet, **kwargs):
     "--workers",
     type=click.IntRange(1, MAX_WORKERS),
     default=None,
-    help="processes for the runs at finer N (default: the core count, at most 3)",
+    help="processes for the checks at the other N of the estimate (default: the core count, "
+    "at most 3)",
 )
 @click.option("--quiet", is_flag=True, help="no progress output")
 def continue_(U_range, as_json, output, force, paper, workers, quiet, **kwargs):
     """Branches of cycles and equilibria over U by continuation: the Hopf point and its
     criticality, cycles by shooting with their Floquet multipliers, folds, period doublings
-    and torus bifurcations located along them, each with its truncation error (the runs at
-    finer N; --no-truncation: the run at a fixed --modes alone)."""
+    and torus bifurcations located along them, each with its truncation error (the whole
+    run at one N, checked at two others; --no-truncation: the run at a fixed --modes
+    alone)."""
     from . import runner
 
     lo, hi = interval(U_range)

@@ -116,31 +116,91 @@ def test_a_ladder_whose_finer_run_fails_ends_there_with_its_target_not_met_and_w
 ):
     """A finer run of a target's ladder that raises (at P = 40 the N = 22 Hopf secant once
     did) ends the ladder: the finest run that worked is reported, its summary says the target
-    was not met and why, and nothing raises. The runs and their estimate are stand-ins (what
-    is checked is the ladder's control, not a number): an estimate that never meets the
-    target, and runs that fail past the first three."""
+    was not met and why, and nothing raises. The runs, their checks and their estimate are
+    stand-ins (what is checked is the ladder's control, not a number): an estimate that never
+    meets the target, and whole runs that fail past the first two."""
     from types import SimpleNamespace
 
     import hmspipe.orbits.branches as branches
+    import hmspipe.orbits.checks as checks
     import hmspipe.orbits.truncation as truncation
     from hmspipe import Field, Numerics, Pattern, Pipe
     from hmspipe.orbits import OrbitError
 
     made: list = []
+    checked: list = []
 
     def run_at(pipe, field, pattern, num, *args):
-        if len(made) == 3:
+        if len(made) == 2:
             raise OrbitError("the Hopf point's secant iteration did not converge")
         made.append(num.modes)
         return SimpleNamespace(modes=num.modes, wall_s=0.0, truncation=None)
+
+    def stand_in(pipe, field, pattern, num, rep, *args):
+        checked.append((num.modes, rep.modes))
+        return SimpleNamespace(modes=num.modes, wall_s=0.0)
 
     def annotate(runs, modes, fixed, scales, cycle_at=None):
         return {"modes": list(modes), "fixed": fixed, "vanished": [], "estimate": 1.0}
 
     monkeypatch.setattr(branches, "run_at", run_at)
+    monkeypatch.setattr(checks, "checks", stand_in)
     monkeypatch.setattr(truncation, "annotate", annotate)
+    monkeypatch.setattr(truncation, "check_points", lambda rep: [])
     br = branches.continue_converged(Pipe(), Field(), Pattern(), Numerics(), (6.3, 6.5),
                                      target=1e-3)  # fmt: skip
-    assert br.modes == made[-1] and len(made) == 3
+    assert br.modes == made[-1] and len(made) == 2 and made[1] == made[0] + 2
+    # each whole run checked at N - 4 and N - 2, nothing else made
+    assert checked == [(m + k, m) for m in made for k in (-4, -2)]
     assert br.truncation["met"] is False
     assert f"N = {made[-1] + 2} failed" in br.truncation["stopped"]
+
+
+def test_a_check_at_another_n_is_the_cycle_the_whole_run_there_has():
+    """orbits.checks against the whole continuation at the same N: the Hopf point, and each
+    checked cycle (Newton from the reported orbit resized, on a carried Broyden Jacobian)
+    against the cycle shot at the same U from the whole run's own points with a full Newton.
+    They agree to the solvers' precision, far below the change with N they measure."""
+    from hmspipe import Field, Numerics, Pattern, Pipe
+    from hmspipe.orbits.branches import run_at
+    from hmspipe.orbits.checks import _on_whole, checks
+    from hmspipe.orbits.pipe import pipe_system
+    from hmspipe.orbits.truncation import check_points
+
+    field, rng = Field(P=40.0), (10.3, 11.5)
+    coarse, finer = (Numerics(modes=n, basis="legendre") for n in (8, 10))
+    rep = run_at(Pipe(), field, Pattern(), coarse, rng)
+    pts = check_points(rep)
+    got = checks(Pipe(), field, Pattern(), finer, rep, rng, pts)
+    assert got.whole is None and len(pts) >= 10 and None not in got.cycles
+    whole = run_at(Pipe(), field, Pattern(), finer, rng)
+    assert got.hopf["U"] == pytest.approx(whole.hopf["U"], rel=1e-9)
+    system = pipe_system(Pipe(), field, Pattern(), finer)
+    names = ("theta_tip_max_deg", "theta_tip_min_deg", "period")
+    worst_change = 0.0
+    for p, seen in zip(pts, got.cycles, strict=True):
+        ref = _on_whole(system, whole, p["U"])
+        for k in names:
+            assert seen[k] == pytest.approx(ref[k], rel=1e-6)
+            worst_change = max(worst_change, abs(p[k] - ref[k]) / abs(ref[k]))
+    assert worst_change > 1e-4  # what the checks measure is far above their agreement
+
+
+def test_a_bifurcation_is_found_again_in_its_window():
+    """orbits.checks' window search at the reported run's own N: the continuation from the
+    branch's point a window before the bifurcation finds it where the whole run did (the
+    torus of the paper's N = 4 at P = 40, U = 14.869), to the locator's tolerance."""
+    from hmspipe import Field, Numerics, Pattern, Pipe
+    from hmspipe.orbits.base import default_options
+    from hmspipe.orbits.branches import run_at
+    from hmspipe.orbits.checks import _bifurcations
+    from hmspipe.orbits.pipe import pipe_system
+
+    field, num, rng = Field(P=40.0), Numerics(modes=4), (14.5, 15.0)
+    rep = run_at(Pipe(), field, Pattern(), num, rng)
+    (torus,) = [b for b in rep.bifurcations if b["kind"] == "torus"]
+    system = pipe_system(Pipe(), field, Pattern(), num)
+    found, missing = _bifurcations(system, rep, rng, 4, default_options(system), None)
+    assert not missing
+    (again,) = [b for b in found if b["kind"] == "torus"]
+    assert again["U"] == pytest.approx(torus["U"], abs=1e-6)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 
@@ -234,6 +235,12 @@ def run_at(
     return br
 
 
+def whole_run(pipe, field, pattern, U_range, continuation_options, numerics) -> Branches:
+    """run_at with the numerics last: the whole run a Checks makes where it must (picklable,
+    for a check made in another process)."""
+    return run_at(pipe, field, pattern, numerics, U_range, continuation_options)
+
+
 def continue_converged(
     pipe=None,
     field=None,
@@ -247,23 +254,28 @@ def continue_converged(
     progress=None,
     map_runs=None,
 ) -> Branches:
-    """The bifurcation diagram with its truncation error (orbits.truncation): with a target,
-    continued on the Legendre basis at N - 4, N - 2, N, where N is the larger of the N at
+    """The bifurcation diagram with its truncation error (orbits.truncation), continued in
+    whole at one N only (the reported run) and checked at two others (orbits.checks: the
+    Hopf point, the checked cycles and the bifurcations, each found again there).
+
+    With a target, on the Legendre basis: the run at N, where N is the larger of the N at
     which the linear U_cr and the steady state at the end of the range meet the target (the
-    largest cycle needs the most modes; steady.simulate), N raised by 2 until every
-    estimate (the Hopf point's and each bifurcation's U, each cycle's figures) is below
-    target (relative), the finest run reported; with a fixed N (target None), the run at N
-    reported, with the runs at N + 2 and N + 4 for its estimates (truncation False: the run
-    at N alone). progress gets each point with the run's N under 'modes' (where the runs are
-    made in this process); map_runs(fn, jobs) -> results, e.g. runner.Pool.results, makes
-    the three runs of a ladder side by side (run_at(*job) each)."""
+    largest cycle needs the most modes; steady.simulate), checked at N - 4 and N - 2; N
+    raised by 2 (a whole run again, the previous one now checked) until every estimate (the
+    Hopf point's and each bifurcation's U, each cycle's figures) is below target
+    (relative). With a fixed N (target None): the run at N, checked at N + 2 and N + 4
+    (truncation False: the run at N alone). progress gets each point of a whole run with its
+    N under 'modes' (where the runs are made in this process); map_runs(fn, jobs) ->
+    results, e.g. runner.Pool.results, makes the checks at the two other N side by side
+    (checks.checks(*job) each)."""
     from dataclasses import replace as _replace
 
     from .. import schema
     from ..convergence import target_numerics
     from ..params import Numerics
     from ..steady import FIGURES
-    from .truncation import annotate
+    from . import checks as _checks
+    from .truncation import annotate, check_points
 
     numerics = numerics or Numerics()
     scales = {k: schema.OUTPUT[k].scale for k in FIGURES}
@@ -279,53 +291,47 @@ def continue_converged(
     if target is None and not truncation:
         return run(numerics)
 
-    systems: dict = {}  # one System per N: building one scans the linear U_cr again
+    def at(modes):
+        return _replace(base, modes=modes, quadrature=None)
 
-    def shooter(runs):
-        def cycle_at(i, U):
-            r = runs[i]
-            if r.modes not in systems:
-                systems[r.modes] = pipe_system(pipe, field, pattern, r.numerics)
-            system = systems[r.modes]
-            first = next((b["id"] for b in r.branches if b["kind"] == CYCLE), None)
-            for bid, _, orbit in r.cycles_at(system, U):
-                if bid == first:
-                    return orbit.figures | {"period": orbit.period}
-            return None
-
-        return cycle_at
+    def checked(rep, others: list, wholes: dict) -> list:
+        pts = check_points(rep)
+        whole = run if map_runs is None else partial(whole_run, pipe, field, pattern, U_range,
+                                                     continuation_options)  # fmt: skip
+        jobs = [(pipe, field, pattern, num, rep, U_range, pts, continuation_options,
+                 wholes.get(num.modes), whole) for num in others]  # fmt: skip
+        if map_runs is None:
+            return [_checks.checks(*job) for job in jobs]
+        return map_runs(_checks.checks, jobs)
 
     if target is None:
-        nums = [_replace(numerics, modes=numerics.modes + k, quadrature=None) for k in (0, 2, 4)
-                if numerics.modes + k <= schema.MAX_MODES]  # fmt: skip
+        base = numerics
+        rep = run(numerics)
+        others = [at(numerics.modes + k) for k in (2, 4) if numerics.modes + k <= schema.MAX_MODES]
+        runs = [rep, *checked(rep, others, {})]
+        summary = annotate(runs, [r.modes for r in runs], True, scales)
     else:
         from ..stability import LinearStability
 
         base = target_numerics(numerics)
         lin = LinearStability(pipe, field, pattern, base).converged(target)
         guess = max(lin.truncation_modes, _steady_modes(pipe, field, pattern, base, U_range,
-                                                        target))  # fmt: skip
-        first = max(schema.FIRST_MODES, min(guess, schema.MAX_MODES) - 4)
-        nums = [_replace(base, modes=first + k, quadrature=None) for k in (0, 2, 4)]
-    if map_runs is None:
-        runs = [run(n) for n in nums]
-    else:
-        runs = map_runs(run_at, [(pipe, field, pattern, n, U_range, continuation_options)
-                                 for n in nums])  # fmt: skip
-    while True:
-        last = runs[-3:]
-        summary = annotate(last, [r.modes for r in last], target is None, scales,
-                           shooter(last))  # fmt: skip
-        if target is None or summary["estimate"] <= target or runs[-1].modes + 2 > \
-                schema.MAX_MODES:  # fmt: skip
-            break
-        finer = _replace(nums[-1], modes=runs[-1].modes + 2, quadrature=None)
-        try:
-            runs.append(run(finer))
-        except OrbitError as exc:  # the ladder ends here, its target not met: say why
-            summary["stopped"] = f"the run at N = {finer.modes} failed: {exc}"
-            break
-    rep = runs[0] if target is None else runs[-1]
+                                                        target, lin.U_cr))  # fmt: skip
+        modes = max(schema.FIRST_MODES, min(guess, schema.MAX_MODES) - 4) + 4
+        wholes: dict = {}
+        rep = run(at(modes))
+        while True:
+            runs = [*checked(rep, [at(modes - 4), at(modes - 2)], wholes), rep]
+            summary = annotate(runs, [r.modes for r in runs], False, scales)
+            if summary["estimate"] <= target or modes + 2 > schema.MAX_MODES:
+                break
+            wholes[modes] = rep
+            try:
+                rep = run(at(modes + 2))
+            except OrbitError as exc:  # the ladder ends here, its target not met: say why
+                summary["stopped"] = f"the run at N = {modes + 2} failed: {exc}"
+                break
+            modes += 2
     summary["target"] = target
     summary["met"] = target is None or summary["estimate"] <= target
     summary["wall_s"] = [r.wall_s for r in runs]
@@ -334,11 +340,24 @@ def continue_converged(
     return rep
 
 
-def _steady_modes(pipe, field, pattern, numerics, U_range, target) -> int:
-    """The N at which the steady state at the far end of U_range meets target (0 where it
-    is not a converged cycle there): the ladder's guess of where a branch converges."""
+STEADY_GUESSES = 8  # steady states across the range whose N the ladder starts from
+
+
+def _steady_modes(pipe, field, pattern, numerics, U_range, target, U_cr=math.nan) -> int:
+    """The ladder's guess of the N at which a branch converges: the largest N at which the
+    steady state meets target at STEADY_GUESSES values of U evenly over the part of U_range
+    above U_cr (0 for one that is not a converged cycle). Not the far end alone: the N the
+    steady states need is not monotone in U (the uniform pipe at P = 40: 16 at U = 13 and
+    14.4, 20 at 15, 18 at 16), and a guess below the N the cycles need costs a whole run."""
     from ..steady import simulate
 
-    res = simulate(pipe, field, pattern, numerics, U=max(U_range), target=target)
-    est = res.error_estimate
-    return res.modes if res.status == "periodic" and est is not None and est <= target else 0
+    lo, hi = min(U_range), max(U_range)
+    start = max(lo, U_cr) if math.isfinite(U_cr) and U_cr < hi else lo
+    best = 0
+    for k in range(1, STEADY_GUESSES + 1):
+        U = start + (hi - start) * k / STEADY_GUESSES
+        res = simulate(pipe, field, pattern, numerics, U=U, target=target)
+        est = res.error_estimate
+        if res.status == "periodic" and est is not None and est <= target:
+            best = max(best, res.modes)
+    return best

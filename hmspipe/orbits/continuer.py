@@ -39,8 +39,12 @@ class ExtendedSystem:
     of one corrector solve, and the count of its residuals (quasi-Newton steps) and
     linearizations, which the solve reports."""
 
-    def __init__(self, problem, W2, z_pred, tau, U_fixed=None):
+    def __init__(self, problem, W2, z_pred, tau, U_fixed=None, final_linearization=True):
         self.p, self.z_pred, self.U_fixed = problem, z_pred, U_fixed
+        # False: a point wanted for its state alone (no multipliers) is accepted on the
+        # Broyden Jacobian once its step is below stall_tol (orbits.checks)
+        self.final_linearization = final_linearization
+        self.max_step = math.inf  # a larger Newton step (relative) is cut to it, or relinearized
         if U_fixed is None:
             self.row = tau * W2
         else:
@@ -94,7 +98,9 @@ class ExtendedSystem:
 def quasi_newton(ext: ExtendedSystem, DF0):
     """The iteration of Continuer.correct on ext from its predictor: Broyden steps, and a
     fresh linearization where they fail to contract or more than 12 followed the last one,
-    and at convergence. Returns (z, R, DF, info, (quasi, full)) or None."""
+    and at convergence (unless ext.final_linearization is off: then a Broyden step below
+    stall_tol with a residual at the integration's noise is accepted, DF the Broyden
+    Jacobian and info None). Returns (z, R, DF, info, (quasi, full)) or None."""
     opts = ext.p.opts
     z = ext.z_pred.copy()
     try:
@@ -111,6 +117,9 @@ def quasi_newton(ext: ExtendedSystem, DF0):
         step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
         small = step <= opts.tol and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol
         stalled = exact and step <= opts.stall_tol and step > 0.5 * prev_step
+        if not (exact or ext.final_linearization) and step <= opts.stall_tol and \
+                ext.p.error(R, z[:-1]) <= 1e2 * opts.stall_tol:  # fmt: skip
+            return z, R, A[:-1], None, (ext.quasi, ext.full)
         if small or stalled:
             if exact:
                 return z, R, DF, info, (ext.quasi, ext.full)
@@ -122,7 +131,10 @@ def quasi_newton(ext: ExtendedSystem, DF0):
             prev_step = step
             continue
         norm = float(np.linalg.norm(G))
-        z_new, R_new, G_new = ext.search(z, dz, norm, step, exact)
+        wild = step > ext.max_step
+        if wild and exact:
+            dz, step, wild = dz * (ext.max_step / step), ext.max_step, False
+        z_new, R_new, G_new = (z, None, None) if wild else ext.search(z, dz, norm, step, exact)
         since += 1
         if G_new is None or (not exact and since > 12):
             if exact:

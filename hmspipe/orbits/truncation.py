@@ -14,7 +14,7 @@ not have it: an artefact of N, with what the finest run has there instead) and u
 listed among `vanished`.
 
 Nothing here integrates: the runs are given (hmspipe.orbits.branches.continue_branch makes
-them), and only their points and bifurcations are read.
+the reported one, hmspipe.orbits.checks the others), and only what they found is read.
 """
 
 from __future__ import annotations
@@ -118,21 +118,35 @@ def _match(bif: dict, run) -> dict | None:
 CHECKS = 12  # cycles of the reported branch whose figures are estimated (evenly by index)
 
 
+def check_points(rep) -> list:
+    """The cycle points of rep whose figures are estimated: CHECKS of the interior cycles of
+    its first cycle branch, evenly by index (interior only: every run's branch brackets them;
+    the first cycle off the Hopf point of one run lies below the first of another's, whose
+    Hopf point is not a cycle)."""
+    cycles = [p for p in _cycle_branch(rep) if p.get("kind") == CYCLE][1:-1]
+    if not cycles:
+        return []
+    picked = sorted({round(k * (len(cycles) - 1) / max(CHECKS - 1, 1)) for k in range(CHECKS)})
+    return [cycles[j] for j in picked]
+
+
 def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) -> dict:
     """Put the truncation estimates on the reported run (runs[0] for a fixed N, runs[-1] for
     a target), in place, and return the summary: for the Hopf point `U_error`; for each
     bifurcation `U_error`, `status` (located, vanishing), `U_by_modes`, and for a vanishing
-    one `instead` (the finest run's motion there); for each cycle point off the Hopf point
-    `truncation_error` (relative, on CHECKS of them: NaN on the others; scales maps each
-    figure to the figures whose size it is measured against besides its own, the other end
-    of a max/min pair, as steady.figure_change measures a change); cycle_at(i, U) gives the
-    figures of run i's cycle at exactly U (shot there: interpolating between the points of
-    a branch errs by more than the changes with N it would measure), by default the cubic
-    through its points (figures_at);
-    the summary: modes, the largest relative estimate, and `vanished` (a target's coarser
+    one `instead` (the finest run's motion there); for each of the reported run's
+    check_points `truncation_error` (relative; scales maps each figure to the figures whose
+    size it is measured against besides its own, the other end of a max/min pair, as
+    steady.figure_change measures a change). The other runs are Branches or
+    orbits.checks.Checks (which carry the figures at the check points, shot there); for a
+    Branches cycle_at(i, U) gives run i's figures at exactly U, by default the cubic through
+    its points (figures_at). A bifurcation the finest run lacks is vanishing only where that
+    run covered the whole range (a Checks without its whole run: unconfirmed, inf).
+    The summary: modes, the largest relative estimate, and `vanished` (a target's coarser
     bifurcations the finest run lacks)."""
     rep = runs[0] if fixed else runs[-1]
     finest = runs[-1]
+    complete = getattr(finest, "complete", True)
     summary = {"modes": list(modes), "fixed": fixed, "vanished": []}
     worst = 0.0
     if rep.hopf is not None:
@@ -147,10 +161,10 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
         e = estimate(values, modes, fixed)
         bif["U_by_modes"] = values
         bif["U_error"] = e.error
-        gone = fixed and matched[-1] is None
+        gone = fixed and matched[-1] is None and complete
         bif["status"] = VANISHING if gone else LOCATED
         if gone:
-            bif["instead"] = motion_at(finest, bif["U"])
+            bif["instead"] = _motion(finest, bif["U"])
         else:
             worst = max(worst, e.error / max(abs(bif["U"]), 1e-12))
     if not fixed:
@@ -159,29 +173,35 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
                 if _match(bif, finest) is None:
                     summary["vanished"].append({
                         "kind": bif["kind"], "U": bif["U"], "modes": n, "status": VANISHING,
-                        "instead": motion_at(finest, bif["U"]),
+                        "instead": _motion(finest, bif["U"]),
                     })  # fmt: skip
     names = tuple(scales)
-    others = [_cycle_branch(r) for r in runs]
     me = runs.index(rep)
     if cycle_at is None:
+        others = [_cycle_branch(r) for r in runs]
 
         def cycle_at(i, U):
             return figures_at(others[i], U, names)
 
-    # interior cycles only: every run's branch brackets them (the first cycle off the Hopf
-    # point of one run lies below the first of another's, whose Hopf point is not a cycle)
-    cycles = [p for p in others[me] if p.get("kind") == CYCLE][1:-1]
-    picked = sorted({round(k * (len(cycles) - 1) / max(CHECKS - 1, 1)) for k in range(CHECKS)})
-    for j in picked if cycles else ():
-        p = cycles[j]
-        seen = [{k: p.get(k) for k in names} if i == me else cycle_at(i, p["U"])
-                for i in range(len(runs))]  # fmt: skip
+    for k, p in enumerate(check_points(rep)):
+        seen = []
+        for i, r in enumerate(runs):
+            if i == me:
+                seen.append({n: p.get(n) for n in names})
+            elif hasattr(r, "cycles"):  # orbits.checks.Checks: shot at the check points
+                seen.append(r.cycles[k])
+            else:
+                seen.append(cycle_at(i, p["U"]))
         p["truncation_error"] = _figures_error(seen, modes, fixed, scales)
         if p["truncation_error"] is not None:
             worst = max(worst, p["truncation_error"])
     summary["estimate"] = worst
     return summary
+
+
+def _motion(run, U: float) -> str:
+    """A run's motion at U in words (a Checks says it from its whole run)."""
+    return run.motion_at(U) if hasattr(run, "motion_at") else motion_at(run, U)
 
 
 def _figures_error(seen: list, modes: list, fixed: bool, scales: dict) -> float:

@@ -94,8 +94,8 @@ def continuation_result(config: dict, values: dict, U_range: tuple[float, float]
     """The branches of one pipe over U_range by continuation (orbits.Branches), with the
     truncation error of every bifurcation and cycle (orbits.continue_converged): at the
     scene's target, or at its fixed N checked against N + 2 and N + 4 unless
-    numerics.truncation is off; map_runs: where the ladder's runs are made side by side
-    (runner.Pool.results), else one after the other here."""
+    numerics.truncation is off; map_runs: where the checks at the estimate's other N are
+    made side by side (runner.Pool.results), else one after the other here."""
     from ..orbits import continue_converged
 
     pipe, field, pattern, numerics, _ = case_objects(config, values)
