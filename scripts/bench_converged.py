@@ -6,10 +6,12 @@ one process, warm, each pair measured side by side:
 - steady state: the uniform pipe at P = 40, U = 14 converged (`target=1e-3`: Legendre,
   N chosen, on Radau IIA) against the same case at the paper's N = 4 (target: at most 8x);
 - continuation: the uniform pipe at P = 40 continued over U 10 to 16 as `hmspipe continue`
-  does by default (orbits.continue_converged at the target 1e-3: the runs its estimates
-  need, on Legendre), and one run on Legendre N = 16, against one run at the paper's N = 4
-  (DOP853; target: at most 3x); and the paper preset's own price, N = 4 with its estimate
-  from the runs at N = 6 and 8.
+  does by default (orbits.continue_converged at the target 1e-3: the whole run at the N
+  the steady states and U_cr suggest, checked at N - 4 and N - 2 by orbits.checks, and
+  again at N + 2 until the estimate meets the target; all on Legendre), and one run on
+  Legendre N = 16, against one run at the paper's N = 4 (DOP853; target: at most 3x); and
+  the paper preset's own price, N = 4 with its estimate from N = 6 and 8 (where its torus
+  vanishes the checks make the whole runs at 6 and 8).
 
 Prints the CPU model, each time (minimum of --repeat runs, the steady pair of at least 5
 taken alternately; the machine may be shared) and the ratios. The times are only read as
@@ -101,7 +103,8 @@ def main() -> None:
     print(f"continuation, P = 40, U 10 to 16: N = 4 {b4:.2f} s; Legendre N = 16 {b16:.2f} s; "
           f"the default (target 1e-3) {bc:.2f} s (runs at N = {tr['modes']}, estimate "
           f"{tr['estimate']:.1e}, {'met' if tr['met'] else 'NOT met'}); the paper preset with "
-          f"its estimate (N = 4, 6, 8) {bp:.2f} s")  # fmt: skip
+          f"its estimate (N = 4, 6, 8) {bp:.2f} s; the default's parts: whole runs and checks "
+          f"{', '.join(f'{w:.1f}' for w in tr['wall_s'])} s")  # fmt: skip
     for name, t in (("Legendre N = 16", b16), ("the default", bc), ("the paper preset", bp)):
         ratio = t / b4
         print(f"    {name} / one run at N = 4: {ratio:.1f}x (target at most 3x: "
