@@ -204,3 +204,28 @@ def test_a_bifurcation_is_found_again_in_its_window():
     assert not missing
     (again,) = [b for b in found if b["kind"] == "torus"]
     assert again["U"] == pytest.approx(torus["U"], abs=1e-6)
+
+
+def test_a_check_that_lands_far_from_its_start_is_not_taken():
+    """The guard of orbits.checks: the paper's N = 4 cycle just past its Hopf point (U =
+    10.3098, 6e-4 above it) as the start of the N = 6 check, whose own Hopf point lies
+    0.035 lower and whose cycle there is several times larger. Newton from the small orbit
+    finds the equilibrium (it solves the shooting equations too: a change of the figures of
+    100 %, not the truncation's); the check says None, which makes the whole run at N = 6;
+    at N = 4 itself the same start is the cycle it came from."""
+    from hmspipe import Field, Numerics, Pattern, Pipe
+    from hmspipe.orbits.base import default_options
+    from hmspipe.orbits.branches import run_at
+    from hmspipe.orbits.checks import _cycles
+    from hmspipe.orbits.pipe import pipe_system
+
+    field = Field(P=40.0)
+    rep = run_at(Pipe(), field, Pattern(), Numerics(modes=4), (10.3, 10.32))
+    cycles = [p for p in rep.points if p["kind"] == "cycle" and p["U"] > rep.hopf["U"] + 3e-4]
+    p = cycles[0]
+    assert p["U"] - rep.hopf["U"] < 2e-3
+    coarse = pipe_system(Pipe(), field, Pattern(), Numerics(modes=4))
+    (same,) = _cycles(coarse, [p], 4, default_options(coarse))
+    assert same["theta_tip_max_deg"] == pytest.approx(p["theta_tip_max_deg"], rel=1e-6)
+    finer = pipe_system(Pipe(), field, Pattern(), Numerics(modes=6))
+    assert _cycles(finer, [p], 6, default_options(finer)) == [None]
