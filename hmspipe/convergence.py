@@ -31,11 +31,13 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,
     scripts/converged_accuracy.py). inf when the changes do not shrink. Where both changes
     are at or below `floor`, the precision of the values themselves, they are their solvers'
     noise (converged in N, the changes need not shrink, nor shrink like a series): the tail
-    is that precision (or SAFETY times the last change, if larger)."""
+    is that precision (or SAFETY times the last change, if larger). Nor is the tail ever
+    below that precision when only the last change is (the Hopf point of the graded pipe at
+    P = 40: changes 1.3e-7 then 7e-10 gave 7e-10 where the w-form's U is 1.1e-9 away)."""
     if not (math.isfinite(d_prev) and math.isfinite(d_last)):
         return math.inf
     if d_last == 0.0:
-        return 0.0
+        return floor
     if d_prev <= floor and d_last <= floor:
         return max(SAFETY * d_last, floor)
     if d_prev <= d_last:
@@ -44,7 +46,7 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,
     geometric = d_last * rho / (1.0 - rho)
     p = math.log(d_prev / d_last) / math.log(n_last / n_prev)
     algebraic = d_last * n_last / (2.0 * (p - 1.0)) if p > 1.0 else math.inf
-    return max(SAFETY * max(geometric, algebraic), d_last)
+    return max(SAFETY * max(geometric, algebraic), d_last, floor)
 
 
 TARGET_BASIS = "legendre"

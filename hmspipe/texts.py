@@ -33,6 +33,12 @@ def describe_branches(br) -> str:
     for b in tr.get("vanished", []):
         lines.append(f"{b['kind']:>16s} at U = {b['U']:.6f} at N = {b['modes']} only: VANISHING "
                      f"at N = {br.modes} (there {b['instead']})")  # fmt: skip
+    unsought = [n for n in tr.get("modes", [])[:-1] if n not in tr.get("vanished_searched", [])]
+    if tr.get("target") is not None and unsought:
+        lines.append(f"the runs at N = {', '.join(map(str, unsought))} check this run's "
+                     "cycles and bifurcations (one only they have is not sought)")  # fmt: skip
+    for note in tr.get("checks_failed", []):
+        lines.append(note)
     n_st = sum(bool(p.get("stable")) for p in br.points)
     lines.append(f"{len(br.points)} points on {len(br.branches)} branches ({n_st} stable), "
                  f"{br.wall_s:.2f} s")  # fmt: skip

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import wform_reference
 
@@ -206,21 +207,24 @@ def test_a_bifurcation_is_found_again_in_its_window():
     assert again["U"] == pytest.approx(torus["U"], abs=1e-6)
 
 
-def test_a_check_that_lands_far_from_its_start_is_not_taken():
+def test_a_check_that_lands_far_from_its_start_is_not_taken_and_the_whole_run_decides():
     """The guard of orbits.checks: the paper's N = 4 cycle just past its Hopf point (U =
     10.3098, 6e-4 above it) as the start of the N = 6 check, whose own Hopf point lies
     0.035 lower and whose cycle there is several times larger. Newton from the small orbit
-    finds the equilibrium (it solves the shooting equations too: a change of the figures of
-    100 %, not the truncation's); the check says None, which makes the whole run at N = 6;
-    at N = 4 itself the same start is the cycle it came from."""
+    converges, onto the equilibrium (it solves the shooting equations too: a change of the
+    figures of 100 %, not the truncation's); the check does not take it, and the whole run
+    at N = 6 is made and gives that cycle's figures instead, the same as a full Newton from
+    its own points. At N = 4 itself the same start is the cycle it came from."""
     from hmspipe import Field, Numerics, Pattern, Pipe
     from hmspipe.orbits.base import default_options
     from hmspipe.orbits.branches import run_at
-    from hmspipe.orbits.checks import _cycles
+    from hmspipe.orbits.checks import _cycles, _on_whole, checks, resized
+    from hmspipe.orbits.continuer import ExtendedSystem, quasi_newton
     from hmspipe.orbits.pipe import pipe_system
+    from hmspipe.orbits.shooting import Cycles
 
-    field = Field(P=40.0)
-    rep = run_at(Pipe(), field, Pattern(), Numerics(modes=4), (10.3, 10.32))
+    field, rng = Field(P=40.0), (10.3, 10.32)
+    rep = run_at(Pipe(), field, Pattern(), Numerics(modes=4), rng)
     cycles = [p for p in rep.points if p["kind"] == "cycle" and p["U"] > rep.hopf["U"] + 3e-4]
     p = cycles[0]
     assert p["U"] - rep.hopf["U"] < 2e-3
@@ -228,4 +232,50 @@ def test_a_check_that_lands_far_from_its_start_is_not_taken():
     (same,) = _cycles(coarse, [p], 4, default_options(coarse))
     assert same["theta_tip_max_deg"] == pytest.approx(p["theta_tip_max_deg"], rel=1e-6)
     finer = pipe_system(Pipe(), field, Pattern(), Numerics(modes=6))
-    assert _cycles(finer, [p], 6, default_options(finer)) == [None]
+    oo = default_options(finer)
+    z = np.concatenate([resized(p["y0"], 6), [p["period"], p["U"]]])
+    ext = ExtendedSystem(Cycles(finer, 1, oo), None, z, None, U_fixed=p["U"],
+                         final_linearization=False)  # fmt: skip
+    landed = quasi_newton(ext, None)
+    assert landed is not None and np.max(np.abs(landed[0][:12])) < 1e-8  # the equilibrium
+    assert _cycles(finer, [p], 6, oo) == [None]
+    made = []
+
+    def whole(num):
+        made.append(num.modes)
+        return run_at(Pipe(), field, Pattern(), num, rng)
+
+    got = checks(Pipe(), field, Pattern(), Numerics(modes=6), rep, rng, [p], run_whole=whole)
+    assert made == [6] and got.complete
+    ref = _on_whole(finer, got.whole, p["U"])
+    assert got.cycles[0]["theta_tip_max_deg"] == pytest.approx(ref["theta_tip_max_deg"])
+    assert ref["theta_tip_max_deg"] > 2 * p["theta_tip_max_deg"]  # the N = 6 cycle is larger
+
+
+def test_a_bifurcation_a_partial_check_lacks_is_unconfirmed_not_vanishing():
+    """A finest run that is a Checks whose whole run could not be made (complete False)
+    is no evidence that a bifurcation is absent from the range: the coarse torus is then
+    located with an infinite error, not vanishing; with its whole run it is vanishing."""
+    from hmspipe.orbits.checks import Checks
+
+    modes = [4, 6, 8]
+    rep = _run(4, 10.3092, [("torus", 14.87)], lambda u: 30.0 * math.sqrt(u - 10.3092))
+    pts_of = [p for p in rep.points if p["kind"] == "cycle"][1:-1]
+
+    def partial(n, whole=None):
+        from hmspipe.orbits.truncation import check_points
+
+        cyc = [{"theta_tip_max_deg": p["theta_tip_max_deg"] * 0.9,
+                "theta_tip_min_deg": p["theta_tip_min_deg"] * 0.9, "period": p["period"]}
+               for p in check_points(rep)]  # fmt: skip
+        assert len(cyc) <= len(pts_of)
+        return Checks(n, None, {"U": 10.27}, [], cyc, whole=whole)
+
+    runs = [rep, partial(6), partial(8)]
+    annotate(runs, modes, fixed=True, scales=SCALES)
+    (torus,) = rep.bifurcations
+    assert torus["status"] == LOCATED and math.isinf(torus["U_error"])
+    whole8 = _run(8, 10.2648, [], lambda u: 27.0 * math.sqrt(u - 10.2648))
+    runs = [rep, partial(6), partial(8, whole=whole8)]
+    annotate(runs, modes, fixed=True, scales=SCALES)
+    assert torus["status"] == VANISHING and torus["instead"].startswith("a stable cycle")

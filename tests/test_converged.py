@@ -171,6 +171,26 @@ def test_a_hopf_point_converged_to_round_off_has_a_finite_estimate_that_covers_t
     assert tail_estimate(4e-11, 3.9e-11, 16, 18, floor=U_NOISE * ref) == U_NOISE * ref
 
 
+def test_a_hopf_point_whose_last_change_is_below_the_noise_has_the_noise_as_its_estimate():
+    """The graded pipe (n = 5) at P = 40 on Legendre N = 12, 14, 16: the first change of its
+    Hopf point's U is above the solvers' noise, the second far below it, and the geometric
+    tail of the two fell under the true error against the w-form (7e-10 against 1.1e-9,
+    found by scripts/branch_truncation.py). The tail is never below the noise of the values."""
+    from hmspipe import orbits
+    from hmspipe.orbits.truncation import U_NOISE, estimate
+
+    modes = [12, 14, 16]
+    us = [orbits.hopf(orbits.pipe_system(Pipe(), Field(P=40.0), Pattern(5.0),
+                                         Numerics(modes=n, basis="legendre"))).U
+          for n in modes]  # fmt: skip
+    changes = np.abs(np.diff(us))
+    assert changes[0] > U_NOISE * us[-1] > changes[1]  # the case the floor is for
+    ref = wform_reference.critical_flow_velocity(0.142, P=40.0, n=5.0)[0]
+    e = estimate(us, modes, fixed=False)
+    assert e.error >= abs(us[-1] - ref)
+    assert e.error >= U_NOISE * max(us)
+
+
 def test_a_ucr_ladder_started_where_u_cr_is_converged_stops_after_its_two_changes():
     """A neighbour's start can put the U_cr ladder past the N where U_cr stops changing
     (P = 40 from N = 16: changes of about 1e-10, which need not shrink). It ends after the

@@ -300,15 +300,19 @@ def continue_converged(
                                                      continuation_options)  # fmt: skip
         jobs = [(pipe, field, pattern, num, rep, U_range, pts, continuation_options,
                  wholes.get(num.modes), whole) for num in others]  # fmt: skip
-        if map_runs is None:
-            return [_checks.checks(*job) for job in jobs]
-        return map_runs(_checks.checks, jobs)
+        made = [_checks.checks(*job) for job in jobs] if map_runs is None else \
+            map_runs(_checks.checks, jobs)  # fmt: skip
+        for c in made:
+            if getattr(c, "whole", None) is not None:
+                wholes[c.modes] = c.whole  # a fallback's whole run serves the next climb
+        return made
 
+    wholes: dict = {}  # the whole runs made, by N
     if target is None:
         base = numerics
         rep = run(numerics)
         others = [at(numerics.modes + k) for k in (2, 4) if numerics.modes + k <= schema.MAX_MODES]
-        runs = [rep, *checked(rep, others, {})]
+        runs = [rep, *checked(rep, others, wholes)]
         summary = annotate(runs, [r.modes for r in runs], True, scales)
     else:
         from ..stability import LinearStability
@@ -318,7 +322,6 @@ def continue_converged(
         guess = max(lin.truncation_modes, _steady_modes(pipe, field, pattern, base, U_range,
                                                         target, lin.U_cr))  # fmt: skip
         modes = max(schema.FIRST_MODES, min(guess, schema.MAX_MODES) - 4) + 4
-        wholes: dict = {}
         rep = run(at(modes))
         while True:
             runs = [*checked(rep, [at(modes - 4), at(modes - 2)], wholes), rep]
@@ -332,6 +335,10 @@ def continue_converged(
                 summary["stopped"] = f"the run at N = {modes + 2} failed: {exc}"
                 break
             modes += 2
+    failed = [f"the whole run at N = {r.modes} failed: {r.whole_failed}" for r in runs
+              if getattr(r, "whole_failed", "")]  # fmt: skip
+    if failed:
+        summary["checks_failed"] = failed
     summary["target"] = target
     summary["met"] = target is None or summary["estimate"] <= target
     summary["wall_s"] = [r.wall_s for r in runs]

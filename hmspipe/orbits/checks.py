@@ -106,7 +106,8 @@ def checks(pipe, field_, pattern, numerics, rep, U_range, points, continuation_o
         out.hopf = _hopf(system, rep, n, oo)
         out.bifurcations, missing = _bifurcations(system, rep, U_range, n, oo,
                                                   continuation_options)  # fmt: skip
-    if whole is None and run_whole is not None and (missing or None in out.cycles):
+    lost_hopf = rep.hopf is not None and out.hopf is None and whole is None
+    if whole is None and run_whole is not None and (missing or lost_hopf or None in out.cycles):
         try:
             whole = run_whole(numerics)
         except OrbitError as exc:
@@ -176,10 +177,24 @@ def _cycles(system, points, n, oo) -> list:
                     figures = system.figures(seg, T, U, oo) | {"period": T}
                 except OrbitError:
                     figures = None
-        else:
-            DF = None
+            if figures is not None and not _same_swing(figures, p):
+                figures = None
+        if figures is None:
+            DF = None  # not carried from another solution, or from none
         out.append(figures)
     return out
+
+
+def _same_swing(figures: dict, p: dict) -> bool:
+    """Whether a check's cycle swings like the reported one (max - min of the tip rotation
+    within NEAR of it): the whole state is no test where the equilibrium is deflected and
+    the cycle small about it (an inclined field), while the swing of the equilibrium is 0."""
+    hi, lo = p.get("theta_tip_max_deg"), p.get("theta_tip_min_deg")
+    if hi is None or lo is None:
+        return True
+    swing = hi - lo
+    mine = figures.get("theta_tip_max_deg", math.nan) - figures.get("theta_tip_min_deg", math.nan)
+    return abs(mine - swing) <= NEAR * abs(swing)
 
 
 def _bifurcations(system, rep, U_range, n, oo, co) -> tuple[list, bool]:

@@ -99,8 +99,8 @@ def quasi_newton(ext: ExtendedSystem, DF0):
     """The iteration of Continuer.correct on ext from its predictor: Broyden steps, and a
     fresh linearization where they fail to contract or more than 12 followed the last one,
     and at convergence (unless ext.final_linearization is off: then a Broyden step below
-    stall_tol with a residual at the integration's noise is accepted, DF the Broyden
-    Jacobian and info None). Returns (z, R, DF, info, (quasi, full)) or None."""
+    stall_tol with the residual an exact step would need, 1e3 tol, is accepted, DF the
+    Broyden Jacobian and info None). Returns (z, R, DF, info, (quasi, full)) or None."""
     opts = ext.p.opts
     z = ext.z_pred.copy()
     try:
@@ -118,7 +118,7 @@ def quasi_newton(ext: ExtendedSystem, DF0):
         small = step <= opts.tol and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol
         stalled = exact and step <= opts.stall_tol and step > 0.5 * prev_step
         if not (exact or ext.final_linearization) and step <= opts.stall_tol and \
-                ext.p.error(R, z[:-1]) <= 1e2 * opts.stall_tol:  # fmt: skip
+                ext.p.error(R, z[:-1]) <= 1e3 * opts.tol:  # fmt: skip
             return z, R, A[:-1], None, (ext.quasi, ext.full)
         if small or stalled:
             if exact:

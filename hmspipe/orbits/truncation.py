@@ -143,7 +143,8 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
     its points (figures_at). A bifurcation the finest run lacks is vanishing only where that
     run covered the whole range (a Checks without its whole run: unconfirmed, inf).
     The summary: modes, the largest relative estimate, and `vanished` (a target's coarser
-    bifurcations the finest run lacks)."""
+    bifurcations the finest run lacks, sought in its coarser runs that are whole:
+    `vanished_searched` names their N)."""
     rep = runs[0] if fixed else runs[-1]
     finest = runs[-1]
     complete = getattr(finest, "complete", True)
@@ -168,7 +169,11 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
         else:
             worst = max(worst, e.error / max(abs(bif["U"]), 1e-12))
     if not fixed:
-        for r, n in zip(runs[:-1], modes[:-1], strict=True):
+        # only a whole run shows what the finest lacks: a Checks sought only the finest's
+        searched = [(r, n) for r, n in zip(runs[:-1], modes[:-1], strict=True)
+                    if getattr(r, "complete", True)]  # fmt: skip
+        summary["vanished_searched"] = [n for _, n in searched]
+        for r, n in searched:
             for bif in r.bifurcations:
                 if _match(bif, finest) is None:
                     summary["vanished"].append({
