@@ -91,8 +91,9 @@ def checks(pipe, field_, pattern, numerics, rep, U_range, points, continuation_o
            whole=None, run_whole=None) -> Checks:  # fmt: skip
     """The Checks at numerics.modes of the reported run rep (a Branches over U_range):
     points are its checked cycle points (truncation.check_points); whole, the whole run at
-    this N where it exists; run_whole(numerics) makes it where a bifurcation is not in its
-    window."""
+    this N where it exists; run_whole(numerics) makes it where a check fails, the Hopf point
+    is lost or a bifurcation is not in its window (the steps after the first that needs it
+    are not taken: the whole run has what they would find)."""
     from .pipe import pipe_system
 
     t0 = time.perf_counter()
@@ -100,14 +101,17 @@ def checks(pipe, field_, pattern, numerics, rep, U_range, points, continuation_o
     oo = default_options(system)
     n = numerics.modes
     out = Checks(n, numerics, None, [], [])
-    out.cycles = _cycles(system, points, n, oo)
-    missing = False
-    if whole is None:
+    out.cycles = _cycles(system, points, n, oo, give_up=whole is None and run_whole is not None)
+    # each step only where no earlier one already needs the whole run (it has them all)
+    need = whole is None and None in out.cycles
+    if whole is None and not (need and run_whole):
         out.hopf = _hopf(system, rep, n, oo)
+        need = need or (rep.hopf is not None and out.hopf is None)
+    if whole is None and not (need and run_whole):
         out.bifurcations, missing = _bifurcations(system, rep, U_range, n, oo,
                                                   continuation_options)  # fmt: skip
-    lost_hopf = rep.hopf is not None and out.hopf is None and whole is None
-    if whole is None and run_whole is not None and (missing or lost_hopf or None in out.cycles):
+        need = need or missing
+    if need and run_whole is not None:
         try:
             whole = run_whole(numerics)
         except OrbitError as exc:
@@ -145,12 +149,14 @@ def _hopf(system, rep, n, oo) -> dict | None:
     return h.to_dict()
 
 
-def _cycles(system, points, n, oo) -> list:
+def _cycles(system, points, n, oo, give_up: bool = False) -> list:
     """The figures of the cycle at each point's U at n modes, Newton from its orbit resized,
     the Broyden Jacobian carried along; None where Newton fails or ends farther than NEAR
     from its start, since it may have found another solution (the equilibrium itself solves
     the shooting equations; another cycle may be nearer an unconverged N's orbit than its
-    own)."""
+    own). give_up: None for every point after the first failure (the whole run that a
+    failure makes gives them all; at an unconverged N, such as the paper's 4 at P = 40,
+    21 of 24 checks fail, and trying each cost as much as the whole run's own shots)."""
     from .continuer import ExtendedSystem, quasi_newton
     from .shooting import Cycles
 
@@ -159,6 +165,9 @@ def _cycles(system, points, n, oo) -> list:
     DF = None
     out = []
     for p in points:
+        if give_up and None in out:
+            out.append(None)
+            continue
         U = float(p["U"])
         y0 = resized(p["y0"], n)
         res = None
