@@ -17,6 +17,11 @@ SAFETY = 3.0  # Roache's factor of safety for an estimate from few grids (his GC
 # Legendre basis (the stiff Jacobian's Re(lambda) is no better); tail_estimate's floor for
 # a ladder of such U, whose changes stop shrinking once N has converged them
 U_NOISE = 1e-8
+# A change that falls by more than 20 times in one step of two modes is not extrapolated:
+# such a drop can be one figure passing near its limit by chance, the next change as large
+# again (the graded pipe at P = 40, U = 15.93: changes 1.0e-3, 2.8e-5, then 3.6e-5); its
+# tail is SAFETY times the last change.
+RHO_UNTRUSTED = 0.05
 
 
 def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,
@@ -31,7 +36,9 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,
     scripts/converged_accuracy.py). inf when the changes do not shrink. Where both changes
     are at or below `floor`, the precision of the values themselves, they are their solvers'
     noise (converged in N, the changes need not shrink, nor shrink like a series): the tail
-    is that precision (or SAFETY times the last change, if larger). Nor is the tail ever
+    is that precision (or SAFETY times the last change, if larger). Where the last change is
+    below RHO_UNTRUSTED times the one before, the rate is not trusted and the tail is SAFETY
+    times the last change. Nor is the tail ever
     below that precision when only the last change is (the Hopf point of the graded pipe at
     P = 40: changes 1.3e-7 then 7e-10 gave 7e-10 where the w-form's U is 1.1e-9 away)."""
     if not (math.isfinite(d_prev) and math.isfinite(d_last)):
@@ -43,6 +50,8 @@ def tail_estimate(d_prev: float, d_last: float, n_prev: int, n_last: int,
     if d_prev <= d_last:
         return math.inf
     rho = d_last / d_prev
+    if rho < RHO_UNTRUSTED:  # a drop this sudden is a cancellation, not a rate to extrapolate
+        return max(SAFETY * d_last, floor)
     geometric = d_last * rho / (1.0 - rho)
     p = math.log(d_prev / d_last) / math.log(n_last / n_prev)
     algebraic = d_last * n_last / (2.0 * (p - 1.0)) if p > 1.0 else math.inf

@@ -191,6 +191,28 @@ def test_a_hopf_point_whose_last_change_is_below_the_noise_has_the_noise_as_its_
     assert e.error >= U_NOISE * max(us)
 
 
+def test_a_sudden_drop_of_the_change_is_not_extrapolated():
+    """The graded pipe (n = 5) at P = 40, U = 15.9332 on Legendre N = 12, 14, 16: the change
+    of the figures falls 37 times from one step to the next, and the one after is as large
+    again. The tail extrapolated from that drop (the last change itself, 2.8e-5) fell below
+    the true error of N = 16 against N = 24 (3.8e-5, found by scripts/branch_truncation.py);
+    a drop that sudden is not a rate, and the tail is SAFETY times the last change."""
+    from hmspipe.convergence import RHO_UNTRUSTED, SAFETY, tail_estimate
+    from hmspipe.steady import figure_change
+
+    def at(n):
+        num = Numerics(modes=n, basis="legendre", integrator="radau", rtol=1e-9, atol=1e-9)
+        return simulate(Pipe(), Field(P=40.0), Pattern(5.0), num, U=15.9332)
+
+    runs = {n: at(n) for n in (12, 14, 16, 24)}
+    d1, d2 = figure_change(runs[12], runs[14]), figure_change(runs[14], runs[16])
+    assert d2 < RHO_UNTRUSTED * d1  # the case
+    true = figure_change(runs[16], runs[24])
+    assert true > d2  # the next changes add up to more than the last one
+    tail = tail_estimate(d1, d2, 14, 16)
+    assert tail == pytest.approx(SAFETY * d2) and tail >= true
+
+
 def test_a_ucr_ladder_started_where_u_cr_is_converged_stops_after_its_two_changes():
     """A neighbour's start can put the U_cr ladder past the N where U_cr stops changing
     (P = 40 from N = 16: changes of about 1e-10, which need not shrink). It ends after the
