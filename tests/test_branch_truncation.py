@@ -122,8 +122,8 @@ def test_a_ladder_whose_finer_run_fails_ends_there_with_its_target_not_met_and_w
     meets the target, and whole runs that fail past the first two."""
     from types import SimpleNamespace
 
-    import hmspipe.orbits.branches as branches
     import hmspipe.orbits.checks as checks
+    import hmspipe.orbits.ladder as ladder
     import hmspipe.orbits.truncation as truncation
     from hmspipe import Field, Numerics, Pattern, Pipe
     from hmspipe.orbits import OrbitError
@@ -144,11 +144,11 @@ def test_a_ladder_whose_finer_run_fails_ends_there_with_its_target_not_met_and_w
     def annotate(runs, modes, fixed, scales, cycle_at=None):
         return {"modes": list(modes), "fixed": fixed, "vanished": [], "estimate": 1.0}
 
-    monkeypatch.setattr(branches, "run_at", run_at)
+    monkeypatch.setattr(ladder, "run_at", run_at)
     monkeypatch.setattr(checks, "checks", stand_in)
     monkeypatch.setattr(truncation, "annotate", annotate)
     monkeypatch.setattr(truncation, "check_points", lambda rep: [])
-    br = branches.continue_converged(Pipe(), Field(), Pattern(), Numerics(), (6.3, 6.5),
+    br = ladder.continue_converged(Pipe(), Field(), Pattern(), Numerics(), (6.3, 6.5),
                                      target=1e-3)  # fmt: skip
     assert br.modes == made[-1] and len(made) == 2 and made[1] == made[0] + 2
     # each whole run checked at N - 4 and N - 2, nothing else made
@@ -163,8 +163,8 @@ def test_a_check_at_another_n_is_the_cycle_the_whole_run_there_has():
     against the cycle shot at the same U from the whole run's own points with a full Newton.
     They agree to the solvers' precision, far below the change with N they measure."""
     from hmspipe import Field, Numerics, Pattern, Pipe
-    from hmspipe.orbits.branches import run_at
     from hmspipe.orbits.checks import _on_whole, checks
+    from hmspipe.orbits.ladder import run_at
     from hmspipe.orbits.pipe import pipe_system
     from hmspipe.orbits.truncation import check_points
 
@@ -193,8 +193,8 @@ def test_a_bifurcation_is_found_again_in_its_window():
     torus of the paper's N = 4 at P = 40, U = 14.869), to the locator's tolerance."""
     from hmspipe import Field, Numerics, Pattern, Pipe
     from hmspipe.orbits.base import default_options
-    from hmspipe.orbits.branches import run_at
     from hmspipe.orbits.checks import _bifurcations
+    from hmspipe.orbits.ladder import run_at
     from hmspipe.orbits.pipe import pipe_system
 
     field, num, rng = Field(P=40.0), Numerics(modes=4), (14.5, 15.0)
@@ -217,9 +217,9 @@ def test_a_check_that_lands_far_from_its_start_is_not_taken_and_the_whole_run_de
     its own points. At N = 4 itself the same start is the cycle it came from."""
     from hmspipe import Field, Numerics, Pattern, Pipe
     from hmspipe.orbits.base import default_options
-    from hmspipe.orbits.branches import run_at
     from hmspipe.orbits.checks import _cycles, _on_whole, checks, resized
     from hmspipe.orbits.continuer import ExtendedSystem, quasi_newton
+    from hmspipe.orbits.ladder import run_at
     from hmspipe.orbits.pipe import pipe_system
     from hmspipe.orbits.shooting import Cycles
 

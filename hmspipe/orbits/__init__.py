@@ -72,7 +72,8 @@ _PARTS = {
     "hopf_point": ("Hopf", "first_lyapunov", "hopf"),
     "kinds": ("KINDS", "Kind"),
     "run": ("Bifurcation", "Branch"),
-    "branches": ("Branches", "continuation", "continue_branch", "continue_converged"),
+    "branches": ("Branches", "continuation", "continue_branch"),
+    "ladder": ("continue_converged",),
     "truncation": ("annotate",),
     "cycle_folds": ("CycleFold", "CycleFoldCurve", "cycle_fold_curve"),
 }  # fmt: skip
