@@ -279,3 +279,25 @@ def test_a_bifurcation_a_partial_check_lacks_is_unconfirmed_not_vanishing():
     runs = [rep, partial(6), partial(8, whole=whole8)]
     annotate(runs, modes, fixed=True, scales=SCALES)
     assert torus["status"] == VANISHING and torus["instead"].startswith("a stable cycle")
+
+
+def test_checks_made_elsewhere_give_the_same_estimates():
+    """The checks of a ladder made through map_runs (as runner.Pool.results makes them in
+    worker processes: every job and result pickled) give the same estimates as made here,
+    the fallback's whole runs included (the paper's N = 4 just past its Hopf point, whose
+    checks at N = 6 and 8 make their whole runs)."""
+    import pickle
+
+    from hmspipe import Field, Numerics, Pattern, Pipe
+    from hmspipe.orbits import continue_converged
+
+    def elsewhere(fn, jobs):
+        return [pickle.loads(pickle.dumps(fn(*pickle.loads(pickle.dumps(job)))))
+                for job in jobs]  # fmt: skip
+
+    case = (Pipe(), Field(P=40.0), Pattern(), Numerics(modes=4), (10.3, 10.33))
+    here = continue_converged(*case)
+    there = continue_converged(*case, map_runs=elsewhere)
+    assert there.hopf["U_by_modes"] == here.hopf["U_by_modes"]
+    errors = [[p.get("truncation_error") for p in br.points] for br in (here, there)]
+    assert errors[0] == errors[1] and any(e is not None for e in errors[0])
