@@ -26,7 +26,7 @@ from .convergence import tail_estimate, target_numerics
 from .galerkin import PipeModel
 from .integrate import base, sections
 from .observe import CYCLE, EQUILIBRIUM, MOTION, Observer, observe
-from .params import Field, Numerics, Pattern, Pipe, SettleOptions
+from .params import Field, Numerics, Pattern, Pipe, SettleOptions, time_tolerances
 
 OUTPUTS = schema.SERIES_GROUPS
 # the figures of a steady state: extrema over one period (and over the pipe for sigma)
@@ -184,10 +184,13 @@ def simulate(
     if bad:
         raise ValueError(f"unknown outputs {bad}; choose from {', '.join(OUTPUTS)}")
     U = schema.FLOW.check(U, "U")
-    loosen = target is not None and numerics.rtol is None and numerics.atol is None
     if target is not None:
         numerics = numerics_for_target(numerics, target)
     numerics = numerics.with_tolerances()
+    # the rungs may run looser where the answer's tolerances are the target's own (given or
+    # not: the scene resolves them before this)
+    own = time_tolerances(None, None, target)
+    loosen = target is not None and (numerics.rtol, numerics.atol) == own
     opts = settle_above_noise(opts, numerics.rtol)
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
     if progress is not None:
