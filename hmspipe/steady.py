@@ -26,7 +26,7 @@ from .convergence import tail_estimate, target_numerics
 from .galerkin import PipeModel
 from .integrate import base, sections
 from .observe import CYCLE, EQUILIBRIUM, MOTION, Observer, observe
-from .params import Field, Numerics, Pattern, Pipe, SettleOptions, time_tolerances
+from .params import Field, Numerics, Pattern, Pipe, SettleOptions
 
 OUTPUTS = schema.SERIES_GROUPS
 # the figures of a steady state: extrema over one period (and over the pipe for sigma)
@@ -187,17 +187,13 @@ def simulate(
     if target is not None:
         numerics = numerics_for_target(numerics, target)
     numerics = numerics.with_tolerances()
-    # the rungs may run looser where the answer's tolerances are the target's own (given or
-    # not: the scene resolves them before this)
-    own = time_tolerances(None, None, target)
-    loosen = target is not None and (numerics.rtol, numerics.atol) == own
     opts = settle_above_noise(opts, numerics.rtol)
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
     if progress is not None:
         progress(res)
     if truncation or target is not None:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
-                               progress, loosen)  # fmt: skip
+                               progress)  # fmt: skip
     res.error_estimate = error_estimate(res)
     est = res.error_estimate
     if target is not None and res.status != "failed" and not (est is not None and est <= target):
@@ -290,27 +286,10 @@ def _time_errors(res: SteadyState) -> float:
 
 
 RUNG_CYCLES = 4  # sections a target's finer rung sees before its settling is tested
-# A target's rung runs at rtol = atol = RUNG_TIME_SHARE times the last change of the figures
-# (between its target's own and LOOSEST_RUNG): its time error is then a small part of the
-# change it is compared by, and a rung whose change is 1e-2 needs no 1e-6; the rung that
-# ends the ladder is run again at the target's own where it ran looser.
-RUNG_TIME_SHARE = 1e-3
-LOOSEST_RUNG = 1e-4
-
-
-def _rung_numerics(numerics, base, changes: list, loosen: bool):
-    """The time tolerances of a target's next rung (RUNG_TIME_SHARE), base's where the last
-    change is not known or the tolerances were given."""
-    tol = base.rtol
-    if loosen and changes and math.isfinite(changes[-1]):
-        tol = min(max(base.rtol, RUNG_TIME_SHARE * changes[-1]), max(LOOSEST_RUNG, base.rtol))
-        if tol < 3.0 * base.rtol:  # not worth the run again should the ladder end here
-            tol = base.rtol
-    return numerics if numerics.rtol == tol else replace(numerics, rtol=tol, atol=tol)
 
 
 def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
-                     progress=None, loosen=False):  # fmt: skip
+                     progress=None):  # fmt: skip
     """Modal truncation estimate from three or more N (N, N + 2, N + 4, ...; each finer run
     starts from the coarser cycle), never from one step: one change understates the error
     where the series converges slowly (algebraically: the uniform pipe under the field).
@@ -322,21 +301,14 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
     result is returned. Its rungs after the first start from the coarser cycle, which is
     within the truncation change of theirs: RUNG_CYCLES sections (three cycles, the fewest
     from which the settling estimate's two changes are read) replace settle.min_cycles
-    there, as the settling estimate still bounds what is left of the transient. With loosen
-    (a target whose time tolerances were not given) a rung runs at the tolerances of
-    _rung_numerics, and the rung that would end the ladder is run again, from its own
-    cycle, at the target's where it ran looser (the answer is at the tolerances the
-    resolved scene records)."""
+    there, as the settling estimate still bounds what is left of the transient."""
     seq, changes = [res], []
     rung = opts if target is None else replace(opts, min_cycles=min(opts.min_cycles, RUNG_CYCLES))
-    base = numerics
     while True:
         last = seq[-1]
         if last.status == "failed" or last.modes + 2 > schema.MAX_MODES:
             break
-        num = _rung_numerics(numerics, base, changes, loosen)
-        numerics, finer = _finer(last, pipe, field, pattern, num, U, outputs,
-                                 settle_above_noise(rung, num.rtol))  # fmt: skip
+        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, rung)
         changes.append(figure_change(last, finer))
         seq.append(finer)
         if progress is not None:
@@ -345,18 +317,6 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
             break
         if len(changes) >= 2:
             tail = tail_estimate(changes[-2], changes[-1], seq[-2].modes, seq[-1].modes)
-            if target is not None and tail + _time_errors(finer) <= target and \
-                    numerics.rtol != base.rtol:  # fmt: skip
-                numerics = replace(numerics, rtol=base.rtol, atol=base.atol)
-                finer = _run_once(pipe, field, pattern, numerics, U, finer.state, outputs,
-                                  rung)  # fmt: skip
-                finer.steps += seq[-1].steps
-                finer.evaluations += seq[-1].evaluations
-                seq[-1] = finer
-                changes[-1] = figure_change(seq[-2], finer)
-                if finer.status == "failed":
-                    break
-                tail = tail_estimate(changes[-2], changes[-1], seq[-2].modes, seq[-1].modes)
             if target is None or tail + _time_errors(finer) <= target:
                 break
     out = seq[0] if target is None else next((r for r in reversed(seq) if r.status !=

@@ -213,39 +213,6 @@ def test_a_sudden_drop_of_the_change_is_not_extrapolated():
     assert tail == pytest.approx(SAFETY * d2) and tail >= true
 
 
-def test_a_ladder_of_looser_rungs_ends_at_the_targets_own_time_tolerances(monkeypatch):
-    """A target's rungs run at time tolerances of 1e-3 of the last change (a rung whose
-    change is 1e-2 needs no rtol 1e-6), and the rung that ends the ladder, where it ran
-    looser, is run again at the target's own (the uniform pipe at P = 0, U = 7: N = 10 at
-    7e-6, then again at 1e-6). Its answer is the ladder's with every rung at 1e-6 to the
-    settling tolerance, at the same N; and the command line's path (the scene resolves the
-    tolerances before the ladder sees them) loosens its rungs too."""
-    import hmspipe.steady as steady
-
-    ran = []
-    run_once = steady._run_once
-
-    def spy(pipe, field, pattern, numerics, *args):
-        ran.append((numerics.modes, numerics.rtol))
-        return run_once(pipe, field, pattern, numerics, *args)
-
-    monkeypatch.setattr(steady, "_run_once", spy)
-    case = (Pipe(), Field(P=0.0), Pattern())
-    loose = simulate(*case, Numerics(), U=7.0, target=TARGET)
-    base = TARGET * 1e-3
-    assert any(t > 3 * base for _, t in ran[1:-1])  # looser rungs ran
-    assert ran[-1] == (loose.modes, base) and ran[-2][0] == loose.modes > ran[-3][0]
-    ran.clear()
-    resolved = simulate(*case, Numerics(rtol=base, atol=base), U=7.0, target=TARGET)
-    assert any(t > 3 * base for _, t in ran) and resolved.theta_tip_max_deg == \
-        loose.theta_tip_max_deg  # fmt: skip
-    ran.clear()
-    monkeypatch.setattr(steady, "RUNG_TIME_SHARE", 0.0)
-    every = simulate(*case, Numerics(), U=7.0, target=TARGET)
-    assert {t for _, t in ran} == {base} and every.modes == loose.modes
-    assert steady.figure_change(every, loose) < 10 * base  # the settling tolerance, 10 rtol
-
-
 def test_a_ucr_ladder_started_where_u_cr_is_converged_stops_after_its_two_changes():
     """A neighbour's start can put the U_cr ladder past the N where U_cr stops changing
     (P = 40 from N = 16: changes of about 1e-10, which need not shrink). It ends after the
