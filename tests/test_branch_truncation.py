@@ -192,7 +192,7 @@ def test_a_bifurcation_is_found_again_in_its_window():
     branch's point a window before the bifurcation finds it where the whole run did (the
     torus of the paper's N = 4 at P = 40, U = 14.869), to the locator's tolerance."""
     from hmspipe import Field, Numerics, Pattern, Pipe
-    from hmspipe.orbits.base import default_options
+    from hmspipe.orbits.base import ContinuationOptions, default_options
     from hmspipe.orbits.checks import _bifurcations
     from hmspipe.orbits.ladder import run_at
     from hmspipe.orbits.pipe import pipe_system
@@ -204,7 +204,8 @@ def test_a_bifurcation_is_found_again_in_its_window():
     found, missing = _bifurcations(system, rep, rng, 4, default_options(system), None)
     assert not missing
     (again,) = [b for b in found if b["kind"] == "torus"]
-    assert again["U"] == pytest.approx(torus["U"], abs=1e-6)
+    tol = ContinuationOptions().locate_tol * (1.0 + torus["U"])  # each located to this
+    assert again["U"] == pytest.approx(torus["U"], abs=2 * tol)
 
 
 def test_a_check_that_lands_far_from_its_start_is_not_taken_and_the_whole_run_decides():
@@ -237,7 +238,8 @@ def test_a_check_that_lands_far_from_its_start_is_not_taken_and_the_whole_run_de
     ext = ExtendedSystem(Cycles(finer, 1, oo), None, z, None, U_fixed=p["U"],
                          final_linearization=False)  # fmt: skip
     landed = quasi_newton(ext, None)
-    assert landed is not None and np.max(np.abs(landed[0][:12])) < 1e-8  # the equilibrium
+    # the equilibrium p = 0, to 10 times the accepted step (stall_tol); the cycle is 1e-2
+    assert landed is not None and np.max(np.abs(landed[0][:12])) < 10 * oo.stall_tol
     assert _cycles(finer, [p], 6, oo) == [None]
     made = []
 
@@ -269,7 +271,7 @@ def test_a_bifurcation_a_partial_check_lacks_is_unconfirmed_not_vanishing():
                 "theta_tip_min_deg": p["theta_tip_min_deg"] * 0.9, "period": p["period"]}
                for p in check_points(rep)]  # fmt: skip
         assert len(cyc) <= len(pts_of)
-        return Checks(n, None, {"U": 10.27}, [], cyc, whole=whole)
+        return Checks(n, {"U": 10.27}, [], cyc, whole=whole)
 
     runs = [rep, partial(6), partial(8)]
     annotate(runs, modes, fixed=True, scales=SCALES)

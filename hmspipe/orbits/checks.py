@@ -64,7 +64,6 @@ class Checks:
     at this N where one had to be made (whole_failed: it was tried and raised)."""
 
     modes: int
-    numerics: object
     hopf: dict | None
     bifurcations: list
     cycles: list
@@ -100,7 +99,7 @@ def checks(pipe, field_, pattern, numerics, rep, U_range, points, continuation_o
     system = pipe_system(pipe, field_, pattern, numerics)
     oo = default_options(system)
     n = numerics.modes
-    out = Checks(n, numerics, None, [], [])
+    out = Checks(n, None, [], [])
     out.cycles = _cycles(system, points, n, oo, give_up=whole is None and run_whole is not None)
     # each step only where no earlier one already needs the whole run (it has them all)
     need = whole is None and None in out.cycles
@@ -249,8 +248,7 @@ def _bifurcations(system, rep, U_range, n, oo, co) -> tuple[list, bool]:
             missing = True
             continue
         near = min(same, key=lambda b: abs(b["U"] - U_b))
-        if all(not (b["kind"] == near["kind"] and math.isclose(b["U"], near["U"],
-                                                               rel_tol=1e-9))
-               for b in found):  # fmt: skip
+        if not any(b["kind"] == near["kind"] and math.isclose(b["U"], near["U"], rel_tol=1e-9)
+                   for b in found):  # fmt: skip
             found.append(near)
     return found, missing

@@ -45,9 +45,9 @@ def continue_converged(
     whole at one N only (the reported run) and checked at two others (orbits.checks: the
     Hopf point, the checked cycles and the bifurcations, each found again there).
 
-    With a target, on the Legendre basis: the run at N, where N is the larger of the N at
-    which the linear U_cr and the steady state at the end of the range meet the target (the
-    largest cycle needs the most modes; steady.simulate), checked at N - 4 and N - 2; N
+    With a target, on the Legendre basis: the run at N, where N is the largest of the N at
+    which the linear U_cr and the steady states across the range meet the target
+    (_steady_modes), checked at N - 4 and N - 2; N
     raised by 2 (a whole run again, the previous one now checked) until every estimate (the
     Hopf point's and each bifurcation's U, each cycle's figures) is below target
     (relative). With a fixed N (target None): the run at N, checked at N + 2 and N + 4
@@ -81,7 +81,7 @@ def continue_converged(
     def at(modes):
         return _replace(base, modes=modes, quadrature=None)
 
-    def checked(rep, others: list, wholes: dict) -> list:
+    def checked(rep, others: list) -> list:
         pts = check_points(rep)
         whole = run if map_runs is None else partial(whole_run, pipe, field, pattern, U_range,
                                                      continuation_options)  # fmt: skip
@@ -99,7 +99,7 @@ def continue_converged(
         base = numerics
         rep = run(numerics)
         others = [at(numerics.modes + k) for k in (2, 4) if numerics.modes + k <= schema.MAX_MODES]
-        runs = [rep, *checked(rep, others, wholes)]
+        runs = [rep, *checked(rep, others)]
         summary = annotate(runs, [r.modes for r in runs], True, scales)
     else:
         from ..stability import LinearStability
@@ -111,7 +111,7 @@ def continue_converged(
         modes = max(schema.FIRST_MODES, min(guess, schema.MAX_MODES) - 4) + 4
         rep = run(at(modes))
         while True:
-            runs = [*checked(rep, [at(modes - 4), at(modes - 2)], wholes), rep]
+            runs = [*checked(rep, [at(modes - 4), at(modes - 2)]), rep]
             summary = annotate(runs, [r.modes for r in runs], False, scales)
             if summary["estimate"] <= target or modes + 2 > schema.MAX_MODES:
                 break
