@@ -187,8 +187,9 @@ def make_radau_variational(step, jacobian, exact: bool):
         Jacobians J_j come from `jacobian` (make_radau_variational), f_U from central
         differences between the argument tuples of U +- dU. The implicit counterpart of the
         variational system for stiff spaces (the Legendre basis at N >= 6), where DOP853's step
-        is bound by stability; its cost is three Jacobians and one LU of size 3n per step.
-        stats as dop853.solve's, with the Jacobians' kernel calls added."""
+        is bound by stability; its cost is three Jacobians and one LU per step, of size 3n, or
+        3 half for a second-order system (half = n / 2: _structured_step_derivative). stats
+        as dop853.solve's, with the Jacobians' kernel calls added."""
         args, args_p, args_m, ctl, w = vargs[0], vargs[1], vargs[2], vargs[3], vargs[4]
         n = y.size
         half = int(ctl[C_HALF])
@@ -196,8 +197,11 @@ def make_radau_variational(step, jacobian, exact: bool):
         dpar = ctl[C_DPAR]
         npar = int(ctl[C_NPAR])
         ws, rc, ctrl = radau5.new_workspace(n, half)
-        m = 3 * n
-        M = np.empty((m, m))
+        structured = half > 0 and 2 * half == n
+        m = 3 * (half if structured else n)
+        M = np.empty((0, 0) if structured else (m, m))
+        Mr = np.empty((m, m) if structured else (0, 0))
+        X = np.empty((m, S.shape[1]) if structured else (0, 0))
         ip = np.empty(m)
         b = np.empty(m)
         Js = np.empty((3, n, n))
@@ -237,28 +241,13 @@ def make_radau_variational(step, jacobian, exact: bool):
             if not ok:
                 status = RHS_FAILED
                 break
-            for bi in range(3):
-                for bj in range(3):
-                    a = h_used * radau5.A[bi, bj]
-                    for r in range(n):
-                        for c in range(n):
-                            M[bi * n + r, bj * n + c] = -a * Js[bj, r, c]
-                        if bi == bj:
-                            M[bi * n + r, bj * n + r] += 1.0
-            if not lu.lu_real(M, ip):
+            if structured:
+                ok = _structured_step_derivative(Js, fu, S, h_used, half, npar, Mr, ip, X)
+            else:
+                ok = _full_step_derivative(Js, fu, S, h_used, n, M, ip, b)
+            if not ok:
                 status = NONFINITE
                 break
-            for k in range(S.shape[1]):
-                for bi in range(3):
-                    for r in range(n):
-                        acc = S[r, k]
-                        if k >= n:
-                            for bj in range(3):
-                                acc += h_used * radau5.A[bi, bj] * fu[bj, r]
-                        b[bi * n + r] = acc
-                lu.solve_real(M, ip, b)
-                for r in range(n):
-                    S[r, k] = b[2 * n + r]
             t += h_used
             h = h_next
             steps += 1
@@ -270,6 +259,90 @@ def make_radau_variational(step, jacobian, exact: bool):
         return status
 
     return radau_variational
+
+
+@njit(cache=True)
+def _full_step_derivative(Js, fu, S, h, n, M, ip, b):
+    """S <- dY_3 of the stage equations' derivative (radau_variational), on the full system
+    (I - h (A x I) diag(J_j)) dY = 1 x S + h (A x I) f_U, one column at a time; False if
+    singular."""
+    for bi in range(3):
+        for bj in range(3):
+            a = h * radau5.A[bi, bj]
+            for r in range(n):
+                for c in range(n):
+                    M[bi * n + r, bj * n + c] = -a * Js[bj, r, c]
+                if bi == bj:
+                    M[bi * n + r, bj * n + r] += 1.0
+    if not lu.lu_real(M, ip):
+        return False
+    for k in range(S.shape[1]):
+        for bi in range(3):
+            for r in range(n):
+                acc = S[r, k]
+                if k >= n:
+                    for bj in range(3):
+                        acc += h * radau5.A[bi, bj] * fu[bj, r]
+                b[bi * n + r] = acc
+        lu.solve_real(M, ip, b)
+        for r in range(n):
+            S[r, k] = b[2 * n + r]
+    return True
+
+
+@njit(cache=True)
+def _structured_step_derivative(Js, fu, S, h, m, npar, Mr, ip, X):
+    """_full_step_derivative for a second-order system y = [p, v], f = [v, g(p, v)], whose
+    stage Jacobians are J_j = [[0, I], [A_j, B_j]] (m = half): the stage derivatives
+    [P_i; V_i] obey P_i = dp + h sum_j a_ij V_j, so eliminating P leaves the 3m equations
+
+        V_i - h sum_k (a_ik B_k + h sum_j a_ij a_jk A_j) V_k
+            = dv + h sum_j a_ij (A_j dp + dU u_j)          (u_j = dg/dU at stage j),
+
+    solved for every column of S = [dp; dv] at once; then dy_new = [dp + h sum_k a_3k V_k,
+    V_3] (c_3 = 1). A quarter of the full system's flops in the LU and half in the solves
+    (RADAU5 reduces its Newton systems for this structure the same way). False if singular."""
+    A = radau5.A
+    ncol = S.shape[1]
+    nstate = 2 * m
+    for i in range(3):
+        for k in range(3):
+            aik = h * A[i, k]
+            w0 = h * h * A[i, 0] * A[0, k]
+            w1 = h * h * A[i, 1] * A[1, k]
+            w2 = h * h * A[i, 2] * A[2, k]
+            Bk = Js[k]
+            for r in range(m):
+                row = i * m + r
+                for c in range(m):
+                    a_part = w0 * Js[0, m + r, c] + w1 * Js[1, m + r, c] + w2 * Js[2, m + r, c]
+                    Mr[row, k * m + c] = -(aik * Bk[m + r, m + c] + a_part)
+                if i == k:
+                    Mr[row, k * m + r] += 1.0
+    if not lu.lu_real(Mr, ip):
+        return False
+    for i in range(3):
+        h0, h1, h2 = h * A[i, 0], h * A[i, 1], h * A[i, 2]
+        for r in range(m):
+            row = i * m + r
+            for col in range(ncol):
+                X[row, col] = S[m + r, col]
+            for c in range(m):
+                cic = h0 * Js[0, m + r, c] + h1 * Js[1, m + r, c] + h2 * Js[2, m + r, c]
+                if cic != 0.0:
+                    for col in range(ncol):
+                        X[row, col] += cic * S[c, col]
+            if npar > 0:
+                u = h0 * fu[0, m + r] + h1 * fu[1, m + r] + h2 * fu[2, m + r]
+                for col in range(nstate, ncol):
+                    X[row, col] += u
+    lu.solve_real_columns(Mr, ip, X)
+    h0, h1, h2 = h * A[2, 0], h * A[2, 1], h * A[2, 2]
+    for r in range(m):
+        for col in range(ncol):
+            S[r, col] += h0 * X[r, col] + h1 * X[m + r, col] + h2 * X[2 * m + r, col]
+            S[m + r, col] = X[2 * m + r, col]
+    return True
 
 
 @njit(inline="always")

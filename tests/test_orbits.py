@@ -158,6 +158,26 @@ def test_implicit_variational_equations_match_the_explicit_ones(pipe, orbit_12):
     assert np.max(np.abs(psi_i - psi_e)) < 1e-7 * np.max(np.abs(psi_e))
 
 
+def test_the_structured_step_derivative_is_the_full_one():
+    """The implicit monodromy of a second-order system y = [p, v] eliminates the stage
+    derivatives of p (orbit_kernels._structured_step_derivative, a 3 half system); with the
+    structure undeclared (half = 0) the same steps are differentiated on the full 3n system
+    of the stage equations. The two are one derivative: they agree to round-off, relative
+    to their sizes, for Phi and for psi = dy/dU, on a stiff Legendre cycle."""
+    num = Numerics(modes=10, basis="legendre")
+    system = orbits.pipe_system(Pipe(), Field(P=40.0), Pattern(), num)
+    assert system.implicit
+    res = steady.simulate(Pipe(), Field(P=40.0), Pattern(), num, U=14.0)
+    opts = orbits.OrbitOptions(rtol=1e-8, atol=1e-8)
+    y_s, Phi_s, psi_s = system.variational(res.state, res.period, 14.0, opts)
+    system.half = 0
+    y_f, Phi_f, psi_f = system.variational(res.state, res.period, 14.0, opts)
+    assert np.array_equal(y_s, y_f)  # the same steps: the flow does not see the elimination
+    assert np.max(np.abs(Phi_s - Phi_f)) < 1e-11 * np.max(np.abs(Phi_f))
+    assert np.max(np.abs(psi_s - psi_f)) < 1e-11 * np.max(np.abs(psi_f))
+    assert np.max(np.abs(Phi_f)) > 1.0  # a non-trivial monodromy, not one near the identity
+
+
 @pytest.mark.slow
 def test_a_stiff_legendre_orbit_is_shot_on_the_implicit_path():
     """Legendre N = 8 at P = 40, U = 14 (stiff: DOP853's step is bound by the outlier

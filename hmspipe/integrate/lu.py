@@ -63,6 +63,35 @@ def solve_real(a, ip, b):
 
 
 @njit(cache=True)
+def solve_real_columns(a, ip, X):
+    """X <- a^-1 X for every column of X at once, from lu_real: a row operation runs along
+    the columns (contiguous) and vectorizes, where solve_real would go column by column."""
+    n, m = a.shape[0], X.shape[1]
+    for k in range(n):
+        p = int(ip[k])
+        if p != k:
+            for c in range(m):
+                tmp = X[k, c]
+                X[k, c] = X[p, c]
+                X[p, c] = tmp
+    for i in range(n):
+        for j in range(i):
+            lij = a[i, j]
+            if lij != 0.0:
+                for c in range(m):
+                    X[i, c] -= lij * X[j, c]
+    for i in range(n - 1, -1, -1):
+        for j in range(i + 1, n):
+            uij = a[i, j]
+            if uij != 0.0:
+                for c in range(m):
+                    X[i, c] -= uij * X[j, c]
+        inv = 1.0 / a[i, i]
+        for c in range(m):
+            X[i, c] *= inv
+
+
+@njit(cache=True)
 def lu_complex(ar, ai, ip):
     """LU of the complex matrix ar + i ai in place (pivot by |re| + |im|, as DECC)."""
     n = ar.shape[0]
