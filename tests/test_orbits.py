@@ -431,3 +431,24 @@ def test_fig6_uniform_p40_branch_has_a_torus_bifurcation():
     res = steady.simulate(Pipe(), field, Pattern(), Numerics(), U=U)
     mine = steady.SteadyState("periodic", U=U, **o.figures)
     assert res.status == "periodic" and steady.figure_change(mine, res) < 1e-5
+
+
+def test_newtons_corrector_locates_the_torus_of_the_explicit_path():
+    """On the implicit path the continuation corrects with Newton (a monodromy costs a few
+    flows there: System.cheap_variational), on the explicit path with Broyden. Two
+    integrators and two correctors, one branch: the paper's pipe at P = 40 continued over
+    U 14.5 to 15.2 on Radau IIA (Numerics(integrator="radau")) has its torus where DOP853's
+    run has it, to twice the locator's tolerance locate_tol (1 + U)."""
+    field = Field(P=40.0)
+    rng = (14.5, 15.2)
+    explicit = orbits.continue_branch(Pipe(), field, Pattern(), Numerics(), rng)
+    implicit = orbits.continue_branch(Pipe(), field, Pattern(), Numerics(integrator="radau"), rng)
+    assert orbits.pipe_system(Pipe(), field, Pattern(), Numerics(integrator="radau"),
+                              linear=False).cheap_variational  # fmt: skip
+    cycles = [p for p in implicit.points if p["period"] is not None]
+    assert len(cycles) > 3
+    tori = [[b["U"] for b in br.bifurcations if b["kind"] == orbits.TORUS]
+            for br in (explicit, implicit)]  # fmt: skip
+    assert len(tori[0]) == 1 and len(tori[1]) == 1
+    tol = orbits.ContinuationOptions().locate_tol * (1.0 + tori[0][0])
+    assert abs(tori[1][0] - tori[0][0]) < 2.0 * tol

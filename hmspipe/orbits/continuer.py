@@ -1,7 +1,8 @@
 """Pseudo-arclength continuation of one problem (cycles or equilibria): the tangent
-predictor, the quasi-Newton corrector with its fresh linearizations (quasi_newton on an
-ExtendedSystem), Newton at fixed U, and the locator of a bifurcation between two points
-(after BifurcationKit's Contbase)."""
+predictor, the corrector (quasi_newton on an ExtendedSystem: Broyden steps with fresh
+linearizations, or Newton where a problem's linearization costs a few of its residuals),
+Newton at fixed U, and the locator of a bifurcation between two points (after
+BifurcationKit's Contbase)."""
 
 from __future__ import annotations
 
@@ -45,6 +46,9 @@ class ExtendedSystem:
         # Broyden Jacobian once its step is below stall_tol (orbits.checks)
         self.final_linearization = final_linearization
         self.max_step = math.inf  # a larger Newton step (relative) is cut to it, or relinearized
+        # Newton (a linearization at every iterate) where the problem's linearization is
+        # cheap (newton_corrector) and the point is wanted with its own multipliers
+        self.newton = final_linearization and getattr(problem, "newton_corrector", False)
         if U_fixed is None:
             self.row = tau * W2
         else:
@@ -100,7 +104,10 @@ def quasi_newton(ext: ExtendedSystem, DF0):
     fresh linearization where they fail to contract or more than 12 followed the last one,
     and at convergence (unless ext.final_linearization is off: then a Broyden step below
     stall_tol with the residual an exact step would need, 1e3 tol, is accepted, DF the
-    Broyden Jacobian and info None). Returns (z, R, DF, info, (quasi, full)) or None."""
+    Broyden Jacobian and info None); Newton (newton_iteration) where ext.newton. Returns
+    (z, R, DF, info, (quasi, full)) or None."""
+    if ext.newton:
+        return newton_iteration(ext)
     opts = ext.p.opts
     z = ext.z_pred.copy()
     try:
@@ -153,6 +160,40 @@ def quasi_newton(ext: ExtendedSystem, DF0):
     return None
 
 
+def newton_iteration(ext: ExtendedSystem):
+    """Newton on ext from its predictor, a fresh linearization at every iterate: for a
+    problem whose linearization costs a few residuals (newton_corrector: the implicit
+    monodromy of the pipe, about 3 flows) four linearizations a point beat Broyden's 10 to
+    13 residuals and the final linearization (P = 40, N = 20). The point is the iterate
+    whose exact step is below stall_tol (below tol, or at the noise floor of the
+    integration, as quasi_newton accepts) with the residual an exact step would need,
+    1e3 tol; its DF and multipliers are its own. A step that does not halve the last one
+    after the second linearization is no quadratic convergence: None, and the caller
+    shortens its step. Returns (z, R, DF, info, (0, linearizations)) or None."""
+    opts = ext.p.opts
+    z = ext.z_pred.copy()
+    prev_step = math.inf
+    while ext.full < opts.max_iter:
+        try:
+            R, DF, info, A = ext.linearize(z)
+        except OrbitError:
+            return None
+        G = ext.value(R, z)
+        if not np.all(np.isfinite(G)):
+            return None
+        dz = solve(A, -G)
+        step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
+        if step <= opts.stall_tol and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol:
+            return z, R, DF, info, (ext.quasi, ext.full)
+        if ext.full >= 2 and step > 0.5 * prev_step:
+            return None
+        if step > ext.max_step:
+            dz, step = dz * (ext.max_step / step), ext.max_step
+        z = z + dz
+        prev_step = step
+    return None
+
+
 class Continuer:
     """Pseudo-arclength continuation of one problem (cycles or equilibria): the tangents,
     the analysis of a converged point, and a step (tangent predictor, then the corrector)."""
@@ -161,6 +202,7 @@ class Continuer:
         self.p, self.o = problem, opts
         self.sys = problem.sys
         self.W2 = weights_of(problem, T_scale) ** 2
+        self.newton = bool(getattr(problem, "newton_corrector", False))  # see next_step
 
     # the tangent: null vector of DF, oriented along `prev`
     def tangent(self, DF, prev):

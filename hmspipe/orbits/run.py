@@ -102,10 +102,17 @@ def rejection(problem, cont: Continuer, pt: Point, new, cos_max: float, co) -> s
     return ""
 
 
-def next_step(ds: float, iterations: tuple, co) -> float:
+def next_step(ds: float, iterations: tuple, co, newton: bool = False) -> float:
     """The step after an accepted one, from its corrector's work: larger after a fast
-    corrector that linearized at most once, smaller after a slow one."""
+    corrector that linearized at most once, smaller after a slow one; for Newton's
+    corrector (continuer.newton_iteration) by its linearizations alone."""
     quasi, full = iterations
+    if newton:
+        if full <= co.fast_newton:
+            return min(ds * co.grow, co.ds_max)
+        if full >= co.slow_newton:
+            return max(ds * co.shrink, co.ds_min)
+        return ds
     if full <= 1 and quasi <= co.fast_iter:
         return min(ds * co.grow, co.ds_max)
     if full >= 3 or quasi >= co.slow_iter:
@@ -220,7 +227,7 @@ class Run(Starts):
                 factor = auto_segments(new.info["growth"], self.oo)
                 if factor > 1 and problem.m < self.oo.max_segments:
                     problem, cont, new = self.resegment(problem, new, factor, T_scale)
-            ds = next_step(ds, new.iterations, co)
+            ds = next_step(ds, new.iterations, co, cont.newton)
             pt = new
 
     def detect(self, cont, problem, a: Point, b: Point, ds, branch: Branch):

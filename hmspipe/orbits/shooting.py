@@ -27,6 +27,12 @@ class Cycles:
         self.n = system.n
         self.dim = self.m * self.n + 1
 
+    @property
+    def newton_corrector(self) -> bool:
+        """A continuation corrector is better off with Newton than with Broyden where a
+        linearization costs a few flows (System.cheap_variational)."""
+        return self.sys.cheap_variational
+
     def split(self, x):
         return x[: self.m * self.n].reshape(self.m, self.n), float(x[-1])
 

@@ -132,6 +132,14 @@ class System(VectorField):
     VectorField), and its flow: the trajectories, the variational equations that give the
     monodromy, and the figures of an orbit or an equilibrium."""
 
+    @property
+    def cheap_variational(self) -> bool:
+        """The variational equations cost a few flows: on the implicit path with the kernel's
+        own Jacobian (three Jacobians and an LU of size 3 half a Radau step: about 3 flows
+        for the pipe at N = 20). DOP853 on the variational system costs about 7 flows for
+        the paper's pipe (N = 4), and difference Jacobians cost 2n evaluations a stage."""
+        return self.implicit and self.kernels.exact_jacobian
+
     def flow(self, y0, t, U: float, opts: OrbitOptions) -> np.ndarray:
         """States at the times t (t[0] is y0's time 0; t increasing); raises OrbitError."""
         t = np.asarray(t, dtype=float)
