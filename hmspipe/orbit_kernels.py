@@ -300,8 +300,9 @@ def _structured_step_derivative(Js, fu, S, h, m, npar, Mr, ip, X):
             = dv + h sum_j a_ij (A_j dp + dU u_j)          (u_j = dg/dU at stage j),
 
     solved for every column of S = [dp; dv] at once; then dy_new = [dp + h sum_k a_3k V_k,
-    V_3] (c_3 = 1). A quarter of the full system's flops in the LU and half in the solves
-    (RADAU5 reduces its Newton systems for this structure the same way). False if singular."""
+    V_3] (c_3 = 1). An eighth of the full system's flops in the LU and about a third in
+    the solves (RADAU5 reduces its Newton systems for this structure the same way). False if
+    singular."""
     A = radau5.A
     ncol = S.shape[1]
     nstate = 2 * m

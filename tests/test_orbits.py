@@ -433,22 +433,56 @@ def test_fig6_uniform_p40_branch_has_a_torus_bifurcation():
     assert res.status == "periodic" and steady.figure_change(mine, res) < 1e-5
 
 
-def test_newtons_corrector_locates_the_torus_of_the_explicit_path():
+def test_newtons_corrector_locates_the_torus_of_the_explicit_path(monkeypatch):
     """On the implicit path the continuation corrects with Newton (a monodromy costs a few
     flows there: System.cheap_variational), on the explicit path with Broyden. Two
     integrators and two correctors, one branch: the paper's pipe at P = 40 continued over
     U 14.5 to 15.2 on Radau IIA (Numerics(integrator="radau")) has its torus where DOP853's
-    run has it, to twice the locator's tolerance locate_tol (1 + U)."""
+    run has it, to twice the locator's tolerance locate_tol (1 + U), each run located to
+    it."""
+    from hmspipe.orbits import continuer
+
+    used = {"newton": 0}
+    newton_iteration = continuer.newton_iteration
+
+    def counted(ext, first=None):
+        used["newton"] += 1
+        return newton_iteration(ext, first)
+
+    monkeypatch.setattr(continuer, "newton_iteration", counted)
     field = Field(P=40.0)
     rng = (14.5, 15.2)
     explicit = orbits.continue_branch(Pipe(), field, Pattern(), Numerics(), rng)
+    assert used["newton"] == 0
     implicit = orbits.continue_branch(Pipe(), field, Pattern(), Numerics(integrator="radau"), rng)
-    assert orbits.pipe_system(Pipe(), field, Pattern(), Numerics(integrator="radau"),
-                              linear=False).cheap_variational  # fmt: skip
     cycles = [p for p in implicit.points if p["period"] is not None]
-    assert len(cycles) > 3
+    assert len(cycles) > 3 and used["newton"] >= len(cycles)
     tori = [[b["U"] for b in br.bifurcations if b["kind"] == orbits.TORUS]
             for br in (explicit, implicit)]  # fmt: skip
     assert len(tori[0]) == 1 and len(tori[1]) == 1
     tol = orbits.ContinuationOptions().locate_tol * (1.0 + tori[0][0])
     assert abs(tori[1][0] - tori[0][0]) < 2.0 * tol
+
+
+def test_newtons_corrector_converges_from_starts_off_the_cycle():
+    """Newton's corrector (the implicit path) from four starts 3 % off the cycle in the
+    weighted norm of the arclength (random directions, the period 3 % off), steps damped
+    where a full one does not reduce the residual: each converges to the cycle that DOP853
+    and Broyden shoot on the explicit path, its period to 1e-8 (the implicit flow's rtol,
+    the larger of the two integrators' errors), with the residual its acceptance needs."""
+    field = Field(P=40.0)
+    implicit = orbits.pipe_system(Pipe(), field, Pattern(), Numerics(integrator="radau"),
+                                  linear=False)  # fmt: skip
+    explicit = orbits.pipe_system(Pipe(), field, Pattern(), Numerics(), linear=False)
+    assert implicit.cheap_variational and not explicit.cheap_variational
+    res = steady.simulate(Pipe(), field, Pattern(), Numerics(), U=14.0)
+    ref = orbits.shoot(explicit, res.state, res.period, 14.0)
+    w = implicit.weights
+    tol = orbits.default_options(implicit).tol
+    for seed in range(4):
+        kick = np.random.default_rng(seed).standard_normal(ref.y0.size)
+        start = ref.y0 + 3e-2 * (kick / w) * np.max(np.abs(w * ref.y0)) / np.max(np.abs(kick))
+        o = orbits.shoot(implicit, start, ref.period * 1.03, 14.0, to_maximum=False)
+        assert o.iterations >= 3  # linearizations: it had to correct
+        assert abs(o.period - ref.period) < 1e-8 * ref.period
+        assert o.residual <= 1e3 * tol

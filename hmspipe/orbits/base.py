@@ -84,8 +84,9 @@ class ContinuationOptions:
         by `shrink` (as it does after three linearizations).
     fast_newton / slow_newton: the same in linearizations, for Newton's corrector (a problem
         whose linearization is cheap: continuer.newton_iteration). From a tangent
-        predictor its steps fall quadratically, 1e-2, 1e-4, 1e-8: three linearizations
-        where the predictor is good, five where it is past the basin's edge.
+        predictor its steps fall quadratically, 1e-2, 1e-4, 1e-8, 1e-16, and the point is
+        the iterate whose step is below tol: four linearizations where the predictor is
+        good, six where it is at the basin's edge.
     max_angle_deg: largest turn of the tangent between two points (a larger turn redoes the
         step with half the size).
     max_period_change: largest relative change of the period between two points.
@@ -101,8 +102,8 @@ class ContinuationOptions:
     max_points: int = 400
     fast_iter: int = 10
     slow_iter: int = 16
-    fast_newton: int = 3
-    slow_newton: int = 5
+    fast_newton: int = 4
+    slow_newton: int = 6
     grow: float = 1.6
     shrink: float = 0.6
     max_angle_deg: float = 20.0

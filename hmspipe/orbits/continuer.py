@@ -99,15 +99,16 @@ class ExtendedSystem:
         return z_new, R_new, G_new
 
 
-def quasi_newton(ext: ExtendedSystem, DF0):
+def quasi_newton(ext: ExtendedSystem, DF0, first=None):
     """The iteration of Continuer.correct on ext from its predictor: Broyden steps, and a
     fresh linearization where they fail to contract or more than 12 followed the last one,
     and at convergence (unless ext.final_linearization is off: then a Broyden step below
     stall_tol with the residual an exact step would need, 1e3 tol, is accepted, DF the
-    Broyden Jacobian and info None); Newton (newton_iteration) where ext.newton. Returns
+    Broyden Jacobian and info None); Newton (newton_iteration, from `first`, a
+    linearization at the predictor where the caller has one) where ext.newton. Returns
     (z, R, DF, info, (quasi, full)) or None."""
     if ext.newton:
-        return newton_iteration(ext)
+        return newton_iteration(ext, first)
     opts = ext.p.opts
     z = ext.z_pred.copy()
     try:
@@ -160,38 +161,64 @@ def quasi_newton(ext: ExtendedSystem, DF0):
     return None
 
 
-def newton_iteration(ext: ExtendedSystem):
+NEWTON_MAX = 12  # linearizations a Newton correction may take
+
+
+def newton_iteration(ext: ExtendedSystem, first=None):
     """Newton on ext from its predictor, a fresh linearization at every iterate: for a
     problem whose linearization costs a few residuals (newton_corrector: the implicit
     monodromy of the pipe, about 3 flows) four linearizations a point beat Broyden's 10 to
-    13 residuals and the final linearization (P = 40, N = 20). The point is the iterate
-    whose exact step is below stall_tol (below tol, or at the noise floor of the
-    integration, as quasi_newton accepts) with the residual an exact step would need,
-    1e3 tol; its DF and multipliers are its own. A step that does not halve the last one
-    after the second linearization is no quadratic convergence: None, and the caller
-    shortens its step. Returns (z, R, DF, info, (0, linearizations)) or None."""
+    13 residuals and the final linearization (P = 40, N = 20). The point is accepted as
+    quasi_newton accepts one on an exact Jacobian: its exact step below tol, or below
+    stall_tol without contracting (the noise floor of the integration), and the residual an
+    exact step would need, 1e3 tol; its DF and multipliers are its own. Where an iterate
+    does not reduce |G| (or cannot be evaluated), the step from the one before is halved
+    (ExtendedSystem.search, on residuals alone) until it does, and the steps after it are
+    tried on a residual before they are linearized, until a full step passes; None where
+    no halving does or after NEWTON_MAX linearizations. first: (R, DF, info) of a
+    linearization at the predictor already made (shoot's, for its segment count). Returns
+    (z, R, DF, info, (0, linearizations)) or None."""
     opts = ext.p.opts
     z = ext.z_pred.copy()
-    prev_step = math.inf
-    while ext.full < opts.max_iter:
-        try:
-            R, DF, info, A = ext.linearize(z)
-        except OrbitError:
+    prev = None  # (z, dz, |G|, step) of the last iterate
+    damped = False  # steps are tried on residuals first (after an iterate failed to reduce |G|)
+    while True:
+        if first is not None:
+            (R, DF, info), first = first, None
+            A = np.vstack([DF, ext.row])
+        elif ext.full >= NEWTON_MAX:
             return None
-        G = ext.value(R, z)
-        if not np.all(np.isfinite(G)):
+        else:
+            try:
+                R, DF, info, A = ext.linearize(z)
+            except OrbitError:
+                R = None
+        G = ext.value(R, z) if R is not None else None
+        norm = float(np.linalg.norm(G)) if G is not None and np.all(np.isfinite(G)) else math.inf
+        if prev is not None and not norm < prev[2]:
+            z_b, _, G_b = ext.search(prev[0], 0.5 * prev[1], prev[2], 0.5 * prev[3], True)
+            if G_b is None:
+                return None
+            z, prev, damped = z_b, None, True
+            continue
+        if not math.isfinite(norm):
             return None
         dz = solve(A, -G)
         step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
-        if step <= opts.stall_tol and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol:
+        stalled = prev is not None and opts.tol < step <= opts.stall_tol and step > 0.5 * prev[3]
+        if (step <= opts.tol or stalled) and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol:
             return z, R, DF, info, (ext.quasi, ext.full)
-        if ext.full >= 2 and step > 0.5 * prev_step:
-            return None
         if step > ext.max_step:
             dz, step = dz * (ext.max_step / step), ext.max_step
-        z = z + dz
-        prev_step = step
-    return None
+        prev = (z, dz, norm, step)
+        if damped:  # a residual (one flow) before the linearization (a few)
+            z_new, _, G_new = ext.search(z, dz, norm, step, True)
+            if G_new is None:
+                return None
+            damped = not np.array_equal(z_new, z + dz)  # the full step: undamped again
+            z = z_new
+        else:
+            z = z + dz
 
 
 class Continuer:
@@ -242,13 +269,17 @@ class Continuer:
         data["tests"] = kinds.tests(pt, self.p.kind)
         return pt
 
-    def correct(self, z_pred, tau, DF0, U_fixed=None):
+    def correct(self, z_pred, tau, DF0, U_fixed=None, first=None):
         """Newton on G(z) = [F(z); tau . W (z - z_pred)] = 0 (or U = U_fixed) with Broyden's
         update of the extended Jacobian, starting from DF0 (the previous point's; None: a
         linearization at z_pred), and a fresh linearization (variational equations) whenever
         an iteration fails to contract and at the converged point, so that the point's DF
-        and multipliers are its own. Returns (z, R, DF, info, (quasi, full)) or None."""
-        return quasi_newton(ExtendedSystem(self.p, self.W2, z_pred, tau, U_fixed), DF0)
+        and multipliers are its own; or, where the problem's linearization is cheap
+        (newton_corrector), Newton with a linearization at every iterate (from `first`, one
+        at z_pred already made; DF0 unused). Returns (z, R, DF, info, (quasi, full)) or
+        None."""
+        ext = ExtendedSystem(self.p, self.W2, z_pred, tau, U_fixed)
+        return quasi_newton(ext, DF0, first)
 
     def step(self, pt: Point, ds: float, U_fixed=None):
         z_pred = pt.z + ds * pt.tangent
@@ -259,13 +290,14 @@ class Continuer:
         return self.analyse(z, R, DF, info, it, pt.tangent)
 
 
-def newton(problem, x, U, DF0=None):
+def newton(problem, x, U, DF0=None, first=None):
     """problem(x; U) = 0 at fixed U: quasi-Newton (Broyden) steps from the Jacobian DF0 (or a
     linearization at x), fresh linearizations where they fail to contract and at the
-    solution (see Continuer.correct). Returns (x, R, DF, info, (broyden, linearizations));
-    raises OrbitError."""
+    solution, or Newton where the problem's linearization is cheap, from `first` (R, DF,
+    info) at x where given (see Continuer.correct). Returns (x, R, DF, info, (broyden,
+    linearizations)); raises OrbitError."""
     cont = Continuer(problem, ContinuationOptions())
-    res = cont.correct(np.append(x, U), None, DF0, U_fixed=U)
+    res = cont.correct(np.append(x, U), None, DF0, U_fixed=U, first=first)
     if res is None:
         raise OrbitError(f"Newton did not converge ({problem.kind} at U = {U:g})")
     z, R, DF, info, it = res

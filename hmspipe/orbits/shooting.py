@@ -177,14 +177,15 @@ def shoot(
     x = np.concatenate([y0, [T]])
     if m > 1:
         problem, x = Cycles(system, 1, opts).resegment(x, U, m)
-    DF0 = None
+    DF0 = first = None
     if opts.segments is None:
-        _, DF0, info = problem.linearize(x, U)
+        R0, DF0, info = problem.linearize(x, U)
+        first = (R0, DF0, info)
         m_auto = auto_segments(info["growth"], opts)
         if m_auto > 1:
             problem, x = problem.resegment(x, U, m_auto)
-            DF0 = None
-    x, R, DF, info, it = newton(problem, x, U, DF0)
+            DF0 = first = None
+    x, R, DF, info, it = newton(problem, x, U, DF0, first)
     it = (it[0], it[1] + (DF0 is not None))
     return make_orbit(problem, x, U, R, info, it, figures, t0, ev0)
 
