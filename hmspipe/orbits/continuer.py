@@ -167,7 +167,7 @@ NEWTON_MAX = 12  # linearizations a Newton correction may take
 def newton_iteration(ext: ExtendedSystem, first=None):
     """Newton on ext from its predictor, a fresh linearization at every iterate: for a
     problem whose linearization costs a few residuals (newton_corrector: the implicit
-    monodromy of the pipe, about 3 flows) four linearizations a point beat Broyden's 10 to
+    monodromy of the pipe, about 3 flows) four or five linearizations a point beat Broyden's 10 to
     13 residuals and the final linearization (P = 40, N = 20). The point is accepted as
     quasi_newton accepts one on an exact Jacobian: its exact step below tol, or below
     stall_tol without contracting (the noise floor of the integration), and the residual an
