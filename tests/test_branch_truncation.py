@@ -64,7 +64,7 @@ def test_a_bifurcation_only_the_coarse_run_has_is_vanishing_with_the_motion_ther
     summary = annotate(runs, modes, fixed=True, scales=SCALES)
     (torus,) = runs[0].bifurcations
     assert torus["status"] == VANISHING and math.isinf(torus["U_error"])
-    assert torus["instead"].startswith("a stable cycle")
+    assert torus["instead"] == f"a stable cycle (period {1 / 14.87:.4g})"  # the finest's there
     assert torus["U_by_modes"] == [14.87, None, None]
     assert runs[0].hopf["U_error"] >= abs(hopfs[0] - hopfs[-1])
     assert summary["estimate"] >= max(runs[0].hopf["U_error"] / hopfs[0], 0.0)

@@ -105,7 +105,8 @@ def motion_at(br, U: float) -> str:
         return "no cycle of the continued branch"
     a, b = pts[i], pts[i + 1]
     if a["stable"] and b["stable"]:
-        return f"a stable cycle (period {0.5 * (a['period'] + b['period']):.4g})"
+        at = figures_at(pts, U, ("period",))  # the points can be 0.5 apart in U
+        return f"a stable cycle (period {at['period']:.4g})"
     return "an unstable cycle"
 
 
