@@ -112,8 +112,8 @@ class StabilityResult:
         n = self.inputs.get("modes")
         if self.converged and np.isinf(self.truncation):
             text += f"\nNOT CONVERGED: the target was not met up to N = {n}"
-        elif self.converged:
-            words = schema.not_converged(self.truncation / abs(self.U_cr), n,
+        elif self.converged and self.U_cr > 0:
+            words = schema.not_converged(self.truncation / self.U_cr, n,
                                          "the target asked for allows it")  # fmt: skip
             text += f"\n{words}" if words and self.kind != STABLE else ""
         elif np.isinf(self.truncation):

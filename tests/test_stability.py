@@ -250,6 +250,16 @@ def test_strongly_compressive_field_diverges():
     assert top.real > 0.0 and abs(top.imag) < 1e-8 * abs(top)
 
 
+def test_the_converged_summary_of_a_pipe_unstable_at_rest(capsys):
+    """`hmspipe stability` at its default target where the hanging state buckles already at
+    U = 0 (P = -60: the stiffness at rest is not positive definite, as the test above shows
+    independently): U_cr = 0 with every N agreeing, said in words, not a division by it."""
+    assert main(["stability", "--P=-60"]) == 0
+    out = capsys.readouterr().out
+    assert "divergence" in out and "already at U = 0" in out
+    assert "NOT CONVERGED" not in out
+
+
 def test_mildly_compressive_field_still_flutters():
     """P = -5: the stiffness at U = 0 is positive definite, so no divergence; flutter as in
     the w-form reference (to 0.5 %: convergence is slow where P lam(1) != 0, docs/MODEL.md
