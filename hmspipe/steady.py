@@ -247,10 +247,17 @@ def _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts) -> Stea
     return res
 
 
+FIGURE_ROUNDOFF = 1e-14  # a relative change at or below this is the figures' round-off
+
+
 def figure_change(a: SteadyState, b: SteadyState) -> float:
     """Largest relative change of the figures from a to b (inf if the status changes), each
     relative to the size of b's figure and of the figures its schema entry scales it by (the
-    other end of a max/min pair: the size of the oscillation)."""
+    other end of a max/min pair: the size of the oscillation). A change at or below
+    FIGURE_ROUNDOFF is none: the hanging state's figures are 0 at every N up to what is
+    left of the decayed transient (0 at N = 6, 2.8e-322 at N = 8 for the paper's pipe at
+    U = 5), and those remnants, read as changes 0 then 2.8e-310, were a series that does
+    not converge (an infinite truncation estimate: "changes kind with N")."""
     if a.status != b.status or a.status in ("failed",):
         return math.inf
     worst = 0.0
@@ -261,7 +268,9 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
         if va is None or vb is None:
             return math.inf
         scale = max([abs(vb), 1e-12] + [abs(getattr(b, o) or 0.0) for o in _SCALE[k]])
-        worst = max(worst, abs(va - vb) / scale)
+        change = abs(va - vb) / scale
+        if change > FIGURE_ROUNDOFF:
+            worst = max(worst, change)
     return worst
 
 

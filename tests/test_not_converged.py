@@ -93,3 +93,17 @@ def test_the_figures_estimate_is_their_largest():
     m = xr.Dataset({"U_cr": ("P", [10.0, 0.0]), "U_cr_truncation": ("P", [0.5, 1.0])})
     assert largest_estimate(m) == pytest.approx(0.05)
     assert largest_estimate(xr.Dataset()) is None
+
+
+def test_the_hanging_state_is_converged_at_every_n(capsys):
+    """Below the onset (U = 5 < the linear U_cr 6.205 of the paper's pipe) the motion decays
+    to the hanging state, theta = 0, which solves the equations exactly at every N: its
+    figures change by nothing but what is left of the transient (2.8e-322 at N = 8), and
+    the paper preset's estimate is 0, not a series that fails to converge ("NOT
+    CONVERGED ... changes kind with N", as it said before)."""
+    assert critical_velocity(Pipe(), Field(), Pattern(), Numerics()).U_cr > 6.0
+    assert main(["simulate", "--U", "5", "--paper"]) == 0
+    out = capsys.readouterr().out
+    assert "decays to the hanging state" in out
+    assert "NOT CONVERGED" not in out
+    assert "error estimate         0.00e+00" in out
