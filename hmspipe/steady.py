@@ -193,7 +193,7 @@ def simulate(
         progress(res)
     if truncation or target is not None:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
-                               progress)  # fmt: skip
+                               progress, t_start + opts.wall_limit)  # fmt: skip
     res.error_estimate = error_estimate(res)
     est = res.error_estimate
     if target is not None and res.status != "failed" and not (est is not None and est <= target):
@@ -298,7 +298,7 @@ RUNG_CYCLES = 4  # sections a target's finer rung sees before its settling is te
 
 
 def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
-                     progress=None):  # fmt: skip
+                     progress=None, deadline=math.inf):  # fmt: skip
     """Modal truncation estimate from three or more N (N, N + 2, N + 4, ...; each finer run
     starts from the coarser cycle), never from one step: one change understates the error
     where the series converges slowly (algebraically: the uniform pipe under the field).
@@ -310,14 +310,25 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
     result is returned. Its rungs after the first start from the coarser cycle, which is
     within the truncation change of theirs: RUNG_CYCLES sections (three cycles, the fewest
     from which the settling estimate's two changes are read) replace settle.min_cycles
-    there, as the settling estimate still bounds what is left of the transient."""
+    there, as the settling estimate still bounds what is left of the transient.
+
+    The runs share the case's wall-time limit (settle.wall_limit, from `deadline`): each
+    finer run gets what is left, and none starts once it is spent (a chaotic motion's
+    figures do not converge in N, and its ladder would otherwise climb to MAX_MODES at
+    the limit a rung); the result then says so."""
     seq, changes = [res], []
     rung = opts if target is None else replace(opts, min_cycles=min(opts.min_cycles, RUNG_CYCLES))
+    spent = ""
     while True:
         last = seq[-1]
         if last.status == "failed" or last.modes + 2 > schema.MAX_MODES:
             break
-        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, rung)
+        left = deadline - time.perf_counter()
+        if left <= 0.0:
+            spent = f"the wall-time limit {opts.wall_limit:g} s was spent by N = {last.modes}"
+            break
+        budget = rung if left >= rung.wall_limit else replace(rung, wall_limit=left)
+        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, budget)
         changes.append(figure_change(last, finer))
         seq.append(finer)
         if progress is not None:
@@ -338,8 +349,17 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
         finer = ", ".join(f"N = {r.modes} {r.status}" for r in seq[1:])
         note = f"{finer}: the {out.status} motion at N = {out.modes} is not confirmed"
         out.reason = f"{out.reason}; {note}" if out.reason else note
+    if seq[-1].status == "failed" and seq[-1] is not out:
+        cut = seq[-1].reason.startswith("wall-time limit") and len(seq) > 1
+        spent = (f"the wall-time limit {opts.wall_limit:g} s was spent in the run at "
+                 f"N = {seq[-1].modes}" if cut else f"N = {seq[-1].modes} failed: "
+                 f"{seq[-1].reason}")  # fmt: skip
+    if spent and out.status != "failed":
+        out.reason = f"{out.reason}; {spent}" if out.reason else spent
     if out.status == "failed" or len(changes) < 2 or seq[-1].status == "failed":
-        out.truncation_error = math.inf if out.status != "failed" and changes else None
+        # a target without two changes is not met, even with no finer run made at all
+        known = changes or target is not None
+        out.truncation_error = math.inf if out.status != "failed" and known else None
         return out
     tail = tail_estimate(changes[-2], changes[-1], seq[-2].modes, seq[-1].modes)
     out.truncation_error = (sum(changes) + tail) if target is None else tail

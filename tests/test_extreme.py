@@ -97,6 +97,33 @@ def test_an_absurd_flow_is_refused_and_an_extreme_one_fails_within_its_limit():
     finite_or_none(res)
 
 
+def test_a_ladder_shares_its_cases_wall_time_limit(monkeypatch):
+    """settle.wall_limit is what a case may take: a target's finer runs get what the runs
+    before them left, and none starts once it is spent (a chaotic motion's ladder would
+    otherwise climb to MAX_MODES at the limit per run: U = 60 took more than 6 min).
+    The clock is made to jump past the limit as the first run ends, so no finer run may
+    start, and the result says why its target is not met."""
+    import time as _time
+
+    from hmspipe import steady
+
+    offset = {"s": 0.0}
+    real = _time.perf_counter
+    monkeypatch.setattr(steady.time, "perf_counter", lambda: real() + offset["s"])
+    runs = []
+
+    def seen(res):
+        runs.append(res.modes)
+        offset["s"] += 2.0 * LIMIT.wall_limit
+
+    res = simulate(Pipe(), Field(), Pattern(), Numerics(), U=12.0, target=1e-3, settle=LIMIT,
+                   progress=seen)  # fmt: skip
+    assert runs == [4]
+    assert res.status == "periodic" and res.modes == 4
+    assert "wall-time limit 60 s was spent by N = 4" in res.reason
+    assert "target 0.001 not met" in res.reason
+
+
 @pytest.mark.parametrize(("P", "modes"), [(-40.0, 6), (-40.0, 4), (40.0, 6), (0.0, 5)])
 def test_without_flow_a_damped_pipe_comes_to_rest(P, modes):
     """U = 0 and alpha > 0: the energy of docs/MODEL.md (Sec. 6.3) only decreases, so no
