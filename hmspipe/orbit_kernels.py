@@ -199,8 +199,7 @@ def make_radau_variational(step, jacobian, exact: bool):
         ws, rc, ctrl = radau5.new_workspace(n, half)
         structured = half > 0 and 2 * half == n
         m = 3 * (half if structured else n)
-        M = np.empty((0, 0) if structured else (m, m))
-        Mr = np.empty((m, m) if structured else (0, 0))
+        M = np.empty((m, m))
         X = np.empty((m, S.shape[1]) if structured else (0, 0))
         ip = np.empty(m)
         b = np.empty(m)
@@ -242,7 +241,7 @@ def make_radau_variational(step, jacobian, exact: bool):
                 status = RHS_FAILED
                 break
             if structured:
-                ok = _structured_step_derivative(Js, fu, S, h_used, half, npar, Mr, ip, X)
+                ok = _structured_step_derivative(Js, fu, S, h_used, half, npar, M, ip, X)
             else:
                 ok = _full_step_derivative(Js, fu, S, h_used, n, M, ip, b)
             if not ok:

@@ -350,10 +350,9 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
         note = f"{finer}: the {out.status} motion at N = {out.modes} is not confirmed"
         out.reason = f"{out.reason}; {note}" if out.reason else note
     if seq[-1].status == "failed" and seq[-1] is not out:
-        cut = seq[-1].reason.startswith("wall-time limit") and len(seq) > 1
         spent = (f"the wall-time limit {opts.wall_limit:g} s was spent in the run at "
-                 f"N = {seq[-1].modes}" if cut else f"N = {seq[-1].modes} failed: "
-                 f"{seq[-1].reason}")  # fmt: skip
+                 f"N = {seq[-1].modes}" if seq[-1].reason.startswith("wall-time limit")
+                 else f"N = {seq[-1].modes} failed: {seq[-1].reason}")  # fmt: skip
     if spent and out.status != "failed":
         out.reason = f"{out.reason}; {spent}" if out.reason else spent
     if out.status == "failed" or len(changes) < 2 or seq[-1].status == "failed":

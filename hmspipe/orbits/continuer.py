@@ -35,6 +35,12 @@ def weights_of(problem, T_scale):
     return np.concatenate([w, [1.0]])
 
 
+def newton_corrector(problem) -> bool:
+    """Whether the problem is corrected with Newton (newton_iteration) rather than Broyden:
+    its linearization is cheap (Cycles.newton_corrector; equilibria and the others: no)."""
+    return bool(getattr(problem, "newton_corrector", False))
+
+
 class ExtendedSystem:
     """G(z) = [F(z); the arclength condition tau . W (z - z_pred)] (or [F(z); U - U_fixed])
     of one corrector solve, and the count of its residuals (quasi-Newton steps) and
@@ -48,7 +54,7 @@ class ExtendedSystem:
         self.max_step = math.inf  # a larger Newton step (relative) is cut to it, or relinearized
         # Newton (a linearization at every iterate) where the problem's linearization is
         # cheap (newton_corrector) and the point is wanted with its own multipliers
-        self.newton = final_linearization and getattr(problem, "newton_corrector", False)
+        self.newton = final_linearization and newton_corrector(problem)
         if U_fixed is None:
             self.row = tau * W2
         else:
@@ -229,7 +235,7 @@ class Continuer:
         self.p, self.o = problem, opts
         self.sys = problem.sys
         self.W2 = weights_of(problem, T_scale) ** 2
-        self.newton = bool(getattr(problem, "newton_corrector", False))  # see next_step
+        self.newton = newton_corrector(problem)  # see next_step
 
     # the tangent: null vector of DF, oriented along `prev`
     def tangent(self, DF, prev):
