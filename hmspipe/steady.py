@@ -294,6 +294,23 @@ def _time_errors(res: SteadyState) -> float:
                if v is not None and not math.isnan(v))  # fmt: skip
 
 
+RUNG_SETTLE_SHARE = 1e-2  # of the last change: how closely a target's finer rung settles
+RUNG_TARGET_SHARE = 0.1  # of the target: the loosest settling of a rung
+
+
+def rung_settle_tol(tol: float, target: float, changes: list) -> float:
+    """The settling tolerance of a target's next rung: what its figures are read for is the
+    change from the rung below, about the last change or less, so it settles to
+    RUNG_SETTLE_SHARE of that, never looser than RUNG_TARGET_SHARE of the target nor
+    tighter than settle.tol (`tol`). A rung starts from the coarser cycle, off by the
+    change, and settles geometrically (about 10x a period for the uniform pipe at P = 40,
+    U = 14): the low rungs, whose changes are 1e-1 to 1e-2, stop a period or two sooner.
+    The rungs the estimate ends on follow a change near the target, and settle to tol as
+    before; a rung's own settling estimate is part of error_estimate either way."""
+    last = changes[-1] if changes else math.inf
+    return max(tol, min(RUNG_SETTLE_SHARE * last, RUNG_TARGET_SHARE * target))
+
+
 RUNG_CYCLES = 4  # sections a target's finer rung sees before its settling is tested
 
 
@@ -310,7 +327,8 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
     result is returned. Its rungs after the first start from the coarser cycle, which is
     within the truncation change of theirs: RUNG_CYCLES sections (three cycles, the fewest
     from which the settling estimate's two changes are read) replace settle.min_cycles
-    there, as the settling estimate still bounds what is left of the transient.
+    there, as the settling estimate still bounds what is left of the transient, and each
+    settles to what its change needs (rung_settle_tol).
 
     The runs share the case's wall-time limit (settle.wall_limit, from `deadline`): each
     finer run gets what is left, and none starts once it is spent (a chaotic motion's
@@ -328,6 +346,8 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
             spent = f"the wall-time limit {opts.wall_limit:g} s was spent by N = {last.modes}"
             break
         budget = rung if left >= rung.wall_limit else replace(rung, wall_limit=left)
+        if target is not None:
+            budget = replace(budget, tol=rung_settle_tol(opts.tol, target, changes))
         numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, budget)
         changes.append(figure_change(last, finer))
         seq.append(finer)
