@@ -14,7 +14,8 @@ one process, warm, each pair measured side by side:
   vanishes the checks make the whole runs at 6 and 8).
 
 Prints the CPU model, each time (minimum of --repeat runs, the steady pair of at least 5
-taken alternately; the machine may be shared) and the ratios. The times are only read as
+taken alternately, the N = 4 continuation --repeat times before the others and again after
+them; the machine may be shared) and the ratios. The times are only read as
 ratios: both sides of a pair run in this same process.
 """
 
@@ -95,10 +96,11 @@ def main() -> None:
         return lambda: orbits.continue_converged(Pipe(), field, Pattern(), Numerics(), rng, **kw)
 
     repeat = max(1, opts.repeat - 2)
-    b4 = best(cont(Numerics()), repeat)[0]
+    b4 = best(cont(Numerics()), opts.repeat)[0]  # the baseline: cheap, taken before and after
     b16 = best(cont(Numerics(modes=16, basis="legendre")), repeat)[0]
     bc, brc = best(ladder(target=1e-3), 1)
     bp, brp = best(ladder(), 1)
+    b4 = min(b4, best(cont(Numerics()), opts.repeat)[0])
     tr = brc.truncation
     print(f"continuation, P = 40, U 10 to 16: N = 4 {b4:.2f} s; Legendre N = 16 {b16:.2f} s; "
           f"the default (target 1e-3) {bc:.2f} s (runs at N = {tr['modes']}, estimate "

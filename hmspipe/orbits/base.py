@@ -83,10 +83,11 @@ class ContinuationOptions:
         `grow` (if the only linearization was the final one), at or above which it shrinks
         by `shrink` (as it does after three linearizations).
     fast_newton / slow_newton: the same in linearizations, for Newton's corrector (a problem
-        whose linearization is cheap: continuer.newton_iteration). From a tangent
-        predictor its steps fall quadratically, 1e-2, 1e-4, 1e-8, 1e-16, and the point is
-        the iterate whose step is below tol: four linearizations where the predictor is
-        good, six where it is at the basin's edge.
+        whose linearization is cheap: continuer.newton_iteration). From the predictor its
+        steps fall quadratically, 1e-2, 1e-4, 1e-8, and the last, which lands within tol,
+        is taken and checked on a residual (continuer.converges_in_one): three
+        linearizations where the predictor is good, four to six where it is at the
+        basin's edge. There the steps are also capped by the turn (run.turn_capped).
     max_angle_deg: largest turn of the tangent between two points (a larger turn redoes the
         step with half the size).
     max_period_change: largest relative change of the period between two points.

@@ -26,6 +26,7 @@ class Point:
     tangent: np.ndarray
     iterations: tuple  # (Broyden iterations, linearizations) of its corrector
     data: dict  # floquet / eigenvalues and the tests
+    bend: np.ndarray | None = None  # d(tangent)/ds from the point before (Continuer.step)
 
 
 def weights_of(problem, T_scale):
@@ -82,6 +83,18 @@ class ExtendedSystem:
         R = self.p.residual(z[:-1], z[-1])
         self.quasi += 1
         return R, None, None, np.vstack([DF0, self.row]), False
+
+    def last_step(self, z, dz):
+        """(z + dz, its residual R) where R meets the residual an exact step would need (1e3
+        tol), else None: the point Newton lands on, checked with one residual."""
+        z_new = z + dz
+        self.quasi += 1
+        try:
+            R = self.p.residual(z_new[:-1], z_new[-1])
+        except OrbitError:
+            return None
+        ok = np.all(np.isfinite(R)) and self.p.error(R, z_new[:-1]) <= 1e3 * self.p.opts.tol
+        return (z_new, R) if ok else None
 
     def search(self, z, dz, norm: float, step: float, exact: bool):
         """The step z + lam dz that reduces |G| below 0.9 norm (any step where `step` is below
@@ -170,20 +183,30 @@ def quasi_newton(ext: ExtendedSystem, DF0, first=None):
 NEWTON_MAX = 12  # linearizations a Newton correction may take
 
 
+def converges_in_one(step: float, prev_step: float, opts) -> bool:
+    """Whether Newton's step `step`, after `prev_step`, lands within tol: it is at most
+    stall_tol and contracting quadratically (s_k+1 = C s_k^2 with C = s_k / s_k-1^2 read
+    from the two), so the step after it, C step^2, would be below tol."""
+    return step <= opts.stall_tol and step**3 <= opts.tol * prev_step**2
+
+
 def newton_iteration(ext: ExtendedSystem, first=None):
     """Newton on ext from its predictor, a fresh linearization at every iterate: for a
     problem whose linearization costs a few residuals (newton_corrector: the implicit
-    monodromy of the pipe, about 3 flows) four or five linearizations a point beat Broyden's 10 to
-    13 residuals and the final linearization (P = 40, N = 20). The point is accepted as
-    quasi_newton accepts one on an exact Jacobian: its exact step below tol, or below
-    stall_tol without contracting (the noise floor of the integration), and the residual an
-    exact step would need, 1e3 tol; its DF and multipliers are its own. Where an iterate
+    monodromy of the pipe, about 3 flows) three to five linearizations a point beat
+    Broyden's 10 to 13 residuals and the final linearization (P = 40, N = 20). The point is
+    accepted as quasi_newton accepts one on an exact Jacobian: its exact step below tol, or
+    below stall_tol without contracting (the noise floor of the integration), and the
+    residual an exact step would need, 1e3 tol; its DF and multipliers are its own. Or,
+    where a step converges_in_one, the point it lands on, its residual checked (one flow
+    in place of a linearization), with the DF and multipliers of the iterate at most
+    stall_tol from it, the distance of the noise floor. Where an iterate
     does not reduce |G| (or cannot be evaluated), the step from the one before is halved
     (ExtendedSystem.search, on residuals alone) until it does, and the steps after it are
     tried on a residual before they are linearized, until a full step passes; None where
     no halving does or after NEWTON_MAX linearizations. first: (R, DF, info) of a
     linearization at the predictor already made (shoot's, for its segment count). Returns
-    (z, R, DF, info, (0, linearizations)) or None."""
+    (z, R, DF, info, (residuals, linearizations)) or None."""
     opts = ext.p.opts
     z = ext.z_pred.copy()
     prev = None  # (z, dz, |G|, step) of the last iterate
@@ -214,6 +237,10 @@ def newton_iteration(ext: ExtendedSystem, first=None):
         stalled = prev is not None and opts.tol < step <= opts.stall_tol and step > 0.5 * prev[3]
         if (step <= opts.tol or stalled) and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol:
             return z, R, DF, info, (ext.quasi, ext.full)
+        if prev is not None and converges_in_one(step, prev[3], opts):
+            landed = ext.last_step(z, dz)
+            if landed is not None:
+                return landed[0], landed[1], DF, info, (ext.quasi, ext.full)
         if step > ext.max_step:
             dz, step = dz * (ext.max_step / step), ext.max_step
         prev = (z, dz, norm, step)
@@ -288,7 +315,12 @@ class Continuer:
         return quasi_newton(ext, DF0, first)
 
     def step(self, pt: Point, ds: float, U_fixed=None):
+        """The point at arclength ds from pt: predicted along its tangent, and along its
+        bend where it has one (z + ds t + ds^2 / 2 dt/ds: the error of the predictor
+        O(ds^3), not O(ds^2)), corrected on the hyperplane normal to the tangent."""
         z_pred = pt.z + ds * pt.tangent
+        if pt.bend is not None:
+            z_pred += 0.5 * ds * ds * pt.bend
         res = self.correct(z_pred, pt.tangent, pt.DF, U_fixed)
         if res is None:
             return None

@@ -88,6 +88,16 @@ def period_capped(problem, pt: Point, ds: float, co) -> float:
     return ds
 
 
+def turn_capped(ds_next: float, ds: float, a: Point, b: Point, cont: Continuer, co) -> float:
+    """ds_next capped so that the tangent turns by 0.8 max_angle_deg at the rate it turned
+    from a to b over ds: a step past the turn limit is corrected, then redone (rejection)."""
+    cos = min(max(float(b.tangent @ (cont.W2 * a.tangent)), -1.0), 1.0)
+    angle = math.degrees(math.acos(cos))
+    if angle > 0.0:
+        ds_next = max(min(ds_next, 0.8 * co.max_angle_deg * ds / angle), co.ds_min)
+    return ds_next
+
+
 def rejection(problem, cont: Continuer, pt: Point, new, cos_max: float, co) -> str:
     """Why the step from pt to new is redone with half the size ('' where it is not): the
     corrector failed, the tangent turned too far, or the period changed too much."""
@@ -223,12 +233,15 @@ class Run(Starts):
             if returned_to_start(problem, branch, new):
                 branch.stop = "shrank to an equilibrium"
                 return
+            ds_next = next_step(ds, new.iterations, co, cont.newton)
+            if cont.newton:  # Newton's steps: by the turn too, from a predictor on the bend
+                ds_next = turn_capped(ds_next, ds, pt, new, cont, co)
+                new.bend = (new.tangent - pt.tangent) / ds
             if problem.kind == CYCLE and self.oo.segments is None:
                 factor = auto_segments(new.info["growth"], self.oo)
                 if factor > 1 and problem.m < self.oo.max_segments:
                     problem, cont, new = self.resegment(problem, new, factor, T_scale)
-            ds = next_step(ds, new.iterations, co, cont.newton)
-            pt = new
+            ds, pt = ds_next, new
 
     def detect(self, cont, problem, a: Point, b: Point, ds, branch: Branch):
         """Every bifurcation kind between a and b (kinds.between), located, recorded as a
