@@ -96,8 +96,14 @@ class StabilityResult:
         if self.converged:
             n = self.inputs.get("modes", 0)
             basis = self.inputs.get("basis")
-            text += (f"\nconverged on the {basis} basis at N = {n}: estimated error of U_cr "
-                     f"{self.truncation:.2e} (from N = {n - 4}, {n - 2}, {n})")  # fmt: skip
+            runs = f"N = {n - 4}, {n - 2}, {n}"
+            if self.kind == STABLE:
+                text += f"\nconverged on the {basis} basis at N = {n}: stable at {runs}"
+            else:
+                rel = (f", {self.truncation / self.U_cr:.1e} relative" if self.U_cr > 0 and
+                       np.isfinite(self.truncation) else "")  # fmt: skip
+                text += (f"\nconverged on the {basis} basis at N = {n}: estimated error of U_cr "
+                         f"{self.truncation:.2e}{rel} (from {runs})")  # fmt: skip
         elif not np.isnan(self.truncation):
             n = self.inputs.get("modes", "N")
             n2 = self.truncation_modes

@@ -191,12 +191,13 @@ def simulate(
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
     if progress is not None:
         progress(res)
-    if truncation or target is not None:
+    if (truncation or target is not None) and res.reason != CONSERVATIVE:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
                                progress, t_start + opts.wall_limit)  # fmt: skip
     res.error_estimate = error_estimate(res)
     est = res.error_estimate
-    if target is not None and res.status != "failed" and not (est is not None and est <= target):
+    if target is not None and res.status != "failed" and res.reason != CONSERVATIVE and \
+            not (est is not None and est <= target):  # fmt: skip
         note = (f"target {target:g} not met: estimate {est:.2g} at N = {res.modes}"
                 if est is not None else f"target {target:g} not met")  # fmt: skip
         res.reason = f"{res.reason}; {note}" if res.reason else note
@@ -401,6 +402,9 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
     if y.shape != (2 * n,) or not np.all(np.isfinite(y)):
         res.reason = f"initial state must be {2 * n} finite numbers"
         return
+    if conservative(model, U) and not _at_rest(args, y, opts):
+        res.status, res.reason, res.state = "not_settled", CONSERVATIVE, y
+        return
     num = numerics
     watch = Watch(args, num, opts) if opts.classify_after < num.t_max else None
     run = kernels.settle(args, y, c, num.integrator, num.rtol, num.atol, num.t_max, opts,
@@ -472,6 +476,29 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
     res.state = y_sec.copy()
     res.s = obs.s
     res.phase = phase[:-1]
+
+
+CONSERVATIVE = (
+    "no dissipation (U = 0, alpha = 0): the motion keeps the energy of its start "
+    "and has no steady state"
+)
+
+
+def conservative(model: PipeModel, U: float) -> bool:
+    """Whether nothing dissipates: without flow and Kelvin-Voigt damping the pipe under
+    gravity and the field is a conservative system (the work of the fluid and of the
+    damping, delta W_f and delta W_d of Eq. 14, vanish; docs/MODEL.md Sec. 6.3 gives its
+    energy), so a motion started off an equilibrium neither decays nor settles on a cycle.
+    Integrated, its maxima still shrink at times (a beating of the modes, and Radau's
+    damping of the stiff ones), and the decay test read that as a decay to the hanging
+    state ('stable' at U = 0, alpha = 0 from N = 6, after 100 s of steps)."""
+    return U == 0.0 and model.pipe.alpha == 0.0
+
+
+def _at_rest(args, y, opts) -> bool:
+    """Whether y is an equilibrium to the integrator's own test of rest (settle.still_tol)."""
+    dy = kernels.rhs_value(0.0, y, args)
+    return bool(np.max(np.abs(dy)) < opts.still_tol * (1.0 + np.max(np.abs(y))))
 
 
 def _section_series(ev, nev) -> np.ndarray:

@@ -104,6 +104,8 @@ def describe_steady(res, target: float | None = None) -> str:
     if (words := schema.not_converged(res.error_estimate, res.modes)) is not None:
         lines.append(f"  {words}")
     err = res.settle_error if res.settle_error is not None else float("nan")
+    if res.steps == 0 and res.t_end == 0:
+        return "\n".join(lines + [f"  not integrated, {res.wall_s:.3f} s"])
     lines.append(
         f"  {res.integrator}: {res.steps} steps ({res.rejected} rejected), tau = {res.t_end:.4g}, "
         f"settle error {err:.1e}, {res.wall_s:.3f} s"

@@ -132,3 +132,19 @@ def test_without_flow_a_damped_pipe_comes_to_rest(P, modes):
     res = simulate(Pipe(), Field(P=P), Pattern(), Numerics(modes=modes), U=0.0, settle=LIMIT)
     assert res.status in ("stable", "static"), (res.status, res.reason, res.closure_error)
     assert res.period is None
+
+
+def test_without_flow_and_damping_a_motion_neither_decays_nor_settles():
+    """U = 0, alpha = 0: E of docs/MODEL.md (Sec. 6.3) is conserved (test_dynamics checks the
+    integration keeps it), so a start off the hanging state has no steady state: not
+    'stable' (the decay test once read the beating of the modes and Radau's damping of the
+    stiff ones as a decay, after 100 s of steps), and no figures; a start at rest is static."""
+    pipe = Pipe(alpha=0.0)
+    for numerics, target in ((Numerics(), 1e-3), (Numerics(), None)):
+        res = simulate(pipe, Field(P=40.0), Pattern(), numerics, U=0.0, target=target)
+        assert res.status == "not_settled" and "no dissipation" in res.reason, res.reason
+        assert res.theta_tip_max_deg is None and res.error_estimate is None
+    rest = simulate(pipe, Field(), Pattern(), Numerics(), U=0.0, initial=np.zeros(8))
+    assert rest.status in ("stable", "static") and rest.theta_tip_max_deg == 0.0
+    damped = simulate(replace(pipe, alpha=0.05), Field(), Pattern(), Numerics(), U=0.0)
+    assert damped.status in ("stable", "static")

@@ -260,6 +260,22 @@ def test_the_converged_summary_of_a_pipe_unstable_at_rest(capsys):
     assert "NOT CONVERGED" not in out
 
 
+def test_the_converged_summary_gives_the_relative_error_and_a_stable_pipe_its_runs(capsys):
+    """The target is relative and the estimate of U_cr absolute: the summary gives both,
+    the relative one as the JSON's truncation over U_cr (beta 0.99, where U_cr is 15);
+    a pipe stable up to U_max (P = 1000; test_extreme: the nonlinear pipe comes to rest at
+    U = 12 there) has no U_cr to estimate, and says which N agree on that, not 'error nan'."""
+    assert main(["stability", "--beta", "0.99", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert main(["stability", "--beta", "0.99"]) == 0
+    out = capsys.readouterr().out
+    rel = got["truncation"] / got["U_cr"]
+    assert f"{got['truncation']:.2e}, {rel:.1e} relative" in out and rel < 1e-3
+    assert main(["stability", "--P", "1000"]) == 0
+    out = capsys.readouterr().out
+    assert "stable at N = " in out and "nan" not in out
+
+
 def test_mildly_compressive_field_still_flutters():
     """P = -5: the stiffness at U = 0 is positive definite, so no divergence; flutter as in
     the w-form reference (to 0.5 %: convergence is slow where P lam(1) != 0, docs/MODEL.md
