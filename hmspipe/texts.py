@@ -42,6 +42,11 @@ def describe_branches(br) -> str:
     n_st = sum(bool(p.get("stable")) for p in br.points)
     lines.append(f"{len(br.points)} points on {len(br.branches)} branches ({n_st} stable), "
                  f"{br.wall_s:.2f} s")  # fmt: skip
+    if n_st == 0 and br.points:
+        lines.append("nothing stable on these branches: the motion is elsewhere (a buckled "
+                     "pipe's deflected states and their cycles are not on them; 'hmspipe "
+                     "stability' says how the hanging state is lost, 'hmspipe simulate' "
+                     "integrates the motion)")  # fmt: skip
     if tr:
         modes = ", ".join(str(m) for m in tr["modes"])
         lines.append(f"truncation estimate (largest, relative; runs at N = {modes}): "

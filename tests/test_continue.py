@@ -8,6 +8,8 @@ import pytest
 
 from hmspipe import Field, LinearStability, Numerics, Pattern, Pipe
 from hmspipe.cli import main
+from hmspipe.orbits import continue_branch, pipe_system
+from hmspipe.steady import simulate
 from hmspipe.store import open_store
 
 
@@ -88,3 +90,50 @@ def test_hysteresis_sweeps_jump_at_the_continued_hopf_point_and_fold(tmp_path):
         assert moving.size and resting.size
         assert resting.max() < moving.min()  # one jump
         assert edge - step <= resting.max() < edge <= moving.min() < edge + step
+
+
+def test_after_the_flow_restabilizes_a_buckled_pipe_its_flutter_starts_the_cycles(capsys):
+    """P = -10: the antiparallel field buckles the hanging state at U = 0, the flow
+    restabilizes it and it flutters at a higher U (the independent w-form: a complex pair
+    crosses between 3.25 and 3.35 with nothing else in the right half plane). A branch over
+    U 6 to 12 starts its cycles at that Hopf point (it had none, and a branch of the
+    unstable hanging state alone); its cycle at U = 10 is the one brute-force integration
+    settles on."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import wform_reference
+
+    def rhp(U):
+        om = wform_reference.eigenvalues(U, 0.142, P=-10.0)
+        return om[om.real > 0.0]
+
+    assert rhp(3.25).size == 0 and rhp(3.35).size == 2 and np.all(rhp(3.35).imag != 0.0)
+    numerics = Numerics(modes=8, basis="legendre")
+    br = continue_branch(Pipe(), Field(P=-10.0), Pattern(), numerics, (6.0, 12.0))
+    assert 3.25 < br.hopf["U"] < 3.35 and br.hopf["criticality"] == "supercritical"
+    (_, _, orbit), *_ = br.cycles_at(pipe_system(Pipe(), Field(P=-10.0), Pattern(), numerics),
+                                     10.0)  # fmt: skip
+    res = simulate(Pipe(), Field(P=-10.0), Pattern(), numerics, U=10.0)
+    assert orbit.stable and res.status == "periodic"
+    assert abs(orbit.period - res.period) < 1e-5 * res.period
+
+
+def test_a_branch_with_nothing_stable_says_the_motion_is_elsewhere(capsys):
+    """P = -20: a real eigenvalue of the hanging state stays in the right half plane over
+    U 0 to 3 (the w-form), where a complex pair crosses too (U = 1.386): the Hopf point
+    there is of an unstable state, not stable, its cycles are unstable, and the text says
+    that the motion is elsewhere rather than leaving '0 stable' alone."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import wform_reference
+
+    for U in (0.5, 1.4, 2.9):
+        om = wform_reference.eigenvalues(U, 0.142, P=-20.0)
+        assert np.max(om.real) > 1.0
+    assert main(["continue", "--P=-20", "--U", "0:3", "--modes", "8", "--basis", "legendre",
+                 "--no-truncation"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "Hopf point at U = 1.386" in out
+    assert "(0 stable)" in out and "nothing stable on these branches" in out

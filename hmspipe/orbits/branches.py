@@ -177,8 +177,13 @@ def hopf_record(system: System, h: Hopf, branch: int) -> dict:
     k = int(np.argmin(np.abs(h.eigenvalues - 1j * h.frequency)))
     mu = np.delete(mu, k)
     mu = mu[by_modulus(mu)]
+    # stable: cycles are born stable there and nothing else grows (a Hopf point of a state
+    # that a real eigenvalue already destabilizes, as the buckled P = -20, is not)
+    pair = np.argsort(np.abs(h.eigenvalues.real))[:2]
+    rest = np.delete(h.eigenvalues, pair)
+    stable = h.criticality == SUPERCRITICAL and not np.any(rest.real > 0.0)
     return {"U": h.U} | figs | {
-        "stable": h.criticality == SUPERCRITICAL, "multipliers": mu, "trivial_error": 0.0,
+        "stable": stable, "multipliers": mu, "trivial_error": 0.0,
         "y0": h.y.copy(), "kind": HOPF_POINT, "branch": branch, "label": HOPF, "iterations": 0,
         "segments": 1, "eigenvalues": h.eigenvalues.copy(),
     }  # fmt: skip

@@ -43,12 +43,13 @@ def pipe_system(pipe=None, field=None, pattern=None, numerics=None, linear: bool
     sysm.implicit = stiff_space(numerics)
     omega = None
     if field.angle == 0.0 and linear:
-        from ..stability import FLUTTER, LinearStability
+        from ..stability import LinearStability
 
         linear = LinearStability(pipe, field, pattern, numerics).critical_flow_velocity()
-        if linear.kind == FLUTTER:
-            sysm.linear_hopf = lambda: (linear.U_cr, linear.frequency)
-            omega = linear.frequency
+        onset = linear_onset(linear)
+        if onset is not None:
+            sysm.linear_hopf = lambda: onset
+            omega = onset[1]
     if omega is None:  # the lowest natural frequency of the pipe at rest
         lin = model.linear
         K = lin.stiffness(0.0, field.P)
@@ -56,6 +57,21 @@ def pipe_system(pipe=None, field=None, pattern=None, numerics=None, linear: bool
         omega = float(np.sqrt(np.min(np.abs(lam))))
     sysm.weights = np.concatenate([np.ones(n), np.full(n, 1.0 / max(omega, 1e-3))])
     return sysm
+
+
+def linear_onset(linear):
+    """(U, frequency) of the hanging state's first flutter (a Hopf point of it) from a
+    critical_flow_velocity result: its U_cr where that is flutter, else its first loss by
+    flutter after a divergence the flow undoes (P = -10: divergent at U = 0, regained at
+    2.075, flutter at 3.304, whose cycles a branch over U 6 to 12 must start from); None
+    where the hanging state never flutters up to U_max."""
+    from ..stability import FLUTTER
+
+    if linear.kind == FLUTTER:
+        return linear.U_cr, linear.frequency
+    first = next((c for c in linear.crossings if c.kind == FLUTTER and c.direction == "loss"),
+                 None)  # fmt: skip
+    return None if first is None else (first.U, first.frequency)
 
 
 def pipe_observe(system, Y, T, U) -> dict:
