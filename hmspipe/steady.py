@@ -299,17 +299,27 @@ RUNG_SETTLE_SHARE = 1e-2  # of the last change: how closely a target's finer run
 RUNG_TARGET_SHARE = 0.1  # of the target: the loosest settling of a rung
 
 
-def rung_settle_tol(tol: float, target: float, changes: list) -> float:
+def rung_settle_tol(tol: float, target: float, changes: list, below: SteadyState,
+                    below_tol: float) -> float:  # fmt: skip
     """The settling tolerance of a target's next rung: what its figures are read for is the
-    change from the rung below, about the last change or less, so it settles to
-    RUNG_SETTLE_SHARE of that, never looser than RUNG_TARGET_SHARE of the target nor
-    tighter than settle.tol (`tol`). A rung starts from the coarser cycle, off by the
-    change, and settles geometrically (about 10x a period for the uniform pipe at P = 40,
-    U = 14): the low rungs, whose changes are 1e-1 to 1e-2, stop a period or two sooner.
-    The rungs the estimate ends on follow a change near the target, and settle to tol as
-    before; a rung's own settling estimate is part of error_estimate either way."""
+    change from the rung below, about the last change or less, so its settling error
+    should be RUNG_SETTLE_SHARE of that, and never more than RUNG_TARGET_SHARE of the
+    target; the tolerance is that over the rung below's ratio of settling error to its own
+    tolerance (`below`, settled to `below_tol`: the same pipe settles at about the same
+    rate at N + 2), and never tighter than settle.tol (`tol`). A rung starts from the
+    coarser cycle, off by the change, and where it settles fast (about 10x a period for the
+    uniform pipe at P = 40, U = 14) the low rungs, whose changes are 1e-1 to 1e-2, stop a
+    period or two sooner; near the onset, where a cycle settles slowly and its settling
+    error is many times its tolerance, they settle as closely as before. The rungs the
+    estimate ends on follow a change near the target; a rung's own settling estimate is
+    part of error_estimate either way. A rung above one that is no cycle starts from rest
+    and settles to tol."""
+    err = below.settle_error
+    if below.status != "periodic" or err is None or not math.isfinite(err):
+        return tol  # a rung that starts from rest (no cycle below) settles as any case does
     last = changes[-1] if changes else math.inf
-    return max(tol, min(RUNG_SETTLE_SHARE * last, RUNG_TARGET_SHARE * target))
+    slow = max(err / below_tol, 1.0)
+    return max(tol, min(RUNG_SETTLE_SHARE * last, RUNG_TARGET_SHARE * target) / slow)
 
 
 RUNG_CYCLES = 4  # sections a target's finer rung sees before its settling is tested
@@ -336,6 +346,7 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
     figures do not converge in N, and its ladder would otherwise climb to MAX_MODES at
     the limit a rung); the result then says so."""
     seq, changes = [res], []
+    last_tol = opts.tol  # the settling tolerance seq[-1] ran with
     rung = opts if target is None else replace(opts, min_cycles=min(opts.min_cycles, RUNG_CYCLES))
     spent = ""
     while True:
@@ -348,8 +359,10 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
             break
         budget = rung if left >= rung.wall_limit else replace(rung, wall_limit=left)
         if target is not None:
-            budget = replace(budget, tol=rung_settle_tol(opts.tol, target, changes))
+            budget = replace(budget, tol=rung_settle_tol(opts.tol, target, changes, last,
+                                                         last_tol))  # fmt: skip
         numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, budget)
+        last_tol = budget.tol
         changes.append(figure_change(last, finer))
         seq.append(finer)
         if progress is not None:
