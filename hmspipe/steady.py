@@ -275,18 +275,30 @@ def figure_change(a: SteadyState, b: SteadyState) -> float:
     return worst
 
 
-def _finer(res, pipe, field, pattern, numerics, U, outputs, opts):
-    """The same case with N + 2 modes, started from res's cycle (zeros for the new modes)."""
+RUNG_PERIODS = 500  # periods of the coarser cycle a target's finer rung started on it may run
+
+
+def _finer(res, pipe, field, pattern, numerics, U, outputs, opts, capped=False):
+    """The same case with N + 2 modes, started from res's cycle (zeros for the new modes).
+    capped (a target's rung): one started on res's cycle integrates RUNG_PERIODS of its
+    periods at most, not t_max. Started within the truncation change of its own cycle, it
+    settles in 3 to 30 of them (P = 40, U = 14; P = 0, 0.05 above the onset); one that has
+    not by then is not settled, and the rung above starts from rest, with the whole t_max
+    and the watch that classifies a motion that does not settle. Uncapped, at P = 0,
+    U = 25 the rung N = 10 integrated 2000 tau (264 s, 4 million steps) to end
+    quasi-periodic between cycles of 1 and 30 maxima at N = 8 and 12."""
 
     finer = replace(numerics, modes=res.modes + 2, quadrature=None)
     if finer.basis == "legendre" and finer.modes >= STIFF_LEGENDRE and finer.integrator == "auto":
         finer = replace(finer, integrator="radau")  # its outlier eigenvalues make it stiff
-    start = None
+    start, run = None, finer
     if res.state is not None and res.status == "periodic":
         start = np.zeros(2 * finer.modes)
         n = res.modes
         start[:n], start[finer.modes : finer.modes + n] = res.state[:n], res.state[n:]
-    return finer, _run_once(pipe, field, pattern, finer, U, start, outputs, opts)
+        if capped and res.period:
+            run = replace(finer, t_max=min(finer.t_max, RUNG_PERIODS * res.period))
+    return finer, _run_once(pipe, field, pattern, run, U, start, outputs, opts)
 
 
 def _time_errors(res: SteadyState) -> float:
@@ -361,7 +373,8 @@ def _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, targ
         if target is not None:
             budget = replace(budget, tol=rung_settle_tol(opts.tol, target, changes, last,
                                                          last_tol))  # fmt: skip
-        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, budget)
+        numerics, finer = _finer(last, pipe, field, pattern, numerics, U, outputs, budget,
+                                 capped=target is not None)  # fmt: skip
         last_tol = budget.tol
         changes.append(figure_change(last, finer))
         seq.append(finer)

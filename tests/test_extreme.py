@@ -148,3 +148,25 @@ def test_without_flow_and_damping_a_motion_neither_decays_nor_settles():
     assert rest.status in ("stable", "static") and rest.theta_tip_max_deg == 0.0
     damped = simulate(replace(pipe, alpha=0.05), Field(), Pattern(), Numerics(), U=0.0)
     assert damped.status in ("stable", "static")
+
+
+def test_a_targets_finer_rung_started_on_a_cycle_integrates_a_bounded_time(monkeypatch):
+    """A target's rung started on the coarser cycle runs RUNG_PERIODS of its periods at
+    most (P = 0, U = 25: the rung N = 10 had integrated all of t_max = 2000, 264 s, to end
+    between cycles of 1 and 30 maxima). Where the rung settles within them the cap changes
+    nothing (P = 40, U = 14: the same figures bit for bit); where it does not, the rung
+    ends at the cap, not settled."""
+    from hmspipe import steady
+
+    pipe, field = Pipe(), Field(P=40.0)
+    num = steady.numerics_for_target(Numerics(), 1e-3)
+    opts = steady.settle_above_noise(SettleOptions(), num.rtol)
+    coarse = steady._run_once(pipe, field, Pattern(), num, 14.0, None, (), opts)
+    assert coarse.status == "periodic"
+    runs = [steady._finer(coarse, pipe, field, Pattern(), num, 14.0, (), opts, capped=c)[1]
+            for c in (False, True)]  # fmt: skip
+    assert runs[0].status == runs[1].status == "periodic"
+    assert all(getattr(runs[0], k) == getattr(runs[1], k) for k in FIGURES)
+    monkeypatch.setattr(steady, "RUNG_PERIODS", 1.5)
+    short = steady._finer(coarse, pipe, field, Pattern(), num, 14.0, (), opts, capped=True)[1]
+    assert short.status == "not_settled" and short.t_end <= 1.5 * coarse.period * (1 + 1e-9)
