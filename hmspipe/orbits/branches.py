@@ -179,8 +179,10 @@ def hopf_record(system: System, h: Hopf, branch: int) -> dict:
     mu = mu[by_modulus(mu)]
     # stable: cycles are born stable there and nothing else grows (a Hopf point of a state
     # that a real eigenvalue already destabilizes, as the buckled P = -20, is not)
-    pair = np.argsort(np.abs(h.eigenvalues.real))[:2]
-    rest = np.delete(h.eigenvalues, pair)
+    lam = h.eigenvalues
+    pair = [int(np.argmin(np.abs(lam - 1j * h.frequency))),
+            int(np.argmin(np.abs(lam + 1j * h.frequency)))]  # fmt: skip
+    rest = np.delete(lam, pair)
     stable = h.criticality == SUPERCRITICAL and not np.any(rest.real > 0.0)
     return {"U": h.U} | figs | {
         "stable": stable, "multipliers": mu, "trivial_error": 0.0,
