@@ -191,12 +191,13 @@ def simulate(
     res = _run_once(pipe, field, pattern, numerics, U, initial, outputs, opts)
     if progress is not None:
         progress(res)
-    if (truncation or target is not None) and res.reason != CONSERVATIVE:
+    endless = res.status == "not_settled" and conservative(pipe, U)  # no ladder, no target
+    if (truncation or target is not None) and not endless:
         res = _with_truncation(res, pipe, field, pattern, numerics, U, outputs, opts, target,
                                progress, t_start + opts.wall_limit)  # fmt: skip
     res.error_estimate = error_estimate(res)
     est = res.error_estimate
-    if target is not None and res.status != "failed" and res.reason != CONSERVATIVE and \
+    if target is not None and res.status != "failed" and not endless and \
             not (est is not None and est <= target):  # fmt: skip
         note = (f"target {target:g} not met: estimate {est:.2g} at N = {res.modes}"
                 if est is not None else f"target {target:g} not met")  # fmt: skip
@@ -428,7 +429,7 @@ def _simulate(res, model, numerics, U, initial, outputs, opts):
     if y.shape != (2 * n,) or not np.all(np.isfinite(y)):
         res.reason = f"initial state must be {2 * n} finite numbers"
         return
-    if conservative(model, U) and not _at_rest(args, y, opts):
+    if conservative(model.pipe, U) and not _at_rest(args, y, opts):
         res.status, res.reason, res.state = "not_settled", CONSERVATIVE, y
         return
     num = numerics
@@ -510,7 +511,7 @@ CONSERVATIVE = (
 )
 
 
-def conservative(model: PipeModel, U: float) -> bool:
+def conservative(pipe: Pipe, U: float) -> bool:
     """Whether nothing dissipates: without flow and Kelvin-Voigt damping the pipe under
     gravity and the field is a conservative system (the work of the fluid and of the
     damping, delta W_f and delta W_d of Eq. 14, vanish; docs/MODEL.md Sec. 6.3 gives its
@@ -518,7 +519,7 @@ def conservative(model: PipeModel, U: float) -> bool:
     Integrated, its maxima still shrink at times (a beating of the modes, and Radau's
     damping of the stiff ones), and the decay test read that as a decay to the hanging
     state ('stable' at U = 0, alpha = 0 from N = 6, after 100 s of steps)."""
-    return U == 0.0 and model.pipe.alpha == 0.0
+    return U == 0.0 and pipe.alpha == 0.0
 
 
 def _at_rest(args, y, opts) -> bool:

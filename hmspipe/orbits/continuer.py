@@ -84,6 +84,11 @@ class ExtendedSystem:
         self.quasi += 1
         return R, None, None, np.vstack([DF0, self.row]), False
 
+    def settled(self, R, z) -> bool:
+        """Whether the residual R at z is what an exact step would need to land within tol
+        (1e3 tol): the residual test of every acceptance."""
+        return self.p.error(R, z[:-1]) <= 1e3 * self.p.opts.tol
+
     def last_step(self, z, dz):
         """(z + dz, its residual R) where R meets the residual an exact step would need (1e3
         tol), else None: the point Newton lands on, checked with one residual."""
@@ -93,7 +98,7 @@ class ExtendedSystem:
             R = self.p.residual(z_new[:-1], z_new[-1])
         except OrbitError:
             return None
-        ok = np.all(np.isfinite(R)) and self.p.error(R, z_new[:-1]) <= 1e3 * self.p.opts.tol
+        ok = np.all(np.isfinite(R)) and self.settled(R, z_new)
         return (z_new, R) if ok else None
 
     def search(self, z, dz, norm: float, step: float, exact: bool):
@@ -142,10 +147,10 @@ def quasi_newton(ext: ExtendedSystem, DF0, first=None):
             return None
         dz = solve(A, -G)
         step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
-        small = step <= opts.tol and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol
+        small = step <= opts.tol and ext.settled(R, z)
         stalled = exact and step <= opts.stall_tol and step > 0.5 * prev_step
         if not (exact or ext.final_linearization) and step <= opts.stall_tol and \
-                ext.p.error(R, z[:-1]) <= 1e3 * opts.tol:  # fmt: skip
+                ext.settled(R, z):  # fmt: skip
             return z, R, A[:-1], None, (ext.quasi, ext.full)
         if small or stalled:
             if exact:
@@ -235,7 +240,7 @@ def newton_iteration(ext: ExtendedSystem, first=None):
         dz = solve(A, -G)
         step = float(np.max(np.abs(dz) / (1.0 + np.abs(z))))
         stalled = prev is not None and opts.tol < step <= opts.stall_tol and step > 0.5 * prev[3]
-        if (step <= opts.tol or stalled) and ext.p.error(R, z[:-1]) <= 1e3 * opts.tol:
+        if (step <= opts.tol or stalled) and ext.settled(R, z):
             return z, R, DF, info, (ext.quasi, ext.full)
         if prev is not None and converges_in_one(step, prev[3], opts):
             landed = ext.last_step(z, dz)
