@@ -68,7 +68,11 @@ def default_options(system) -> OrbitOptions:
     and atol 1e-12 on the small high-mode amplitudes costs three to four times the steps
     for figures that move by 2e-8 (`hmspipe continue --P 40 --basis legendre --modes 16
     --U 10:16`: 146 s against 39 s; at U = 14 the trivial multiplier is within 1.5e-8 of 1
-    at either)."""
+    at either). Not looser with a target, as simulate's are (target / 1000): next to a Hopf
+    point the amplitude at fixed U goes as sqrt(U - U_H), and a cycle's relative error is
+    about dU / (2 (U - U_H)), dU some rtol (scripts/orbit_tolerances.py). At rtol 1e-6 the
+    first cycles of the uniform pipe at P = 40 are 7 % (U - U_H = 3.5e-5) and 7e-4 (the
+    first checked one, 7e-4) off, where a whole run at N = 20 would cost 2.4 times less."""
     if getattr(system, "implicit", False):
         return OrbitOptions(rtol=IMPLICIT_TOL, atol=IMPLICIT_TOL)
     return OrbitOptions()
