@@ -22,6 +22,13 @@ def describe_branches(br) -> str:
                      f"{h['frequency']:.6f}, {h.get('criticality', '')} "
                      f"(l1 = {l1:.3g})")  # fmt: skip
     tr = br.truncation or {}
+    for b in br.branches:
+        if b["origin"].startswith("deflected"):  # a buckled pipe: not the hanging state
+            pts = br.branch_points(b["id"])
+            ends = " to ".join(f"{p['theta_tip_max_deg']:.3f} deg at U = {p['U']:g}"
+                               for p in (pts[0], pts[-1]))  # fmt: skip
+            lines.append(f"branch {b['id']}: from the {b['origin']}, {b['stop']}; tip "
+                         f"rotation {ends}")  # fmt: skip
     for b in br.bifurcations:
         text = f"{b['kind']:>16s} at U = {b['U']:.6f}"
         if b.get("status") == "vanishing":

@@ -180,7 +180,7 @@ def test_a_check_at_another_n_is_the_cycle_the_whole_run_there_has():
     names = ("theta_tip_max_deg", "theta_tip_min_deg", "period")
     worst_change = 0.0
     for p, seen in zip(pts, got.cycles, strict=True):
-        ref = _on_whole(system, whole, p["U"])
+        ref = _on_whole(system, whole, p)
         for k in names:
             assert seen[k] == pytest.approx(ref[k], rel=1e-6)
             worst_change = max(worst_change, abs(p[k] - ref[k]) / abs(ref[k]))
@@ -249,7 +249,7 @@ def test_a_check_that_lands_far_from_its_start_is_not_taken_and_the_whole_run_de
 
     got = checks(Pipe(), field, Pattern(), Numerics(modes=6), rep, rng, [p], run_whole=whole)
     assert made == [6] and got.complete
-    ref = _on_whole(finer, got.whole, p["U"])
+    ref = _on_whole(finer, got.whole, p)
     assert got.cycles[0]["theta_tip_max_deg"] == pytest.approx(ref["theta_tip_max_deg"])
     assert ref["theta_tip_max_deg"] > 2 * p["theta_tip_max_deg"]  # the N = 6 cycle is larger
 
@@ -303,3 +303,46 @@ def test_checks_made_elsewhere_give_the_same_estimates():
     assert there.hopf["U_by_modes"] == here.hopf["U_by_modes"]
     errors = [[p.get("truncation_error") for p in br.points] for br in (here, there)]
     assert errors[0] == errors[1] and any(e is not None for e in errors[0])
+
+
+def test_a_buckled_pipe_is_continued_from_the_deflected_state_it_rests_in():
+    """P = -20 (the field opposing the magnetization): the hanging state diverges at U = 0 (a
+    real eigenvalue in the right half plane) and never flutters from stability, so the
+    cycles off its Hopf points are all unstable. The continuation starts where the pipe
+    settles instead: the deflected state of simulate, its equilibria continued in U, each
+    checked one with its truncation error. Against simulate at the same N at the far end
+    (a time integration from the perturbed rest there, not the continuation's Newton: to its
+    settle tolerance, 1e-6), and each estimate against the true error (the same states at
+    N = 24, the largest change of a figure measured as the estimate measures it)."""
+    from hmspipe import Field, Numerics, Pattern, Pipe, schema, simulate
+    from hmspipe.orbits import continue_converged
+    from hmspipe.orbits.checks import resized
+    from hmspipe.orbits.equilibria import equilibrium
+    from hmspipe.orbits.pipe import pipe_system
+    from hmspipe.steady import FIGURES
+
+    field = Field(P=-20.0)
+    hanging = equilibrium(pipe_system(Pipe(), field, Pattern(), Numerics()), 0.0)
+    real = hanging.eigenvalues[np.abs(hanging.eigenvalues.imag) == 0.0]
+    assert np.any(real.real > 0.0)  # the premise: divergent at rest
+    br = continue_converged(Pipe(), field, Pattern(), Numerics(), (0.0, 1.0), target=1e-3)
+    assert br.branches[0]["origin"] == "deflected equilibrium at U = 0"
+    pts = br.branch_points(0)
+    assert pts[-1]["U"] == pytest.approx(1.0) and all(p["stable"] for p in pts)
+    assert br.truncation["met"]
+    far = pts[-1]
+    rest = simulate(Pipe(), field, Pattern(), Numerics(modes=br.modes, basis=br.basis),
+                    U=far["U"])  # fmt: skip
+    assert rest.status == "static"
+    for k in ("theta_tip_max_deg", "eta_tip_max", "sigma_max"):
+        assert getattr(rest, k) == pytest.approx(far[k], rel=1e-6)
+    assert far["theta_tip_max_deg"] > 90.0  # deflected far past the hanging state
+    fine = pipe_system(Pipe(), field, Pattern(), Numerics(modes=24, basis=br.basis))
+    scales = {k: schema.OUTPUT[k].scale for k in FIGURES}
+    checked = [p for p in pts if p.get("truncation_error") is not None]
+    assert checked
+    for p in checked:
+        truth = equilibrium(fine, p["U"], resized(p["y0"], 24)).figures
+        error = max(abs(p[k] - truth[k]) / max(abs(truth[o]) for o in (k, *scales[k]))
+                    for k in FIGURES if truth.get(k) is not None)  # fmt: skip
+        assert error <= p["truncation_error"]

@@ -121,10 +121,15 @@ def test_after_the_flow_restabilizes_a_buckled_pipe_its_flutter_starts_the_cycle
 
 def test_a_branch_with_nothing_stable_says_the_motion_is_elsewhere(capsys):
     """P = -20: a real eigenvalue of the hanging state stays in the right half plane over
-    U 0 to 3 (the w-form), where a complex pair crosses too (U = 1.386): the Hopf point
-    there is of an unstable state, not stable, its cycles are unstable, and the text says
-    that the motion is elsewhere rather than leaving '0 stable' alone."""
+    U 0 to 3 (the w-form), where a complex pair crosses too (U = 1.386): continued from the
+    hanging state, the Hopf point there is of an unstable state, not stable, its cycles are
+    unstable, and the text says that the motion is elsewhere rather than leaving '0 stable'
+    alone. `hmspipe continue` itself starts from the deflected state the pipe rests in
+    (orbits.branches.deflected_start), stable over the range."""
     import sys
+
+    from hmspipe import texts
+    from hmspipe.orbits.equilibria import equilibrium
 
     sys.path.insert(0, str(Path(__file__).parent))
     import wform_reference
@@ -132,8 +137,15 @@ def test_a_branch_with_nothing_stable_says_the_motion_is_elsewhere(capsys):
     for U in (0.5, 1.4, 2.9):
         om = wform_reference.eigenvalues(U, 0.142, P=-20.0)
         assert np.max(om.real) > 1.0
+    num = Numerics(modes=8, basis="legendre")
+    field = Field(P=-20.0)
+    hanging = equilibrium(pipe_system(Pipe(), field, Pattern(), num), 0.0)
+    br = continue_branch(Pipe(), field, Pattern(), num, (0.0, 3.0), start=hanging)
+    out = texts.describe_branches(br)
+    assert f"Hopf point at U = {br.hopf['U']:.7f}" in out and abs(br.hopf["U"] - 1.386) < 1e-3
+    assert "(0 stable)" in out and "nothing stable on these branches" in out
     assert main(["continue", "--P=-20", "--U", "0:3", "--modes", "8", "--basis", "legendre",
                  "--no-truncation"]) == 0  # fmt: skip
     out = capsys.readouterr().out
-    assert "Hopf point at U = 1.386" in out
-    assert "(0 stable)" in out and "nothing stable on these branches" in out
+    assert "branch 0: from the deflected equilibrium at U = 0" in out
+    assert "Hopf point" not in out and "nothing stable" not in out

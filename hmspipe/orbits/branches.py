@@ -119,11 +119,11 @@ def continuation(
     run = Run(system, (U0, U1), oo, co, progress)
     h = None
 
-    def equilibria(first, last, y, detect) -> Branch:
+    def equilibria(first, last, y, detect, origin="equilibrium") -> Branch:
         sub = Run(system, (first, last), oo, replace(co, detect=detect), progress)
         sub.branches = run.branches
         problem, pt = sub.first_equilibrium(first, y, 1.0 if last >= first else -1.0)
-        b = sub.new_branch(EQUILIBRIUM, origin=f"equilibrium at U = {first:g}")
+        b = sub.new_branch(EQUILIBRIUM, origin=f"{origin} at U = {first:g}")
         sub.run_branch(problem, pt, b, co.ds_max, 1.0)
         return b
 
@@ -135,7 +135,8 @@ def continuation(
         run.run_branch(problem, pt, b, co.ds, start.period)
     elif kind == EQUILIBRIUM or isinstance(start, Equilibrium) or system.linear_hopf is None:
         y = start.y if isinstance(start, Equilibrium) else y_eq
-        line = equilibria(U0, U1, y, co.detect)
+        bent = isinstance(start, Equilibrium) and bool(np.any(start.y != 0.0))
+        line = equilibria(U0, U1, y, co.detect, "deflected equilibrium" if bent else "equilibrium")
         hops = [b for b in line.bifurcations if b.kind == HOPF]
         if kind == CYCLE and hops:
             h = hopf(system, hops[0].U, hops[0].y0, options=oo)
@@ -211,9 +212,12 @@ def continue_branch(
     equilibria (start: a state y, e.g. a deflected one of P < 0 or an inclined field). A
     branch that starts at a Hopf point outside U_range keeps its points on the way into it.
     For an inclined field (no linear U_cr) the Hopf point is found on the continued branch
-    of deflected equilibria from U_range[0]."""
+    of deflected equilibria from U_range[0]; so is it for a buckled pipe whose hanging state
+    never flutters from stability (deflected_start)."""
     system = pipe_system(pipe, field, pattern, numerics)
     oo = options or default_options(system)
+    if start is None and kind == CYCLE and system.linear_hopf is None:
+        start = deflected_start(system, U_range[0], oo)
     if start is not None and hasattr(start, "status"):  # a SteadyState
         if start.status != "periodic" or start.state is None:
             raise OrbitError(f"a periodic steady state is needed, not {start.status!r}")
@@ -229,3 +233,31 @@ def continue_branch(
         continuation_options=continuation_options,
         progress=progress,
     )
+
+
+def deflected_start(system: System, U0: float, options: OrbitOptions):
+    """Where a buckled pipe rests at U0, for a continuation of its cycles whose hanging state
+    has no flutter onset in reach (pipe_system's linear_hopf None) and diverges at U0 (a real
+    eigenvalue in the right half plane: P = -20, a field opposing the magnetization): not the
+    hanging state, whose Hopf points (P = -20: U = 1.386) start only unstable cycles, but
+    the state the pipe settles in, relaxed by hmspipe.steady.simulate from its perturbed
+    rest. A deflected equilibrium (Equilibrium: its branch is continued, and the cycles off
+    its first Hopf point), or a periodic steady state (an Orbit); None where the hanging
+    state does not diverge at U0 or the motion does not settle (the hanging state's branch
+    is then continued, as before)."""
+    from ..steady import simulate
+
+    hanging = equilibrium(system, U0, None, options=options, figures=False)
+    lam = hanging.eigenvalues
+    if not np.any((lam.real > 0.0) & (np.abs(lam.imag) <= 1e-9 * np.abs(lam))):
+        return None
+    m = system.model
+    rest = simulate(m.pipe, m.field, m.pattern, m.numerics, U=U0)
+    try:
+        if rest.status == "periodic" and rest.state is not None:
+            return shoot(system, rest.state, rest.period, U0, options=options)
+        if rest.status == "static" and rest.state is not None and np.any(rest.state != 0.0):
+            return equilibrium(system, U0, rest.state, options=options)
+    except OrbitError:
+        return None
+    return None

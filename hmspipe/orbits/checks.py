@@ -117,16 +117,25 @@ def checks(pipe, field_, pattern, numerics, rep, U_range, points, continuation_o
             out.whole_failed = str(exc)
     if whole is not None:
         out.whole, out.hopf, out.bifurcations = whole, whole.hopf, list(whole.bifurcations)
-        out.cycles = [c if c is not None else _on_whole(system, whole, p["U"])
+        out.cycles = [c if c is not None else _on_whole(system, whole, p)
                       for c, p in zip(out.cycles, points, strict=True)]  # fmt: skip
     out.wall_s = time.perf_counter() - t0
     return out
 
 
-def _on_whole(system, whole, U: float) -> dict | None:
-    """The figures of the whole run's first cycle branch at exactly U (shot there from its
-    points around U: Branches.cycles_at), None where it has none."""
+def _on_whole(system, whole, p: dict) -> dict | None:
+    """The figures of the whole run's first cycle branch at exactly the check point p's U
+    (shot there from its points around U: Branches.cycles_at), or for an equilibrium point
+    of its first branch of equilibria (truncation.figures_at); None where it has none."""
+    from ..steady import FIGURES
+    from .truncation import figures_at, first_branch
+
+    U = float(p["U"])
+    if p.get("kind") == EQUILIBRIUM:
+        return figures_at(first_branch(whole, EQUILIBRIUM), U, FIGURES)
     first = next((b["id"] for b in whole.branches if b["kind"] == CYCLE), None)
+    if first is None:
+        return None
     for bid, _, orbit in whole.cycles_at(system, U):
         if bid == first:
             return orbit.figures | {"period": orbit.period}
@@ -149,7 +158,8 @@ def _hopf(system, rep, n, oo) -> dict | None:
 
 
 def _cycles(system, points, n, oo, give_up: bool = False) -> list:
-    """The figures of the cycle at each point's U at n modes, Newton from its orbit resized,
+    """The figures of the cycle at each point's U at n modes (of the equilibrium, at an
+    equilibrium point: _equilibrium), Newton from its orbit resized,
     the Broyden Jacobian carried along; None where Newton fails or ends farther than NEAR
     from its start, since it may have found another solution (the equilibrium itself solves
     the shooting equations; another cycle may be nearer an unconverged N's orbit than its
@@ -169,6 +179,9 @@ def _cycles(system, points, n, oo, give_up: bool = False) -> list:
             continue
         U = float(p["U"])
         y0 = resized(p["y0"], n)
+        if p.get("kind") == EQUILIBRIUM:
+            out.append(_equilibrium(system, U, y0, oo))
+            continue
         res = None
         if (p.get("segments") or 1) == 1:
             z = np.concatenate([y0, [p["period"], U]])
@@ -191,6 +204,21 @@ def _cycles(system, points, n, oo, give_up: bool = False) -> list:
             DF = None  # not carried from another solution, or from none
         out.append(figures)
     return out
+
+
+def _equilibrium(system, U: float, y0, oo) -> dict | None:
+    """The figures of the equilibrium at U at this N by Newton from y0 (a reported deflected
+    state resized), None where Newton fails or ends farther than NEAR from y0 (the hanging
+    state, or another deflected state, also solves f = 0)."""
+    from .equilibria import equilibrium
+
+    try:
+        eq = equilibrium(system, U, y0, options=oo)
+    except OrbitError:
+        return None
+    w = system.weights
+    moved = np.max(np.abs(w * (eq.y - y0))) / max(np.max(np.abs(w * y0)), 1e-300)
+    return eq.figures | {"period": None} if moved <= NEAR else None
 
 
 def _same_swing(figures: dict, p: dict) -> bool:

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..convergence import U_NOISE, tail_estimate
-from .base import CYCLE
+from .base import CYCLE, EQUILIBRIUM
 
 LOCATED, VANISHING = "located", "vanishing"
 # The precision of the values a ladder compares (relative; convergence.tail_estimate's
@@ -56,10 +56,21 @@ def estimate(values: list, modes: list, fixed: bool) -> Estimate:
     return Estimate(values, (sum(changes) + tail) if fixed else tail, changes)
 
 
-def _cycle_branch(br) -> list:
-    """The points of the cycles off the Hopf point (the first cycle branch), in order."""
-    ids = [b["id"] for b in br.branches if b["kind"] == CYCLE]
+def first_branch(br, kind: str) -> list:
+    """The points of the first branch of this kind (CYCLE: the cycles off the Hopf point), in
+    order."""
+    ids = [b["id"] for b in br.branches if b["kind"] == kind]
     return [p for p in br.points if ids and p["branch"] == ids[0]]
+
+
+def _cycle_branch(br) -> list:
+    return first_branch(br, CYCLE)
+
+
+def deflected(p: dict) -> bool:
+    """Whether an equilibrium point is off the hanging state (its tip rotated or displaced):
+    the hanging state's figures are 0 at every N, a deflected state's change with N."""
+    return any(abs(p.get(k) or 0.0) > 0.0 for k in ("theta_tip_max_deg", "eta_tip_max"))
 
 
 def _bracket(points: list, U: float):
@@ -83,7 +94,7 @@ def figures_at(points: list, U: float, names) -> dict | None:
     us = np.array([points[j]["U"] for j in pick])
     steps = np.diff(us)
     if len(pick) < 4 or not (np.all(steps > 0) or np.all(steps < 0)) or any(
-            points[j].get("kind") != CYCLE for j in pick):  # fmt: skip
+            points[j].get("kind") != points[i].get("kind") for j in pick):  # fmt: skip
         pick, us = [i, i + 1], np.array([points[i]["U"], points[i + 1]["U"]])
     weights = np.array([np.prod([(U - us[m]) / (us[k] - us[m]) for m in range(len(us)) if m != k])
                         for k in range(len(us))])  # fmt: skip
@@ -120,15 +131,23 @@ CHECKS = 12  # cycles of the reported branch whose figures are estimated (evenly
 
 
 def check_points(rep) -> list:
-    """The cycle points of rep whose figures are estimated: CHECKS of the interior cycles of
-    its first cycle branch, evenly by index (interior only: every run's branch brackets them;
+    """The points of rep whose figures are estimated: CHECKS of the interior cycles of its
+    first cycle branch, evenly by index (interior only: every run's branch brackets them;
     the first cycle off the Hopf point of one run lies below the first of another's, whose
-    Hopf point is not a cycle)."""
+    Hopf point is not a cycle), then CHECKS of the deflected points of its first branch of
+    equilibria (a buckled pipe's or an inclined field's; the hanging state's figures are 0
+    at every N), evenly by index."""
     cycles = [p for p in _cycle_branch(rep) if p.get("kind") == CYCLE][1:-1]
-    if not cycles:
+    states = [p for p in first_branch(rep, EQUILIBRIUM)
+              if p.get("kind") == EQUILIBRIUM and deflected(p)]  # fmt: skip
+    return _evenly(cycles) + _evenly(states)
+
+
+def _evenly(points: list) -> list:
+    if not points:
         return []
-    picked = sorted({round(k * (len(cycles) - 1) / max(CHECKS - 1, 1)) for k in range(CHECKS)})
-    return [cycles[j] for j in picked]
+    picked = sorted({round(k * (len(points) - 1) / max(CHECKS - 1, 1)) for k in range(CHECKS)})
+    return [points[j] for j in picked]
 
 
 def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) -> dict:
@@ -140,9 +159,10 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
     size it is measured against besides its own, the other end of a max/min pair, as
     steady.figure_change measures a change). The other runs are Branches or
     orbits.checks.Checks (which carry the figures at the check points, shot there); for a
-    Branches cycle_at(i, U) gives run i's figures at exactly U, by default the cubic through
-    its points (figures_at). A bifurcation the finest run lacks is vanishing only where that
-    run covered the whole range (a Checks without its whole run: unconfirmed, inf).
+    Branches cycle_at(i, U) gives run i's cycle figures at exactly U, by default the cubic
+    through its points (figures_at), and its first branch of equilibria those of an
+    equilibrium check point (figures_at). A bifurcation the finest run lacks is vanishing
+    only where that run covered the whole range (a Checks without its whole run: unconfirmed, inf).
     The summary: modes, the largest relative estimate, and `vanished` (a target's coarser
     bifurcations the finest run lacks, sought in its coarser runs that are whole:
     `vanished_searched` names their N)."""
@@ -196,6 +216,8 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
                 seen.append({n: p.get(n) for n in names})
             elif hasattr(r, "cycles"):  # orbits.checks.Checks: shot at the check points
                 seen.append(r.cycles[k])
+            elif p.get("kind") == EQUILIBRIUM:
+                seen.append(figures_at(first_branch(r, EQUILIBRIUM), p["U"], names))
             else:
                 seen.append(cycle_at(i, p["U"]))
         p["truncation_error"] = _figures_error(seen, modes, fixed, scales)
