@@ -346,3 +346,44 @@ def test_a_buckled_pipe_is_continued_from_the_deflected_state_it_rests_in():
         error = max(abs(p[k] - truth[k]) / max(abs(truth[o]) for o in (k, *scales[k]))
                     for k in FIGURES if truth.get(k) is not None)  # fmt: skip
         assert error <= p["truncation_error"]
+
+
+def test_an_inclined_field_is_continued_to_the_target_with_every_estimate_covering_its_error():
+    """A field inclined by 30 deg has no linear U_cr about theta = 0 (LinearStability
+    refuses it), so the ladder's N comes from the steady states alone (it raised before).
+    The Hopf point of the deflected equilibria, the checked equilibria and cycles each carry
+    an estimate not below their true error: the same Hopf point, states and cycles at N = 24
+    (Newton and shooting from the reported ones resized), the figures' change measured as
+    the estimate measures it."""
+    import math
+
+    from hmspipe import Field, Numerics, Pattern, Pipe, schema
+    from hmspipe.orbits import continue_converged, pipe_system, shoot
+    from hmspipe.orbits.checks import resized
+    from hmspipe.orbits.equilibria import equilibrium
+    from hmspipe.orbits.hopf_point import hopf
+    from hmspipe.steady import FIGURES
+
+    field = Field(P=20.0, angle=math.radians(30.0))
+    br = continue_converged(Pipe(), field, Pattern(), Numerics(), (7.5, 9.0), target=1e-3)
+    assert br.truncation["met"] and br.hopf is not None
+    fine = pipe_system(Pipe(), field, Pattern(), Numerics(modes=24, basis=br.basis))
+    at = min(br.points, key=lambda p: abs(p["U"] - br.hopf["U"]))
+    h = hopf(fine, br.hopf["U"], resized(at["y0"], 24))
+    assert abs(br.hopf["U"] - h.U) <= br.hopf["U_error"]
+    scales = {k: schema.OUTPUT[k].scale for k in FIGURES}
+    checked = [p for p in br.points if p.get("truncation_error") is not None]
+    kinds = {p["kind"] for p in checked}
+    assert kinds == {"equilibrium", "cycle"}
+    for kind in kinds:
+        mine = [p for p in checked if p["kind"] == kind]
+        for p in (mine[0], mine[len(mine) // 2], mine[-1]):
+            y = resized(p["y0"], 24)
+            if kind == "equilibrium":
+                truth = equilibrium(fine, p["U"], y).figures
+            else:
+                orbit = shoot(fine, y, p["period"], p["U"])
+                truth = orbit.figures | {"period": orbit.period}
+            error = max(abs(p[k] - truth[k]) / max(abs(truth[o]) for o in (k, *scales[k]))
+                        for k in FIGURES if truth.get(k) is not None)  # fmt: skip
+            assert error <= p["truncation_error"]

@@ -105,9 +105,11 @@ def continue_converged(
         from ..stability import LinearStability
 
         base = target_numerics(numerics)
-        lin = LinearStability(pipe, field, pattern, base).converged(target)
-        guess = max(lin.truncation_modes, _steady_modes(pipe, field, pattern, base, U_range,
-                                                        target, lin.U_cr))  # fmt: skip
+        lin_modes, U_cr = 0, math.nan  # an inclined field: no linear U_cr about theta = 0
+        if field is None or field.angle == 0.0:
+            lin = LinearStability(pipe, field, pattern, base).converged(target)
+            lin_modes, U_cr = lin.truncation_modes, lin.U_cr
+        guess = max(lin_modes, _steady_modes(pipe, field, pattern, base, U_range, target, U_cr))
         modes = max(schema.FIRST_MODES, min(guess, schema.MAX_MODES) - 4) + 4
         rep = run(at(modes))
         while True:
