@@ -149,3 +149,34 @@ def test_a_branch_with_nothing_stable_says_the_motion_is_elsewhere(capsys):
     out = capsys.readouterr().out
     assert "branch 0: from the deflected equilibrium at U = 0" in out
     assert "Hopf point" not in out and "nothing stable" not in out
+
+
+def test_a_cycle_branch_ends_where_its_multipliers_are_lost():
+    """The buckled pipe at P = -20, from its deflected state: its equilibria fold twice and
+    lose stability at a subcritical Hopf point (U = 2.636), whose cycles grow towards a
+    saddle, their period rising from 0.84 while U stands near 2.927. There the monodromy,
+    a product of the segments' fundamental matrices, outgrows double precision: its trivial
+    multiplier, 1 for every cycle of an autonomous system, is off by 0.1 or more, and the
+    test functions are noise (before, the branch crept on at one U recording hundreds of
+    branch points and period doublings). The branch ends there and says why; every point
+    it keeps has its trivial multiplier within 0.1 of 1, and no kind is found twice at one
+    U."""
+    from hmspipe.orbits import ContinuationOptions
+
+    br = continue_branch(
+        Pipe(),
+        Field(P=-20.0),
+        Pattern(),
+        Numerics(modes=8, basis="legendre"),
+        (0.0, 15.0),
+        continuation_options=ContinuationOptions(max_branches=2),
+    )
+    cycles = [b for b in br.branches if b["kind"] == "cycle"]
+    assert br.branches[0]["origin"] == "deflected equilibrium at U = 0" and len(cycles) == 1
+    assert br.hopf["criticality"] == "subcritical" and abs(br.hopf["U"] - 2.636) < 1e-3
+    assert cycles[0]["stop"].startswith("the Floquet multipliers are lost to round-off")
+    pts = [p for p in br.branch_points(cycles[0]["id"]) if p["kind"] == "cycle"]
+    assert all(p["trivial_error"] < 0.1 for p in pts)
+    assert pts[-1]["period"] > 3.0 * pts[0]["period"]
+    seen = [(b["kind"], round(b["U"], 7)) for b in br.bifurcations if b["branch"] == 1]
+    assert len(seen) == len(set(seen)) and len(seen) < 10

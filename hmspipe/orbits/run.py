@@ -98,6 +98,31 @@ def turn_capped(ds_next: float, ds: float, a: Point, b: Point, cont: Continuer, 
     return ds_next
 
 
+MULTIPLIERS_LOST = 0.1  # |trivial multiplier - 1| at which a cycle's multipliers say nothing
+
+
+def multipliers_lost(problem, pt: Point, first: Point) -> str:
+    """Why a branch of cycles ends at pt ('' where it does not): its trivial multiplier is off
+    1 by MULTIPLIERS_LOST or more, so its Floquet multipliers, and with them its stability
+    and the test function of every bifurcation kind, are round-off. The monodromy, a product
+    of the segments' fundamental matrices, grew past what double precision resolves; it does
+    where a cycle nears a saddle, its period growing while U stands still (a homoclinic
+    orbit: the buckled pipe at P = -20, U = 2.92678, period 5.4 and growing, the largest
+    multiplier 3e15, the trivial one off by 1.0, where every step had 'found' a branch point
+    and a period doubling before: hundreds of them). The shot cycle itself may be right;
+    nothing said about its stability would be. first: the branch's first point."""
+    if problem.kind != CYCLE:
+        return ""
+    fl = pt.data["floquet"]
+    if not fl.trivial_error >= MULTIPLIERS_LOST:
+        return ""
+    big = float(np.max(np.abs(fl.multipliers)))
+    grown = pt.z[-2] / first.z[-2]
+    return (f"the Floquet multipliers are lost to round-off at U = {pt.z[-1]:.6g} (the "
+            f"trivial one off 1 by {fl.trivial_error:.2g}, the largest {big:.2g}; period "
+            f"{pt.z[-2]:.4g}, {grown:.2g} times the branch's first)")  # fmt: skip
+
+
 def rejection(problem, cont: Continuer, pt: Point, new, cos_max: float, co) -> str:
     """Why the step from pt to new is redone with half the size ('' where it is not): the
     corrector failed, the tangent turned too far, or the period changed too much."""
@@ -221,6 +246,9 @@ class Run(Starts):
                     branch.stop = "step size below ds_min"
                     return
                 continue
+            if lost := multipliers_lost(problem, new, first):
+                branch.stop = lost
+                return
             new, end = clipped(cont, pt, new, ds, self.lo, self.hi)
             if co.detect:
                 self.detect(cont, problem, pt, new, ds, branch)
