@@ -612,16 +612,20 @@ class Watch:
         return False
 
     def _lyapunov(self, y, period):
-        """Benettin's exponent on the pipe's flow (DOP853 over each renormalisation)."""
+        """Benettin's exponent on the pipe's flow over each renormalisation: DOP853, or Radau
+        IIA in a stiff space (basis.stiff_space), where DOP853's step is bound by stability
+        (P = -20, U = 3.8, Legendre N = 10: the exponent took 294 s of a 308 s run)."""
         from . import motion
+        from .basis import stiff_space
 
         num = self.num
         rtol = min(num.rtol, 1e-10)
+        solve = kernels.solve_radau5 if stiff_space(num) else kernels.solve853
 
         def advance(state, dt):
             Y = np.zeros((2, state.size))
-            kernels.solve853(self.args, 0.0, state, np.array([0.0, dt]), rtol, rtol * 1e-2,
-                             0.5, 10**6, Y, np.zeros(5))  # fmt: skip
+            solve(self.args, 0.0, state, np.array([0.0, dt]), rtol, rtol * 1e-2, 0.5, 10**6, Y,
+                  np.zeros(5))  # fmt: skip
             return Y[1]
 
         n_steps = int(self.WINDOW * 2)
