@@ -290,6 +290,8 @@ def settle(args, y0, c, integrator, rtol, atol, t_max, opts, h_max=0.5, watch=No
     n2 = y0.size
     y = y0.copy()
     deadline = time.perf_counter() + opts.wall_limit
+    if watch is not None:
+        watch.deadline = deadline  # its own work (a Lyapunov exponent) stops there too
     run = SettleRun(sections.RUNNING, 0.0, y, np.zeros(n2), np.zeros((4096, 3)), 0, np.zeros(5))
     name = explicit_method(integrator, rtol)
     status = sections.RUNNING

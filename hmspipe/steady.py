@@ -562,6 +562,7 @@ class Watch:
         self.t_last = 0.0
         self.seen = 0  # samples taken in all
         self.next = 0  # classify again once this many are seen
+        self.deadline = math.inf  # the case's wall-time limit (kernels.settle sets it)
 
     def spacing(self, ev, nev) -> float:
         if nev < 4:
@@ -614,7 +615,8 @@ class Watch:
     def _lyapunov(self, y, period):
         """Benettin's exponent on the pipe's flow over each renormalisation: DOP853, or Radau
         IIA in a stiff space (basis.stiff_space), where DOP853's step is bound by stability
-        (P = -20, U = 3.8, Legendre N = 10: the exponent took 294 s of a 308 s run)."""
+        (P = -20, U = 3.8, Legendre N = 10: the exponent took 294 s of a 308 s run). None
+        where the case's wall-time limit comes first (the run then ends there, failed)."""
         from . import motion
         from .basis import stiff_space
 
@@ -623,14 +625,24 @@ class Watch:
         solve = kernels.solve_radau5 if stiff_space(num) else kernels.solve853
 
         def advance(state, dt):
+            if time.perf_counter() > self.deadline:
+                raise TimeoutError
             Y = np.zeros((2, state.size))
             solve(self.args, 0.0, state, np.array([0.0, dt]), rtol, rtol * 1e-2, 0.5, 10**6, Y,
                   np.zeros(5))  # fmt: skip
             return Y[1]
 
         n_steps = int(self.WINDOW * 2)
-        return motion.largest_lyapunov(advance, np.array(y, dtype=float), 0.5 * period, n_steps,
-                                       d0=1e-7 * max(1.0, float(np.max(np.abs(y)))))  # fmt: skip
+        try:
+            return motion.largest_lyapunov(
+                advance,
+                np.array(y, dtype=float),
+                0.5 * period,
+                n_steps,
+                d0=1e-7 * max(1.0, float(np.max(np.abs(y)))),
+            )
+        except TimeoutError:
+            return None
 
 
 def _motion_figures(res, run, watch, obs, args, num, outputs) -> bool:
