@@ -29,6 +29,9 @@ def describe_branches(br) -> str:
                                for p in (pts[0], pts[-1]))  # fmt: skip
             lines.append(f"branch {b['id']}: from the {b['origin']}, {b['stop']}; tip "
                          f"rotation {ends}")  # fmt: skip
+        elif not b["stop"].startswith(("reached U", "left the U range")):
+            lines.append(f"branch {b['id']} ({b['kind']}s from the {b['origin']}) ended: "
+                         f"{b['stop']}")  # fmt: skip
     for b in br.bifurcations:
         text = f"{b['kind']:>16s} at U = {b['U']:.6f}"
         if b.get("status") == "vanishing":
