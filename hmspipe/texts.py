@@ -53,8 +53,7 @@ def describe_branches(br) -> str:
     lines.append(f"{len(br.points)} points on {len(br.branches)} branches ({n_st} stable), "
                  f"{br.wall_s:.2f} s")  # fmt: skip
     if n_st == 0 and br.points:
-        lines.append("nothing stable on these branches: the motion is elsewhere (a buckled "
-                     "pipe's deflected states and their cycles are not on them; 'hmspipe "
+        lines.append("nothing stable on these branches: the motion is elsewhere ('hmspipe "
                      "stability' says how the hanging state is lost, 'hmspipe simulate' "
                      "integrates the motion)")  # fmt: skip
     if tr:

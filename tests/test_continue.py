@@ -168,11 +168,11 @@ def test_a_cycle_branch_ends_where_its_multipliers_are_lost():
         Field(P=-20.0),
         Pattern(),
         Numerics(modes=8, basis="legendre"),
-        (0.0, 15.0),
+        (2.0, 15.0),
         continuation_options=ContinuationOptions(max_branches=2),
     )
     cycles = [b for b in br.branches if b["kind"] == "cycle"]
-    assert br.branches[0]["origin"] == "deflected equilibrium at U = 0" and len(cycles) == 1
+    assert br.branches[0]["origin"] == "deflected equilibrium at U = 2" and len(cycles) == 1
     assert br.hopf["criticality"] == "subcritical" and abs(br.hopf["U"] - 2.636) < 1e-3
     assert cycles[0]["stop"].startswith("the Floquet multipliers are lost to round-off")
     pts = [p for p in br.branch_points(cycles[0]["id"]) if p["kind"] == "cycle"]

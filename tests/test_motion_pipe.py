@@ -106,13 +106,13 @@ def test_past_the_paper_no_case_ends_bare():
 def test_the_exponent_in_a_stiff_space_is_that_of_a_stable_cycle():
     """The watch's Lyapunov exponent on the Legendre basis (a stiff space: Radau IIA, where
     DOP853's step is bound by stability and the exponent took 294 s of a 308 s chaotic run at
-    N = 10) along the settled cycle of P = 40, U = 14 at N = 8: the largest exponent of an
+    N = 10) along the settled cycle of P = 40, U = 14 at N = 6: the largest exponent of an
     asymptotically stable cycle is 0 (its flow direction), within the estimate's own error.
     Past the case's wall-time limit it is not computed (None: the run ends there)."""
     from hmspipe.galerkin import PipeModel
     from hmspipe.steady import Watch
 
-    num = Numerics(modes=8, basis="legendre")
+    num = Numerics(modes=6, basis="legendre")  # the first stiff space (basis.stiff_space)
     res = simulate(Pipe(), Field(P=40.0), Pattern(), num, U=14.0)
     assert res.status == "periodic"
     model = PipeModel(Pipe(), Field(P=40.0), Pattern(), num)

@@ -63,14 +63,12 @@ def first_branch(br, kind: str) -> list:
     return [p for p in br.points if ids and p["branch"] == ids[0]]
 
 
-def _cycle_branch(br) -> list:
-    return first_branch(br, CYCLE)
-
-
 def deflected(p: dict) -> bool:
-    """Whether an equilibrium point is off the hanging state (its tip rotated or displaced):
-    the hanging state's figures are 0 at every N, a deflected state's change with N."""
-    return any(abs(p.get(k) or 0.0) > 0.0 for k in ("theta_tip_max_deg", "eta_tip_max"))
+    """Whether an equilibrium point is off the hanging state (its tip rotated or displaced
+    by more than round-off of a state of size 1, far less than a field or a buckling
+    deflects it): the hanging state's figures are 0 at every N, a deflected state's change
+    with N."""
+    return any(abs(p.get(k) or 0.0) > 1e-9 for k in ("theta_tip_max_deg", "eta_tip_max"))
 
 
 def _bracket(points: list, U: float):
@@ -110,7 +108,7 @@ def motion_at(br, U: float) -> str:
     hopf = br.hopf
     if hopf is not None and U < hopf["U"] and hopf.get("criticality") == "supercritical":
         return "the stable hanging state"
-    pts = _cycle_branch(br)
+    pts = first_branch(br, CYCLE)
     i = _bracket(pts, U)
     if i is None:
         return "no cycle of the continued branch"
@@ -137,7 +135,7 @@ def check_points(rep) -> list:
     Hopf point is not a cycle), then CHECKS of the deflected points of its first branch of
     equilibria (a buckled pipe's or an inclined field's; the hanging state's figures are 0
     at every N), evenly by index."""
-    cycles = [p for p in _cycle_branch(rep) if p.get("kind") == CYCLE][1:-1]
+    cycles = [p for p in first_branch(rep, CYCLE) if p.get("kind") == CYCLE][1:-1]
     states = [p for p in first_branch(rep, EQUILIBRIUM)
               if p.get("kind") == EQUILIBRIUM and deflected(p)]  # fmt: skip
     return _evenly(cycles) + _evenly(states)
@@ -204,7 +202,7 @@ def annotate(runs: list, modes: list, fixed: bool, scales: dict, cycle_at=None) 
     names = tuple(scales)
     me = runs.index(rep)
     if cycle_at is None:
-        others = [_cycle_branch(r) for r in runs]
+        others = [first_branch(r, CYCLE) for r in runs]
 
         def cycle_at(i, U):
             return figures_at(others[i], U, names)
