@@ -180,3 +180,36 @@ def test_a_cycle_branch_ends_where_its_multipliers_are_lost():
     assert pts[-1]["period"] > 3.0 * pts[0]["period"]
     seen = [(b["kind"], round(b["U"], 7)) for b in br.bifurcations if b["branch"] == 1]
     assert len(seen) == len(set(seen)) and len(seen) < 10
+
+
+def test_a_buckled_pipe_the_flow_restabilizes_rests_deflected_until_it_does():
+    """P = -10 from U = 0: the pipe rests deflected (the hanging state diverges there), and
+    that branch of deflected equilibria comes back to the hanging state where the flow
+    restabilizes it: its turning point in U is where the independent w-form's real
+    eigenvalue crosses zero (U = 2.075). The hanging state's branch and the cycles off its
+    Hopf point follow, as from U = 6."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import wform_reference
+
+    def real_rhp(U):
+        om = wform_reference.eigenvalues(U, 0.142, P=-10.0)
+        om = om[np.abs(om) < 1e4]  # the pencil's spurious infinite ones
+        return np.any((om.real > 0.0) & (om.imag == 0.0))
+
+    lo, hi = 2.0, 2.2  # the w-form's regain, by bisection
+    assert real_rhp(lo) and not real_rhp(hi)
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if real_rhp(mid) else (lo, mid)
+    num = Numerics(modes=8, basis="legendre")
+    br = continue_branch(Pipe(), Field(P=-10.0), Pattern(), num, (0.0, 4.0))
+    kinds = [b["kind"] for b in br.branches]
+    assert br.branches[0]["origin"] == "deflected equilibrium at U = 0"
+    assert kinds == ["equilibrium", "equilibrium", "cycle"]
+    bent = br.branch_points(0)
+    turn = max(p["U"] for p in bent)
+    assert abs(turn - lo) < 1e-3 * lo  # N = 8 against the w-form's converged one
+    assert bent[0]["stable"] and abs(bent[0]["theta_tip_max_deg"]) > 90.0
+    assert abs(br.hopf["U"] - 3.3037) < 1e-3

@@ -99,9 +99,13 @@ def continuation(
     options: OrbitOptions | None = None,
     continuation_options: ContinuationOptions | None = None,
     progress=None,
+    rest: Equilibrium | None = None,
 ) -> Branches:
     """Continue a branch of cycles or equilibria of `system` over U_range = (U0, U1);
-    progress (optional) is called with every point as it is recorded.
+    progress (optional) is called with every point as it is recorded. rest: a deflected
+    equilibrium at U0 (where a buckled pipe rests while its hanging state diverges, before
+    the flow restabilizes it: P = -10 up to U = 2.075), whose branch is continued first,
+    besides the hanging state's and the cycles off its Hopf point.
 
     kind 'cycle' with start None: from the Hopf point (hopf(system, ...), near the system's
     linear U_cr or found on the branch of equilibria through y_eq from U0), first its branch
@@ -141,6 +145,8 @@ def continuation(
         if kind == CYCLE and hops:
             h = hopf(system, hops[0].U, hops[0].y0, options=oo)
     else:
+        if rest is not None:
+            equilibria(U0, U1, rest.y, co.detect, "deflected equilibrium")
         h = hopf(system, None, y_eq, options=oo)
         if min(U0, U1) < h.U:  # the hanging state up to the Hopf point, for the diagram
             equilibria(min(U0, U1), h.U, h.y, False)
@@ -216,8 +222,11 @@ def continue_branch(
     never flutters from stability (deflected_start)."""
     system = pipe_system(pipe, field, pattern, numerics)
     oo = options or default_options(system)
-    if start is None and kind == CYCLE and system.linear_hopf is None:
-        start = deflected_start(system, U_range[0], oo)
+    rest = None  # where a buckled pipe rests at U_range[0], a branch of its own
+    if start is None and kind == CYCLE:
+        rest = deflected_start(system, U_range[0], oo)
+        if system.linear_hopf is None or not isinstance(rest, Equilibrium):
+            start, rest = (rest, None) if system.linear_hopf is None else (None, None)
     if start is not None and hasattr(start, "status"):  # a SteadyState
         if start.status != "periodic" or start.state is None:
             raise OrbitError(f"a periodic steady state is needed, not {start.status!r}")
@@ -232,6 +241,7 @@ def continue_branch(
         options=oo,
         continuation_options=continuation_options,
         progress=progress,
+        rest=rest,
     )
 
 
