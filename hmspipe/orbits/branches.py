@@ -224,9 +224,11 @@ def continue_branch(
     oo = options or default_options(system)
     rest = None  # where a buckled pipe rests at U_range[0], a branch of its own
     if start is None and kind == CYCLE:
-        rest = deflected_start(system, U_range[0], oo)
-        if system.linear_hopf is None or not isinstance(rest, Equilibrium):
-            start, rest = (rest, None) if system.linear_hopf is None else (None, None)
+        found = deflected_start(system, U_range[0], oo)
+        if system.linear_hopf is None:
+            start = found  # the cycles are those off the deflected state's own Hopf point
+        elif isinstance(found, Equilibrium):
+            rest = found  # besides the hanging state's branch and the cycles off its onset
     if start is not None and hasattr(start, "status"):  # a SteadyState
         if start.status != "periodic" or start.state is None:
             raise OrbitError(f"a periodic steady state is needed, not {start.status!r}")
