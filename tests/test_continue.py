@@ -211,5 +211,8 @@ def test_a_buckled_pipe_the_flow_restabilizes_rests_deflected_until_it_does():
     bent = br.branch_points(0)
     turn = max(p["U"] for p in bent)
     assert abs(turn - lo) < 1e-3 * lo  # N = 8 against the w-form's converged one
+    # the turning point is the hanging state's pitchfork, not a fold of its own (its
+    # located U, singular there, was 4e-5 off the w-form's: without_pitchforks)
+    assert not [b for b in br.bifurcations if b["branch"] == 0]
     assert bent[0]["stable"] and abs(bent[0]["theta_tip_max_deg"]) > 90.0
     assert abs(br.hopf["U"] - 3.3037) < 1e-3

@@ -12,6 +12,7 @@ import numpy as np
 from .base import (
     CYCLE,
     EQUILIBRIUM,
+    FOLD,
     HOPF,
     HOPF_POINT,
     SUPERCRITICAL,
@@ -129,6 +130,8 @@ def continuation(
         problem, pt = sub.first_equilibrium(first, y, 1.0 if last >= first else -1.0)
         b = sub.new_branch(EQUILIBRIUM, origin=f"{origin} at U = {first:g}")
         sub.run_branch(problem, pt, b, co.ds_max, 1.0)
+        if origin.startswith("deflected"):
+            without_pitchforks(b)
         return b
 
     if isinstance(start, Hopf):
@@ -273,3 +276,27 @@ def deflected_start(system: System, U0: float, options: OrbitOptions):
     except OrbitError:
         return None
     return None
+
+
+PITCHFORK_NEAR = 0.05  # a fold this close to the hanging state is its pitchfork
+
+
+def without_pitchforks(branch: Branch) -> None:
+    """Drop, from a branch of deflected equilibria, the folds where it meets the hanging
+    state (its deflection there within PITCHFORK_NEAR of the hanging state's, relative to
+    the branch's largest): they are the pitchforks of the hanging state's divergence, where
+    the branch crosses the hanging state's and the extended system is singular, so the
+    fold is located at a state still deflected (1.2 % at P = -10, N = 8) and its U is off by
+    more than its ladder estimates (P = -10: 2.075349 at N = 8, 2.075415 +- 1.3e-6 at
+    N = 18, where the linear regain of hmspipe.stability and the independent w-form are
+    2.075430). That U is the linear crossing, which hmspipe stability reports to its own
+    estimate. A fold of the deflected states themselves (P = -20: U = 3.609, 122 deg of
+    167) is kept."""
+    size = max((float(np.max(np.abs(p["y0"]))) for p in branch.points), default=0.0)
+    keep = []
+    for bf in branch.bifurcations:
+        if bf.kind == FOLD and float(np.max(np.abs(bf.y0))) <= PITCHFORK_NEAR * size:
+            branch.points[bf.index]["label"] = ""
+        else:
+            keep.append(bf)
+    branch.bifurcations[:] = keep
