@@ -59,6 +59,13 @@ class OrbitOptions:
     max_steps: int = 10**6
 
 
+def deflected(y) -> bool:
+    """Whether an equilibrium state of the pipe is off the hanging state y = 0 by more than
+    round-off of a state of size 1 (far less than a field or a buckling deflects it): the
+    hanging state is 0 at every N, a deflected state changes with N."""
+    return bool(np.max(np.abs(np.asarray(y, dtype=float)), initial=0.0) > 1e-9)
+
+
 IMPLICIT_TOL = 1e-8  # rtol = atol of the orbit computations of a stiff space by default
 
 

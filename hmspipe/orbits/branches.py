@@ -20,6 +20,7 @@ from .base import (
     OrbitError,
     OrbitOptions,
     default_options,
+    deflected,
 )
 from .equilibria import Equilibrium, equilibrium
 from .hopf_point import Hopf, hopf
@@ -124,13 +125,16 @@ def continuation(
     run = Run(system, (U0, U1), oo, co, progress)
     h = None
 
-    def equilibria(first, last, y, detect, origin="equilibrium") -> Branch:
+    def equilibria(first, last, y, detect, bent=False) -> Branch:
+        """The branch of equilibria through y from first to last; bent: of a deflected
+        state, whose folds at the hanging state are its pitchforks (without_pitchforks)."""
+        origin = "deflected equilibrium" if bent else "equilibrium"
         sub = Run(system, (first, last), oo, replace(co, detect=detect), progress)
         sub.branches = run.branches
         problem, pt = sub.first_equilibrium(first, y, 1.0 if last >= first else -1.0)
         b = sub.new_branch(EQUILIBRIUM, origin=f"{origin} at U = {first:g}")
         sub.run_branch(problem, pt, b, co.ds_max, 1.0)
-        if origin.startswith("deflected"):
+        if bent:
             without_pitchforks(b)
         return b
 
@@ -142,14 +146,14 @@ def continuation(
         run.run_branch(problem, pt, b, co.ds, start.period)
     elif kind == EQUILIBRIUM or isinstance(start, Equilibrium) or system.linear_hopf is None:
         y = start.y if isinstance(start, Equilibrium) else y_eq
-        bent = isinstance(start, Equilibrium) and bool(np.any(start.y != 0.0))
-        line = equilibria(U0, U1, y, co.detect, "deflected equilibrium" if bent else "equilibrium")
+        line = equilibria(U0, U1, y, co.detect, isinstance(start, Equilibrium) and
+                          deflected(start.y))  # fmt: skip
         hops = [b for b in line.bifurcations if b.kind == HOPF]
         if kind == CYCLE and hops:
             h = hopf(system, hops[0].U, hops[0].y0, options=oo)
     else:
         if rest is not None:
-            equilibria(U0, U1, rest.y, co.detect, "deflected equilibrium")
+            equilibria(U0, U1, rest.y, co.detect, True)
         h = hopf(system, None, y_eq, options=oo)
         if min(U0, U1) < h.U:  # the hanging state up to the Hopf point, for the diagram
             equilibria(min(U0, U1), h.U, h.y, False)
@@ -271,7 +275,7 @@ def deflected_start(system: System, U0: float, options: OrbitOptions):
     try:
         if rest.status == "periodic" and rest.state is not None:
             return shoot(system, rest.state, rest.period, U0, options=options)
-        if rest.status == "static" and rest.state is not None and np.any(rest.state != 0.0):
+        if rest.status == "static" and rest.state is not None and deflected(rest.state):
             return equilibrium(system, U0, rest.state, options=options)
     except OrbitError:
         return None

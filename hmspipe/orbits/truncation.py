@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..convergence import U_NOISE, tail_estimate
-from .base import CYCLE, EQUILIBRIUM
+from .base import CYCLE, EQUILIBRIUM, deflected
 
 LOCATED, VANISHING = "located", "vanishing"
 # The precision of the values a ladder compares (relative; convergence.tail_estimate's
@@ -61,14 +61,6 @@ def first_branch(br, kind: str) -> list:
     order."""
     ids = [b["id"] for b in br.branches if b["kind"] == kind]
     return [p for p in br.points if ids and p["branch"] == ids[0]]
-
-
-def deflected(p: dict) -> bool:
-    """Whether an equilibrium point is off the hanging state (its tip rotated or displaced
-    by more than round-off of a state of size 1, far less than a field or a buckling
-    deflects it): the hanging state's figures are 0 at every N, a deflected state's change
-    with N."""
-    return any(abs(p.get(k) or 0.0) > 1e-9 for k in ("theta_tip_max_deg", "eta_tip_max"))
 
 
 def _bracket(points: list, U: float):
@@ -137,7 +129,7 @@ def check_points(rep) -> list:
     at every N), evenly by index."""
     cycles = [p for p in first_branch(rep, CYCLE) if p.get("kind") == CYCLE][1:-1]
     states = [p for p in first_branch(rep, EQUILIBRIUM)
-              if p.get("kind") == EQUILIBRIUM and deflected(p)]  # fmt: skip
+              if p.get("kind") == EQUILIBRIUM and deflected(p["y0"])]  # fmt: skip
     return _evenly(cycles) + _evenly(states)
 
 
